@@ -1,0 +1,72 @@
+//! [`RobotData`]: every intermediate of the kernels, allocated once per model.
+
+use super::RobotModel;
+use super::spatial::SpatialVec;
+use nalgebra::{DMatrix, DVector, Isometry3, Matrix6};
+
+/// Work space and results of the kernels for one [`RobotModel`].
+///
+/// Create with [`RobotModel::make_data`]; the kernels overwrite the fields they
+/// compute (documented on each kernel) and allocate nothing.
+#[derive(Debug, Clone)]
+pub struct RobotData {
+    /// Pose of every body in the world (forward kinematics).
+    pub world_from_body: Vec<Isometry3<f64>>,
+    /// Pose of the end-effector link frame in the world.
+    pub world_from_ee: Isometry3<f64>,
+    /// Joint motion subspace S_k (world axes, world origin), `[ang; lin]`.
+    pub motion_subspace: Vec<SpatialVec>,
+    /// Body spatial inertia in world axes at the world origin.
+    pub body_inertia_world: Vec<Matrix6<f64>>,
+    /// Body spatial velocity (world axes, world origin).
+    pub body_velocity: Vec<SpatialVec>,
+    /// d/dt S_k = v_k xm S_k.
+    pub motion_subspace_dot: Vec<SpatialVec>,
+    /// Composite inertia of the subtree from body k to the end, world.
+    pub composite_inertia: Vec<Matrix6<f64>>,
+    /// End-effector geometric Jacobian, 6 x n, linear rows then angular.
+    pub jacobian: DMatrix<f64>,
+    /// Its time derivative, 6 x n.
+    pub jacobian_dot: DMatrix<f64>,
+    /// Jdot * qdot: end-effector acceleration at qddot = 0, `[lin; ang]`.
+    pub jdot_qdot: nalgebra::Vector6<f64>,
+    /// Joint-space mass matrix M(q), n x n.
+    pub mass_matrix: DMatrix<f64>,
+    /// Christoffel-consistent Coriolis matrix C(q, qdot), n x n.
+    pub coriolis: DMatrix<f64>,
+    /// Gravity torques g(q), n.
+    pub gravity: DVector<f64>,
+    /// C(q, qdot) qdot + g(q), n.
+    pub bias: DVector<f64>,
+    /// Output of inverse dynamics, n.
+    pub tau: DVector<f64>,
+    // scratch
+    pub(crate) force: Vec<SpatialVec>,
+    pub(crate) composite_b: Vec<Matrix6<f64>>,
+}
+
+impl RobotData {
+    /// Allocates data for `model`.
+    pub fn new(model: &RobotModel) -> Self {
+        let n = model.dof();
+        Self {
+            world_from_body: vec![Isometry3::identity(); n],
+            world_from_ee: Isometry3::identity(),
+            motion_subspace: vec![SpatialVec::zeros(); n],
+            body_inertia_world: vec![Matrix6::zeros(); n],
+            body_velocity: vec![SpatialVec::zeros(); n],
+            motion_subspace_dot: vec![SpatialVec::zeros(); n],
+            composite_inertia: vec![Matrix6::zeros(); n],
+            jacobian: DMatrix::zeros(6, n),
+            jacobian_dot: DMatrix::zeros(6, n),
+            jdot_qdot: nalgebra::Vector6::zeros(),
+            mass_matrix: DMatrix::zeros(n, n),
+            coriolis: DMatrix::zeros(n, n),
+            gravity: DVector::zeros(n),
+            bias: DVector::zeros(n),
+            tau: DVector::zeros(n),
+            force: vec![SpatialVec::zeros(); n],
+            composite_b: vec![Matrix6::zeros(); n],
+        }
+    }
+}

@@ -1,0 +1,240 @@
+//! Joint-space dynamics `tau = M(q) qddot + C(q, qdot) qdot + g(q)`:
+//! CRBA, RNEA, gravity, bias and the Christoffel-consistent Coriolis matrix.
+//!
+//! Everything is in world axes at the world origin (Featherstone, "Rigid Body
+//! Dynamics Algorithms", ch. 2 absolute coordinates), where a serial chain
+//! needs no frame changes: S_k, v_k and the body inertias I_k all live in one
+//! frame and subtree sums are plain sums.
+
+use super::kinematics::{fill_jacobian, fill_jacobian_dot, forward_kinematics, forward_velocity};
+use super::spatial::{
+    SpatialVec, cross_force, cross_force_bar_matrix, cross_force_matrix, cross_motion,
+    cross_motion_matrix, spatial,
+};
+use super::{KernelError, RobotData, RobotModel};
+use nalgebra::{Matrix6, Vector3};
+
+/// World-frame spatial inertia of every body, after forward kinematics.
+pub(crate) fn update_world_inertias(model: &RobotModel, data: &mut RobotData) {
+    for (k, body) in model.bodies.iter().enumerate() {
+        data.body_inertia_world[k] = body.transformed(&data.world_from_body[k]).to_matrix();
+    }
+}
+
+/// Composite inertias Ic_k = sum over bodies b >= k of I_b.
+fn update_composite_inertias(data: &mut RobotData) {
+    let n = data.body_inertia_world.len();
+    let mut acc = Matrix6::zeros();
+    for k in (0..n).rev() {
+        acc += data.body_inertia_world[k];
+        data.composite_inertia[k] = acc;
+    }
+}
+
+/// Spatial acceleration that stands for gravity: the base accelerates up.
+fn base_acceleration(model: &RobotModel) -> SpatialVec {
+    spatial(Vector3::zeros(), -model.gravity)
+}
+
+/// Mass matrix M(q) into `data.mass_matrix` (composite rigid body algorithm:
+/// M_ij = S_i^T Ic_j S_j for i <= j).
+pub fn crba(model: &RobotModel, data: &mut RobotData, q: &[f64]) -> Result<(), KernelError> {
+    forward_kinematics(model, data, q)?;
+    update_world_inertias(model, data);
+    fill_mass_matrix(model, data);
+    Ok(())
+}
+
+fn fill_mass_matrix(model: &RobotModel, data: &mut RobotData) {
+    update_composite_inertias(data);
+    let n = model.dof();
+    for j in 0..n {
+        let f = data.composite_inertia[j] * data.motion_subspace[j];
+        for i in 0..=j {
+            let m = data.motion_subspace[i].dot(&f);
+            data.mass_matrix[(i, j)] = m;
+            data.mass_matrix[(j, i)] = m;
+        }
+    }
+}
+
+/// Inverse dynamics (recursive Newton-Euler) with gravity: the joint forces
+/// `tau = M qddot + C qdot + g` into `data.tau`.
+pub fn rnea(
+    model: &RobotModel,
+    data: &mut RobotData,
+    q: &[f64],
+    qd: &[f64],
+    qdd: &[f64],
+) -> Result<(), KernelError> {
+    forward_kinematics(model, data, q)?;
+    model.check_len("qdot", qd.len())?;
+    model.check_len("qddot", qdd.len())?;
+    update_world_inertias(model, data);
+    rnea_passes(model, data, qd, Some(qdd));
+    Ok(())
+}
+
+/// The two RNEA passes on the current kinematics and inertias; result in
+/// `data.tau`; `qdd = None` means zero acceleration.
+fn rnea_passes(model: &RobotModel, data: &mut RobotData, qd: &[f64], qdd: Option<&[f64]>) {
+    let n = model.dof();
+    let mut v = SpatialVec::zeros();
+    let mut a = base_acceleration(model);
+    for k in 0..n {
+        let s = data.motion_subspace[k];
+        v += s * qd[k];
+        a += cross_motion(&v, &s) * qd[k];
+        if let Some(qdd) = qdd {
+            a += s * qdd[k];
+        }
+        let inertia = &data.body_inertia_world[k];
+        data.force[k] = inertia * a + cross_force(&v, &(inertia * v));
+    }
+    let mut f = SpatialVec::zeros();
+    for k in (0..n).rev() {
+        f += data.force[k];
+        data.tau[k] = data.motion_subspace[k].dot(&f);
+    }
+}
+
+/// Gravity torques g(q) = RNEA(q, 0, 0) into `data.gravity`.
+pub fn gravity(model: &RobotModel, data: &mut RobotData, q: &[f64]) -> Result<(), KernelError> {
+    forward_kinematics(model, data, q)?;
+    update_world_inertias(model, data);
+    fill_gravity(model, data);
+    Ok(())
+}
+
+fn fill_gravity(model: &RobotModel, data: &mut RobotData) {
+    let a0 = base_acceleration(model);
+    let mut f = SpatialVec::zeros();
+    for k in (0..model.dof()).rev() {
+        f += data.body_inertia_world[k] * a0;
+        data.gravity[k] = data.motion_subspace[k].dot(&f);
+    }
+}
+
+/// Bias forces C(q, qdot) qdot + g(q) = RNEA(q, qdot, 0) into `data.bias`.
+pub fn bias(
+    model: &RobotModel,
+    data: &mut RobotData,
+    q: &[f64],
+    qd: &[f64],
+) -> Result<(), KernelError> {
+    forward_kinematics(model, data, q)?;
+    model.check_len("qdot", qd.len())?;
+    update_world_inertias(model, data);
+    rnea_passes(model, data, qd, None);
+    data.bias.copy_from(&data.tau);
+    Ok(())
+}
+
+/// The Coriolis matrix C(q, qdot) into `data.coriolis`, in the Christoffel
+/// form: C_ij = sum_k Gamma_ijk qdot_k with
+/// Gamma_ijk = (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i) / 2, so that
+/// Mdot - 2C is skew-symmetric (paper Property 2) and C qdot = RNEA(q,qdot,0) - g.
+///
+/// Computed as C = sum_b J_b^T (I_b Jdot_b + B_b J_b) with
+/// B_b = ((v_b x*) I_b - I_b (v_b x) + (I_b v_b) x̄*) / 2
+/// (Echeandia & Wensing 2021, "Numerical methods to compute the Coriolis
+/// matrix and Christoffel symbols for rigid-body systems"), summed over
+/// subtrees so each entry is two dot products.
+pub fn coriolis_matrix(
+    model: &RobotModel,
+    data: &mut RobotData,
+    q: &[f64],
+    qd: &[f64],
+) -> Result<(), KernelError> {
+    forward_kinematics(model, data, q)?;
+    model.check_len("qdot", qd.len())?;
+    update_world_inertias(model, data);
+    forward_velocity(model, data, qd);
+    update_composite_inertias(data);
+    fill_coriolis(model, data);
+    Ok(())
+}
+
+/// Needs world inertias, composite inertias, velocities and Sdot.
+fn fill_coriolis(model: &RobotModel, data: &mut RobotData) {
+    let n = model.dof();
+    let mut acc = Matrix6::zeros();
+    for k in (0..n).rev() {
+        let inertia = &data.body_inertia_world[k];
+        let v = &data.body_velocity[k];
+        let b = (cross_force_matrix(v) * inertia - inertia * cross_motion_matrix(v)
+            + cross_force_bar_matrix(&(inertia * v)))
+            * 0.5;
+        acc += b;
+        data.composite_b[k] = acc;
+    }
+    for j in 0..n {
+        let s_j = data.motion_subspace[j];
+        let sd_j = data.motion_subspace_dot[j];
+        // Column j, rows i <= j: S_i . (Ic_j Sdot_j + Bc_j S_j).
+        let f = data.composite_inertia[j] * sd_j + data.composite_b[j] * s_j;
+        for i in 0..=j {
+            data.coriolis[(i, j)] = data.motion_subspace[i].dot(&f);
+        }
+        // Row j, columns i < j: (Ic_j S_j) . Sdot_i + (Bc_j^T S_j) . S_i.
+        let f_ic = data.composite_inertia[j] * s_j;
+        let f_bt = data.composite_b[j].tr_mul(&s_j);
+        for i in 0..j {
+            data.coriolis[(j, i)] =
+                f_ic.dot(&data.motion_subspace_dot[i]) + f_bt.dot(&data.motion_subspace[i]);
+        }
+    }
+}
+
+/// Everything a controller needs at (q, qdot) in one pass: forward
+/// kinematics, J, Jdot, M, C, g and the bias C qdot + g.
+pub fn compute_all(
+    model: &RobotModel,
+    data: &mut RobotData,
+    q: &[f64],
+    qd: &[f64],
+) -> Result<(), KernelError> {
+    forward_kinematics(model, data, q)?;
+    model.check_len("qdot", qd.len())?;
+    update_world_inertias(model, data);
+    forward_velocity(model, data, qd);
+    fill_jacobian(model, data);
+    fill_jacobian_dot(model, data, qd);
+    fill_mass_matrix(model, data);
+    fill_coriolis(model, data);
+    fill_gravity(model, data);
+    let n = model.dof();
+    for i in 0..n {
+        let mut s = data.gravity[i];
+        for j in 0..n {
+            s += data.coriolis[(i, j)] * qd[j];
+        }
+        data.bias[i] = s;
+    }
+    Ok(())
+}
+
+/// Kinetic energy 1/2 qdot^T M qdot, J, after `compute_all` (or FK, inertias
+/// and velocities).
+pub fn kinetic_energy(model: &RobotModel, data: &RobotData) -> f64 {
+    (0..model.dof())
+        .map(|k| {
+            let v = &data.body_velocity[k];
+            0.5 * v.dot(&(data.body_inertia_world[k] * v))
+        })
+        .sum()
+}
+
+/// Gravitational potential energy -sum m_b g . c_b, J, after forward
+/// kinematics (zero at the world origin).
+pub fn potential_energy(model: &RobotModel, data: &RobotData) -> f64 {
+    model
+        .bodies
+        .iter()
+        .enumerate()
+        .map(|(k, b)| {
+            let c = data.world_from_body[k].transform_point(&nalgebra::Point3::from(b.com));
+            -b.mass * model.gravity.dot(&c.coords)
+        })
+        .sum()
+}

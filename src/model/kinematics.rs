@@ -1,0 +1,138 @@
+//! Forward kinematics, the end-effector Jacobian and its time derivative.
+
+use super::spatial::{SpatialVec, ang, cross_motion, lin, spatial};
+use super::{JointKind, KernelError, RobotData, RobotModel};
+use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
+
+/// Forward kinematics: fills `world_from_body`, `world_from_ee` and
+/// `motion_subspace`.
+pub fn forward_kinematics(
+    model: &RobotModel,
+    data: &mut RobotData,
+    q: &[f64],
+) -> Result<(), KernelError> {
+    model.check_len("q", q.len())?;
+    let mut world_from_parent = model.world_from_base;
+    for (k, joint) in model.joints.iter().enumerate() {
+        let world_from_joint = world_from_parent * joint.parent_from_joint;
+        let z = world_from_joint.rotation * joint.axis;
+        let p = world_from_joint.translation.vector;
+        let (motion, s) = match joint.kind {
+            JointKind::Revolute => (
+                Isometry3::from_parts(
+                    Translation3::identity(),
+                    UnitQuaternion::from_axis_angle(&Unit::new_unchecked(joint.axis), q[k]),
+                ),
+                spatial(z, p.cross(&z)),
+            ),
+            JointKind::Prismatic => (
+                Isometry3::from_parts(
+                    Translation3::from(joint.axis * q[k]),
+                    UnitQuaternion::identity(),
+                ),
+                spatial(Vector3::zeros(), z),
+            ),
+        };
+        data.motion_subspace[k] = s;
+        world_from_parent = world_from_joint * motion;
+        data.world_from_body[k] = world_from_parent;
+    }
+    data.world_from_ee = world_from_link(model, data, model.ee_link);
+    Ok(())
+}
+
+/// Pose of any URDF link in the world, after [`forward_kinematics`].
+pub fn world_from_link(model: &RobotModel, data: &RobotData, link: usize) -> Isometry3<f64> {
+    let l = &model.links[link];
+    match l.body {
+        Some(b) => data.world_from_body[b] * l.body_from_link,
+        None => model.world_from_base * l.body_from_link,
+    }
+}
+
+/// Body velocities `v_k = v_{k-1} + S_k qdot_k` and `Sdot_k = v_k xm S_k`,
+/// after [`forward_kinematics`].
+pub(crate) fn forward_velocity(model: &RobotModel, data: &mut RobotData, qd: &[f64]) {
+    let mut v = SpatialVec::zeros();
+    for k in 0..model.dof() {
+        let s = data.motion_subspace[k];
+        v += s * qd[k];
+        data.body_velocity[k] = v;
+        data.motion_subspace_dot[k] = cross_motion(&v, &s);
+    }
+}
+
+/// The end-effector geometric Jacobian (6 x n, linear rows first, world axes,
+/// at the end-effector origin) into `data.jacobian`. Runs forward kinematics.
+pub fn jacobian(model: &RobotModel, data: &mut RobotData, q: &[f64]) -> Result<(), KernelError> {
+    forward_kinematics(model, data, q)?;
+    fill_jacobian(model, data);
+    Ok(())
+}
+
+/// Fills `data.jacobian` from the current forward kinematics.
+pub(crate) fn fill_jacobian(model: &RobotModel, data: &mut RobotData) {
+    let pe = data.world_from_ee.translation.vector;
+    for k in 0..model.dof() {
+        let s = &data.motion_subspace[k];
+        let w = ang(s);
+        let v = lin(s) + w.cross(&pe);
+        let mut col = data.jacobian.column_mut(k);
+        col[0] = v.x;
+        col[1] = v.y;
+        col[2] = v.z;
+        col[3] = w.x;
+        col[4] = w.y;
+        col[5] = w.z;
+    }
+}
+
+/// Jdot (6 x n) into `data.jacobian_dot` and Jdot * qdot into
+/// `data.jdot_qdot`. Runs forward kinematics and velocities.
+pub fn jacobian_dot(
+    model: &RobotModel,
+    data: &mut RobotData,
+    q: &[f64],
+    qd: &[f64],
+) -> Result<(), KernelError> {
+    forward_kinematics(model, data, q)?;
+    model.check_len("qdot", qd.len())?;
+    forward_velocity(model, data, qd);
+    fill_jacobian_dot(model, data, qd);
+    Ok(())
+}
+
+/// Fills `jacobian_dot` and `jdot_qdot` from the current kinematics and
+/// velocities. Column k of J is `[nu_k + w_k x p_e; w_k]` for S_k = (w_k, nu_k),
+/// so its derivative is `[nud_k + wd_k x p_e + w_k x pd_e; wd_k]` with
+/// (wd_k, nud_k) = Sdot_k and pd_e the end-effector point velocity.
+pub(crate) fn fill_jacobian_dot(model: &RobotModel, data: &mut RobotData, qd: &[f64]) {
+    let n = model.dof();
+    if n == 0 {
+        data.jdot_qdot = nalgebra::Vector6::zeros();
+        return;
+    }
+    let pe = data.world_from_ee.translation.vector;
+    let v_last = data.body_velocity[n - 1];
+    let v_ee = lin(&v_last) + ang(&v_last).cross(&pe);
+    // Spatial acceleration of the last body at qddot = 0: sum of Sdot_k qdot_k.
+    let mut acc = SpatialVec::zeros();
+    for k in 0..n {
+        let s = &data.motion_subspace[k];
+        let sd = data.motion_subspace_dot[k];
+        let wd = ang(&sd);
+        let lin_dot = lin(&sd) + wd.cross(&pe) + ang(s).cross(&v_ee);
+        let mut col = data.jacobian_dot.column_mut(k);
+        col[0] = lin_dot.x;
+        col[1] = lin_dot.y;
+        col[2] = lin_dot.z;
+        col[3] = wd.x;
+        col[4] = wd.y;
+        col[5] = wd.z;
+        acc += sd * qd[k];
+    }
+    // Classical acceleration of the end-effector point: nud + wd x p + w x pd.
+    let lin_acc = lin(&acc) + ang(&acc).cross(&pe) + ang(&v_last).cross(&v_ee);
+    data.jdot_qdot =
+        nalgebra::Vector6::new(lin_acc.x, lin_acc.y, lin_acc.z, acc[0], acc[1], acc[2]);
+}

@@ -1,0 +1,191 @@
+//! Shared test helpers: random URDF chains, shipped robots, finite differences.
+#![allow(dead_code)]
+
+use coteleop::model::{RobotModel, dynamics};
+use nalgebra::{DMatrix, DVector};
+use proptest::prelude::*;
+use std::fmt::Write;
+use std::path::PathBuf;
+
+/// Path of a file in the crate.
+pub fn crate_path(rel: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(rel)
+}
+
+/// The shipped robots and the fixtures with more joints.
+pub fn shipped_robots() -> Vec<RobotModel> {
+    [
+        "robots/two_link.urdf",
+        "robots/rrpr.urdf",
+        "robots/phantom_omni.urdf",
+        "tests/fixtures/ur_like.urdf",
+    ]
+    .iter()
+    .map(|p| RobotModel::from_urdf_file(crate_path(p), None).expect("shipped robot loads"))
+    .collect()
+}
+
+/// One generated joint + link of a random chain.
+#[derive(Debug, Clone)]
+pub struct GenJoint {
+    pub kind: u8, // 0 revolute, 1 prismatic, 2 continuous, 3 fixed
+    pub axis: [f64; 3],
+    pub xyz: [f64; 3],
+    pub rpy: [f64; 3],
+    pub mass: f64,
+    pub com: [f64; 3],
+    pub inertial_rpy: [f64; 3],
+    pub box_dims: [f64; 3],
+    pub branch: bool,
+}
+
+fn vec3(lo: f64, hi: f64) -> impl Strategy<Value = [f64; 3]> {
+    [lo..hi, lo..hi, lo..hi]
+}
+
+fn gen_joint() -> impl Strategy<Value = GenJoint> {
+    (
+        prop_oneof![4 => Just(0u8), 2 => Just(1u8), 1 => Just(2u8), 1 => Just(3u8)],
+        vec3(-1.0, 1.0).prop_filter("axis not too small", |a| {
+            (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt() > 0.2
+        }),
+        vec3(-0.4, 0.4),
+        vec3(-3.1, 3.1),
+        0.05f64..3.0,
+        vec3(-0.2, 0.2),
+        vec3(-3.1, 3.1),
+        vec3(0.02, 0.4),
+        proptest::bool::weighted(0.2),
+    )
+        .prop_map(
+            |(kind, axis, xyz, rpy, mass, com, inertial_rpy, box_dims, branch)| GenJoint {
+                kind,
+                axis,
+                xyz,
+                rpy,
+                mass,
+                com,
+                inertial_rpy,
+                box_dims,
+                branch,
+            },
+        )
+}
+
+/// Random chains of 1-7 joints (mixes of revolute, prismatic, continuous and
+/// fixed joints, rpy offsets, rotated inertial frames, off-chain branches).
+pub fn gen_chain() -> impl Strategy<Value = Vec<GenJoint>> {
+    proptest::collection::vec(gen_joint(), 1..8).prop_filter("at least one movable joint", |js| {
+        js.iter().any(|j| j.kind != 3)
+    })
+}
+
+fn inertial_xml(s: &mut String, j: &GenJoint) {
+    // A solid box of the given dims: always a physical inertia.
+    let [a, b, c] = j.box_dims;
+    let m = j.mass;
+    let (ixx, iyy, izz) = (
+        m * (b * b + c * c) / 12.0,
+        m * (a * a + c * c) / 12.0,
+        m * (a * a + b * b) / 12.0,
+    );
+    let _ = write!(
+        s,
+        r#"<inertial><origin xyz="{} {} {}" rpy="{} {} {}"/><mass value="{m}"/><inertia ixx="{ixx}" ixy="0" ixz="0" iyy="{iyy}" iyz="0" izz="{izz}"/></inertial>"#,
+        j.com[0], j.com[1], j.com[2], j.inertial_rpy[0], j.inertial_rpy[1], j.inertial_rpy[2]
+    );
+}
+
+/// Writes the chain as URDF; the end effector is link `l{n}`.
+pub fn chain_urdf(joints: &[GenJoint]) -> String {
+    let mut s = String::from(r#"<?xml version="1.0"?><robot name="gen"><link name="l0"/>"#);
+    for (i, j) in joints.iter().enumerate() {
+        let kind = ["revolute", "prismatic", "continuous", "fixed"][j.kind as usize];
+        let _ = write!(
+            s,
+            r#"<joint name="j{}" type="{kind}"><parent link="l{i}"/><child link="l{}"/><origin xyz="{} {} {}" rpy="{} {} {}"/><axis xyz="{} {} {}"/><limit lower="-3" upper="3" effort="100" velocity="10"/></joint>"#,
+            i + 1,
+            i + 1,
+            j.xyz[0],
+            j.xyz[1],
+            j.xyz[2],
+            j.rpy[0],
+            j.rpy[1],
+            j.rpy[2],
+            j.axis[0],
+            j.axis[1],
+            j.axis[2]
+        );
+        let _ = write!(s, r#"<link name="l{}">"#, i + 1);
+        inertial_xml(&mut s, j);
+        s.push_str("</link>");
+        if j.branch {
+            // An off-chain branch through a revolute joint: held at 0.
+            let _ = write!(
+                s,
+                r#"<joint name="b{}" type="revolute"><parent link="l{}"/><child link="branch{}"/><origin xyz="{} {} {}" rpy="{} {} {}"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint><link name="branch{}">"#,
+                i + 1,
+                i + 1,
+                i + 1,
+                j.com[2],
+                j.com[0],
+                j.com[1],
+                j.rpy[2],
+                j.rpy[0],
+                j.rpy[1],
+                i + 1
+            );
+            inertial_xml(&mut s, j);
+            s.push_str("</link>");
+        }
+    }
+    s.push_str("</robot>");
+    s
+}
+
+/// Model of a generated chain with its end effector at the last link.
+pub fn chain_model(joints: &[GenJoint]) -> RobotModel {
+    let ee = format!("l{}", joints.len());
+    RobotModel::from_urdf_str(&chain_urdf(joints), "generated.urdf", Some(&ee))
+        .expect("generated chain loads")
+}
+
+/// A deterministic pseudo-random vector in [-scale, scale]^n.
+pub fn pseudo_random(n: usize, seed: u64, scale: f64) -> Vec<f64> {
+    let mut x = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    (0..n)
+        .map(|_| {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((x >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0) * scale
+        })
+        .collect()
+}
+
+/// M(q) as a fresh matrix.
+pub fn mass_matrix(model: &RobotModel, q: &[f64]) -> DMatrix<f64> {
+    let mut d = model.make_data();
+    dynamics::crba(model, &mut d, q).unwrap();
+    d.mass_matrix.clone()
+}
+
+/// RNEA(q, qd, qdd) as a fresh vector.
+pub fn rnea(model: &RobotModel, q: &[f64], qd: &[f64], qdd: &[f64]) -> DVector<f64> {
+    let mut d = model.make_data();
+    dynamics::rnea(model, &mut d, q, qd, qdd).unwrap();
+    d.tau.clone()
+}
+
+/// q + h v.
+pub fn axpy(q: &[f64], h: f64, v: &[f64]) -> Vec<f64> {
+    q.iter().zip(v).map(|(a, b)| a + h * b).collect()
+}
+
+/// max |a - b| / (1 + max |b|) over entries.
+pub fn rel_err(a: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
+    let scale = 1.0 + b.amax();
+    (a - b).amax() / scale
+}
