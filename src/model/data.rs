@@ -1,8 +1,8 @@
 //! [`RobotData`]: every intermediate of the kernels, allocated once per model.
 
 use super::RobotModel;
-use super::spatial::SpatialVec;
-use nalgebra::{DMatrix, DVector, Isometry3, Matrix6};
+use super::spatial::{InertiaMatrix, SpatialVec};
+use nalgebra::{DMatrix, DVector, Isometry3};
 
 /// Work space and results of the kernels for one [`RobotModel`].
 ///
@@ -17,13 +17,13 @@ pub struct RobotData {
     /// Joint motion subspace S_k (world axes, world origin), `[ang; lin]`.
     pub motion_subspace: Vec<SpatialVec>,
     /// Body spatial inertia in world axes at the world origin.
-    pub body_inertia_world: Vec<Matrix6<f64>>,
+    pub body_inertia_world: Vec<InertiaMatrix>,
     /// Body spatial velocity (world axes, world origin).
     pub body_velocity: Vec<SpatialVec>,
     /// d/dt S_k = v_k xm S_k.
     pub motion_subspace_dot: Vec<SpatialVec>,
     /// Composite inertia of the subtree from body k to the end, world.
-    pub composite_inertia: Vec<Matrix6<f64>>,
+    pub composite_inertia: Vec<InertiaMatrix>,
     /// End-effector geometric Jacobian, 6 x n, linear rows then angular.
     pub jacobian: DMatrix<f64>,
     /// Its time derivative, 6 x n.
@@ -42,7 +42,10 @@ pub struct RobotData {
     pub tau: DVector<f64>,
     // scratch
     pub(crate) force: Vec<SpatialVec>,
-    pub(crate) composite_b: Vec<Matrix6<f64>>,
+    /// d/dt of the composite inertias (Coriolis matrix).
+    pub(crate) composite_inertia_dot: Vec<InertiaMatrix>,
+    /// Sum over the subtree of I_b v_b (Coriolis matrix).
+    pub(crate) composite_momentum: Vec<SpatialVec>,
 }
 
 impl RobotData {
@@ -53,10 +56,10 @@ impl RobotData {
             world_from_body: vec![Isometry3::identity(); n],
             world_from_ee: Isometry3::identity(),
             motion_subspace: vec![SpatialVec::zeros(); n],
-            body_inertia_world: vec![Matrix6::zeros(); n],
+            body_inertia_world: vec![InertiaMatrix::zero(); n],
             body_velocity: vec![SpatialVec::zeros(); n],
             motion_subspace_dot: vec![SpatialVec::zeros(); n],
-            composite_inertia: vec![Matrix6::zeros(); n],
+            composite_inertia: vec![InertiaMatrix::zero(); n],
             jacobian: DMatrix::zeros(6, n),
             jacobian_dot: DMatrix::zeros(6, n),
             jdot_qdot: nalgebra::Vector6::zeros(),
@@ -66,7 +69,8 @@ impl RobotData {
             bias: DVector::zeros(n),
             tau: DVector::zeros(n),
             force: vec![SpatialVec::zeros(); n],
-            composite_b: vec![Matrix6::zeros(); n],
+            composite_inertia_dot: vec![InertiaMatrix::zero(); n],
+            composite_momentum: vec![SpatialVec::zeros(); n],
         }
     }
 }

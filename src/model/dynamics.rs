@@ -7,24 +7,21 @@
 //! frame and subtree sums are plain sums.
 
 use super::kinematics::{fill_jacobian, fill_jacobian_dot, forward_kinematics, forward_velocity};
-use super::spatial::{
-    SpatialVec, cross_force, cross_force_bar_matrix, cross_force_matrix, cross_motion,
-    cross_motion_matrix, spatial,
-};
+use super::spatial::{InertiaMatrix, SpatialVec, cross_force, cross_motion, spatial};
 use super::{KernelError, RobotData, RobotModel};
-use nalgebra::{Matrix6, Vector3};
+use nalgebra::Vector3;
 
 /// World-frame spatial inertia of every body, after forward kinematics.
 pub(crate) fn update_world_inertias(model: &RobotModel, data: &mut RobotData) {
     for (k, body) in model.bodies.iter().enumerate() {
-        data.body_inertia_world[k] = body.transformed(&data.world_from_body[k]).to_matrix();
+        data.body_inertia_world[k] = InertiaMatrix::from_body(body, &data.world_from_body[k]);
     }
 }
 
 /// Composite inertias Ic_k = sum over bodies b >= k of I_b.
 fn update_composite_inertias(data: &mut RobotData) {
     let n = data.body_inertia_world.len();
-    let mut acc = Matrix6::zeros();
+    let mut acc = InertiaMatrix::zero();
     for k in (0..n).rev() {
         acc += data.body_inertia_world[k];
         data.composite_inertia[k] = acc;
@@ -49,7 +46,7 @@ fn fill_mass_matrix(model: &RobotModel, data: &mut RobotData) {
     update_composite_inertias(data);
     let n = model.dof();
     for j in 0..n {
-        let f = data.composite_inertia[j] * data.motion_subspace[j];
+        let f = data.composite_inertia[j].mul_motion(&data.motion_subspace[j]);
         for i in 0..=j {
             let m = data.motion_subspace[i].dot(&f);
             data.mass_matrix[(i, j)] = m;
@@ -89,7 +86,7 @@ fn rnea_passes(model: &RobotModel, data: &mut RobotData, qd: &[f64], qdd: Option
             a += s * qdd[k];
         }
         let inertia = &data.body_inertia_world[k];
-        data.force[k] = inertia * a + cross_force(&v, &(inertia * v));
+        data.force[k] = inertia.mul_motion(&a) + cross_force(&v, &inertia.mul_motion(&v));
     }
     let mut f = SpatialVec::zeros();
     for k in (0..n).rev() {
@@ -110,7 +107,7 @@ fn fill_gravity(model: &RobotModel, data: &mut RobotData) {
     let a0 = base_acceleration(model);
     let mut f = SpatialVec::zeros();
     for k in (0..model.dof()).rev() {
-        f += data.body_inertia_world[k] * a0;
+        f += data.body_inertia_world[k].mul_motion(&a0);
         data.gravity[k] = data.motion_subspace[k].dot(&f);
     }
 }
@@ -156,32 +153,41 @@ pub fn coriolis_matrix(
 }
 
 /// Needs world inertias, composite inertias, velocities and Sdot.
+///
+/// With B_b = (Idot_b + (I_b v_b) x̄*) / 2 (since (v x*) I - I (v xm) = Idot)
+/// and x̄* linear in its argument, the subtree sums are
+/// Bc_k = (Idot_c,k + p_k x̄*) / 2 with p_k = sum_{b >= k} I_b v_b, so
+/// Bc_k S = (Idot_c,k S + S x* p_k) / 2 and, x̄* being antisymmetric,
+/// Bc_k^T S = (Idot_c,k S - S x* p_k) / 2. No 6 x 6 products are needed.
 fn fill_coriolis(model: &RobotModel, data: &mut RobotData) {
     let n = model.dof();
-    let mut acc = Matrix6::zeros();
+    let mut idot = InertiaMatrix::zero();
+    let mut p = SpatialVec::zeros();
     for k in (0..n).rev() {
         let inertia = &data.body_inertia_world[k];
         let v = &data.body_velocity[k];
-        let b = (cross_force_matrix(v) * inertia - inertia * cross_motion_matrix(v)
-            + cross_force_bar_matrix(&(inertia * v)))
-            * 0.5;
-        acc += b;
-        data.composite_b[k] = acc;
+        idot += inertia.derivative(v);
+        p += inertia.mul_motion(v);
+        data.composite_inertia_dot[k] = idot;
+        data.composite_momentum[k] = p;
     }
+    let s = &data.motion_subspace;
+    let sd = &data.motion_subspace_dot;
+    let c = data.coriolis.as_mut_slice(); // column-major n x n
     for j in 0..n {
-        let s_j = data.motion_subspace[j];
-        let sd_j = data.motion_subspace_dot[j];
+        let ic = &data.composite_inertia[j];
+        let idot_s = data.composite_inertia_dot[j].mul_motion(&s[j]);
+        let s_x_p = cross_force(&s[j], &data.composite_momentum[j]);
         // Column j, rows i <= j: S_i . (Ic_j Sdot_j + Bc_j S_j).
-        let f = data.composite_inertia[j] * sd_j + data.composite_b[j] * s_j;
-        for i in 0..=j {
-            data.coriolis[(i, j)] = data.motion_subspace[i].dot(&f);
+        let f = ic.mul_motion(&sd[j]) + (idot_s + s_x_p) * 0.5;
+        for (out, s_i) in c[j * n..=j * n + j].iter_mut().zip(s) {
+            *out = s_i.dot(&f);
         }
         // Row j, columns i < j: (Ic_j S_j) . Sdot_i + (Bc_j^T S_j) . S_i.
-        let f_ic = data.composite_inertia[j] * s_j;
-        let f_bt = data.composite_b[j].tr_mul(&s_j);
+        let f_ic = ic.mul_motion(&s[j]);
+        let f_bt = (idot_s - s_x_p) * 0.5;
         for i in 0..j {
-            data.coriolis[(j, i)] =
-                f_ic.dot(&data.motion_subspace_dot[i]) + f_bt.dot(&data.motion_subspace[i]);
+            c[i * n + j] = f_ic.dot(&sd[i]) + f_bt.dot(&s[i]);
         }
     }
 }
@@ -220,7 +226,7 @@ pub fn kinetic_energy(model: &RobotModel, data: &RobotData) -> f64 {
     (0..model.dof())
         .map(|k| {
             let v = &data.body_velocity[k];
-            0.5 * v.dot(&(data.body_inertia_world[k] * v))
+            0.5 * v.dot(&data.body_inertia_world[k].mul_motion(v))
         })
         .sum()
 }

@@ -14,28 +14,30 @@ pub fn forward_kinematics(
     model.check_len("q", q.len())?;
     let mut world_from_parent = model.world_from_base;
     for (k, joint) in model.joints.iter().enumerate() {
-        let world_from_joint = world_from_parent * joint.parent_from_joint;
-        let z = world_from_joint.rotation * joint.axis;
-        let p = world_from_joint.translation.vector;
-        let (motion, s) = match joint.kind {
-            JointKind::Revolute => (
-                Isometry3::from_parts(
-                    Translation3::identity(),
-                    UnitQuaternion::from_axis_angle(&Unit::new_unchecked(joint.axis), q[k]),
-                ),
-                spatial(z, p.cross(&z)),
-            ),
-            JointKind::Prismatic => (
-                Isometry3::from_parts(
-                    Translation3::from(joint.axis * q[k]),
-                    UnitQuaternion::identity(),
-                ),
-                spatial(Vector3::zeros(), z),
-            ),
+        // parent_from_body = parent_from_joint * motion(q), composed by hand
+        // so each joint costs one isometry product.
+        let pj = &joint.parent_from_joint;
+        let (world_from_body, s) = match joint.kind {
+            JointKind::Revolute => {
+                let rot = UnitQuaternion::from_axis_angle(&Unit::new_unchecked(joint.axis), q[k]);
+                let world_from_body =
+                    world_from_parent * Isometry3::from_parts(pj.translation, pj.rotation * rot);
+                // A rotation about the axis leaves the axis and the origin fixed.
+                let z = world_from_body.rotation * joint.axis;
+                let p = world_from_body.translation.vector;
+                (world_from_body, spatial(z, p.cross(&z)))
+            }
+            JointKind::Prismatic => {
+                let axis_in_parent = pj.rotation * joint.axis;
+                let t = Translation3::from(pj.translation.vector + axis_in_parent * q[k]);
+                let world_from_body = world_from_parent * Isometry3::from_parts(t, pj.rotation);
+                let z = world_from_parent.rotation * axis_in_parent;
+                (world_from_body, spatial(Vector3::zeros(), z))
+            }
         };
         data.motion_subspace[k] = s;
-        world_from_parent = world_from_joint * motion;
-        data.world_from_body[k] = world_from_parent;
+        data.world_from_body[k] = world_from_body;
+        world_from_parent = world_from_body;
     }
     data.world_from_ee = world_from_link(model, data, model.ee_link);
     Ok(())
