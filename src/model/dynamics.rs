@@ -18,6 +18,23 @@ pub(crate) fn update_world_inertias(model: &RobotModel, data: &mut RobotData) {
     }
 }
 
+/// Kinematics, world inertias and (with `qd`) velocities: what every kernel
+/// below starts from.
+fn prepare(
+    model: &RobotModel,
+    data: &mut RobotData,
+    q: &[f64],
+    qd: Option<&[f64]>,
+) -> Result<(), KernelError> {
+    forward_kinematics(model, data, q)?;
+    update_world_inertias(model, data);
+    if let Some(qd) = qd {
+        model.check_len("qdot", qd.len())?;
+        forward_velocity(model, data, qd);
+    }
+    Ok(())
+}
+
 /// Composite inertias Ic_k = sum over bodies b >= k of I_b.
 fn update_composite_inertias(data: &mut RobotData) {
     let n = data.body_inertia_world.len();
@@ -36,8 +53,7 @@ fn base_acceleration(model: &RobotModel) -> SpatialVec {
 /// Mass matrix M(q) into `data.mass_matrix` (composite rigid body algorithm:
 /// M_ij = S_i^T Ic_j S_j for i <= j).
 pub fn crba(model: &RobotModel, data: &mut RobotData, q: &[f64]) -> Result<(), KernelError> {
-    forward_kinematics(model, data, q)?;
-    update_world_inertias(model, data);
+    prepare(model, data, q, None)?;
     fill_mass_matrix(model, data);
     Ok(())
 }
@@ -97,8 +113,7 @@ fn rnea_passes(model: &RobotModel, data: &mut RobotData, qd: &[f64], qdd: Option
 
 /// Gravity torques g(q) = RNEA(q, 0, 0) into `data.gravity`.
 pub fn gravity(model: &RobotModel, data: &mut RobotData, q: &[f64]) -> Result<(), KernelError> {
-    forward_kinematics(model, data, q)?;
-    update_world_inertias(model, data);
+    prepare(model, data, q, None)?;
     fill_gravity(model, data);
     Ok(())
 }
@@ -143,10 +158,7 @@ pub fn coriolis_matrix(
     q: &[f64],
     qd: &[f64],
 ) -> Result<(), KernelError> {
-    forward_kinematics(model, data, q)?;
-    model.check_len("qdot", qd.len())?;
-    update_world_inertias(model, data);
-    forward_velocity(model, data, qd);
+    prepare(model, data, q, Some(qd))?;
     update_composite_inertias(data);
     fill_coriolis(model, data);
     Ok(())
@@ -200,10 +212,7 @@ pub fn compute_all(
     q: &[f64],
     qd: &[f64],
 ) -> Result<(), KernelError> {
-    forward_kinematics(model, data, q)?;
-    model.check_len("qdot", qd.len())?;
-    update_world_inertias(model, data);
-    forward_velocity(model, data, qd);
+    prepare(model, data, q, Some(qd))?;
     fill_jacobian(model, data);
     fill_jacobian_dot(model, data, qd);
     fill_mass_matrix(model, data);

@@ -79,13 +79,7 @@ pub(crate) fn fill_jacobian(model: &RobotModel, data: &mut RobotData) {
         let s = &data.motion_subspace[k];
         let w = ang(s);
         let v = lin(s) + w.cross(&pe);
-        let mut col = data.jacobian.column_mut(k);
-        col[0] = v.x;
-        col[1] = v.y;
-        col[2] = v.z;
-        col[3] = w.x;
-        col[4] = w.y;
-        col[5] = w.z;
+        set_twist_column(&mut data.jacobian, k, &v, &w);
     }
 }
 
@@ -124,17 +118,23 @@ pub(crate) fn fill_jacobian_dot(model: &RobotModel, data: &mut RobotData, qd: &[
         let sd = data.motion_subspace_dot[k];
         let wd = ang(&sd);
         let lin_dot = lin(&sd) + wd.cross(&pe) + ang(s).cross(&v_ee);
-        let mut col = data.jacobian_dot.column_mut(k);
-        col[0] = lin_dot.x;
-        col[1] = lin_dot.y;
-        col[2] = lin_dot.z;
-        col[3] = wd.x;
-        col[4] = wd.y;
-        col[5] = wd.z;
+        set_twist_column(&mut data.jacobian_dot, k, &lin_dot, &wd);
         acc += sd * qd[k];
     }
     // Classical acceleration of the end-effector point: nud + wd x p + w x pd.
     let lin_acc = lin(&acc) + ang(&acc).cross(&pe) + ang(&v_last).cross(&v_ee);
     data.jdot_qdot =
         nalgebra::Vector6::new(lin_acc.x, lin_acc.y, lin_acc.z, acc[0], acc[1], acc[2]);
+}
+
+/// Writes `[linear; angular]` into column k of a 6 x n matrix.
+fn set_twist_column(
+    m: &mut nalgebra::DMatrix<f64>,
+    k: usize,
+    linear: &Vector3<f64>,
+    angular: &Vector3<f64>,
+) {
+    let mut col = m.column_mut(k);
+    col.fixed_rows_mut::<3>(0).copy_from(linear);
+    col.fixed_rows_mut::<3>(3).copy_from(angular);
 }
