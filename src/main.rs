@@ -3,9 +3,14 @@
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use coteleop::inspect;
+use coteleop::metrics::Summary;
 use coteleop::model::RobotModel;
-use std::path::PathBuf;
+use coteleop::runner::{RunError, RunOptions, Simulation};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 #[derive(Parser)]
 #[command(
@@ -41,6 +46,176 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Run a scene headless and record it to a Rerun .rrd file.
+    Run {
+        /// Scene file (TOML).
+        scene: PathBuf,
+        /// Recording path (default: the scene's [record] rrd, else
+        /// <scene name>.rrd in the working directory).
+        #[arg(long)]
+        rrd: Option<PathBuf>,
+        /// Override sim.duration_s, s.
+        #[arg(long)]
+        duration: Option<f64>,
+        /// Override any scene value, TOML syntax: --set sim.duration_s=5.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Write the summary as JSON here.
+        #[arg(long)]
+        summary: Option<PathBuf>,
+        /// Do not write a recording.
+        #[arg(long)]
+        no_record: bool,
+    },
+}
+
+/// How a failed command ends: 2 for bad input, 1 for a run that failed.
+struct Failure {
+    code: u8,
+    error: anyhow::Error,
+}
+
+impl<E: Into<anyhow::Error>> From<E> for Failure {
+    fn from(e: E) -> Self {
+        Failure {
+            code: 2,
+            error: e.into(),
+        }
+    }
+}
+
+/// Writes `text` to `path` through a temporary name.
+fn write_atomically(path: &Path, text: &str) -> Result<()> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("{}: cannot create folder", path.display()))?;
+    }
+    let tmp = path.with_extension("json.partial");
+    std::fs::write(&tmp, text).with_context(|| format!("{}: cannot write", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("{}: cannot write", path.display()))?;
+    Ok(())
+}
+
+fn print_summary(s: &Summary) {
+    println!("scene              {}", s.scene);
+    println!(
+        "simulated          {:.3} s in {} steps",
+        s.sim_time_s, s.steps
+    );
+    println!(
+        "wall time          {:.3} s  ({:.1}x real time)",
+        s.wall_time_s, s.real_time_factor
+    );
+    println!("sponge dropped     {}", s.sponge_dropped);
+    println!(
+        "grasp force        mean {:.3} N, min {:.3} N",
+        s.grasp_force_mean_n, s.grasp_force_min_n
+    );
+    println!("max penetration    {:.2} mm", s.max_penetration_m * 1e3);
+    println!(
+        "sponge pad offset  {:.2} mm (max)",
+        s.sponge_pad_offset_max_m * 1e3
+    );
+    let c = s.sponge_centroid_final_m;
+    println!(
+        "sponge centroid    ({:.4}, {:.4}, {:.4}) m at the end",
+        c[0], c[1], c[2]
+    );
+    for (robot, n) in &s.clamped_steps {
+        if *n > 0 {
+            println!("effort clamped     robot '{robot}': {n} steps");
+        }
+    }
+    if let Some(r) = &s.rrd {
+        println!("recording          {r}");
+    }
+}
+
+fn run_scene(
+    scene: PathBuf,
+    rrd: Option<PathBuf>,
+    duration: Option<f64>,
+    mut set: Vec<String>,
+    summary: Option<PathBuf>,
+    no_record: bool,
+) -> std::result::Result<(), Failure> {
+    if let Some(d) = duration {
+        set.push(format!("sim.duration_s={d}"));
+    }
+    let loaded = coteleop::scene::load(&scene, &set)?;
+    let rrd_path = if no_record {
+        None
+    } else {
+        Some(match (rrd, &loaded.scene.record.rrd) {
+            (Some(p), _) => p,
+            (None, Some(p)) => loaded.resolve("record.rrd", p),
+            (None, None) => PathBuf::from(format!(
+                "{}.rrd",
+                scene
+                    .file_stem()
+                    .and_then(|s| s.to_str())
+                    .unwrap_or("coteleop")
+            )),
+        })
+    };
+    let mut sim = Simulation::build(loaded)?;
+    for w in &sim.plant.warnings {
+        eprintln!("warning: {w}");
+    }
+    let interrupt = Arc::new(AtomicBool::new(false));
+    let flag = interrupt.clone();
+    // A second Ctrl-C is not caught: the handler only asks the loop to stop.
+    let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
+    let opts = RunOptions {
+        rrd: rrd_path,
+        progress: std::io::stdout().is_terminal(),
+        interrupt: Some(interrupt.clone()),
+    };
+    let result = sim.run(&opts);
+    let (summary_value, failure) = match result {
+        Ok(s) => (s, None),
+        Err(RunError::Diverged {
+            source,
+            summary: s,
+            rrd,
+        }) => {
+            let e = RunError::Diverged {
+                source,
+                summary: s.clone(),
+                rrd,
+            };
+            (
+                *s,
+                Some(Failure {
+                    code: 1,
+                    error: e.into(),
+                }),
+            )
+        }
+        Err(e) => {
+            return Err(Failure {
+                code: 1,
+                error: e.into(),
+            });
+        }
+    };
+    print_summary(&summary_value);
+    if let Some(p) = summary {
+        write_atomically(
+            &p,
+            &serde_json::to_string_pretty(&summary_value).map_err(anyhow::Error::from)?,
+        )?;
+    }
+    if let Some(f) = failure {
+        return Err(f);
+    }
+    if sim.interrupted {
+        return Err(Failure {
+            code: 130,
+            error: anyhow::anyhow!("interrupted; the recording and summary cover the run so far"),
+        });
+    }
+    Ok(())
 }
 
 fn parse_list(s: &str, flag: &str) -> Result<Vec<f64>> {
@@ -122,11 +297,19 @@ fn main() -> ExitCode {
             qd,
             gravity,
             json,
-        } => run_inspect(urdf, ee, q, qd, gravity, json),
+        } => run_inspect(urdf, ee, q, qd, gravity, json).map_err(Failure::from),
+        Command::Run {
+            scene,
+            rrd,
+            duration,
+            set,
+            summary,
+            no_record,
+        } => run_scene(scene, rrd, duration, set, summary, no_record),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
+        Err(Failure { code, error: e }) => {
             // One line: the chain of causes joined, skipping a cause whose
             // text the message above it already quotes.
             let mut msg = String::new();
@@ -141,7 +324,7 @@ fn main() -> ExitCode {
             }
             let msg = msg.replace('\n', " ");
             eprintln!("error: {msg}");
-            ExitCode::from(2)
+            ExitCode::from(code)
         }
     }
 }

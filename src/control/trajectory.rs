@@ -1,0 +1,74 @@
+//! Waypoint trajectories: `[t, v1, v2, ...]` rows joined by smoothstep
+//! segments (position and velocity continuous, zero velocity at waypoints).
+
+/// A time-indexed vector path.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Waypoints {
+    times_s: Vec<f64>,
+    values: Vec<Vec<f64>>,
+}
+
+impl Waypoints {
+    /// From rows `[t, v...]` with `dim` values each; times strictly increasing.
+    pub fn new(rows: &[Vec<f64>], dim: usize) -> Result<Self, String> {
+        if rows.is_empty() {
+            return Err("needs at least one waypoint".into());
+        }
+        let mut times_s = Vec::with_capacity(rows.len());
+        let mut values = Vec::with_capacity(rows.len());
+        for (i, r) in rows.iter().enumerate() {
+            if r.len() != dim + 1 {
+                return Err(format!(
+                    "waypoint {i} has {} numbers; expected the time and {dim} values",
+                    r.len()
+                ));
+            }
+            if !r.iter().all(|v| v.is_finite()) {
+                return Err(format!("waypoint {i} has a non-finite number"));
+            }
+            if i > 0 && r[0] <= times_s[i - 1] {
+                return Err(format!(
+                    "waypoint {i}: times must increase ({} after {})",
+                    r[0],
+                    times_s[i - 1]
+                ));
+            }
+            times_s.push(r[0]);
+            values.push(r[1..].to_vec());
+        }
+        Ok(Self { times_s, values })
+    }
+
+    /// A constant path.
+    pub fn hold(value: &[f64]) -> Self {
+        Self {
+            times_s: vec![0.0],
+            values: vec![value.to_vec()],
+        }
+    }
+
+    /// Position and velocity at `t` into `pos`, `vel`.
+    pub fn sample(&self, t: f64, pos: &mut [f64], vel: &mut [f64]) {
+        let n = self.times_s.len();
+        let k = self.times_s.partition_point(|&ti| ti <= t);
+        if k == 0 || k == n {
+            let v = if k == 0 {
+                &self.values[0]
+            } else {
+                &self.values[n - 1]
+            };
+            pos.copy_from_slice(v);
+            vel.iter_mut().for_each(|x| *x = 0.0);
+            return;
+        }
+        let (t0, t1) = (self.times_s[k - 1], self.times_s[k]);
+        let u = (t - t0) / (t1 - t0);
+        let s = u * u * (3.0 - 2.0 * u);
+        let ds = 6.0 * u * (1.0 - u) / (t1 - t0);
+        for i in 0..pos.len() {
+            let (a, b) = (self.values[k - 1][i], self.values[k][i]);
+            pos[i] = a + (b - a) * s;
+            vel[i] = (b - a) * ds;
+        }
+    }
+}

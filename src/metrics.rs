@@ -1,0 +1,170 @@
+//! What a run is judged by: grasp (held, dropped, forces), penetration,
+//! torque clamping, timing. Definitions (also in the README):
+//!
+//! - *grasped* at a step: every slave's pad feels a sponge force above
+//!   [`TOUCH_FORCE_N`];
+//! - *held* at a step: grasped while the ground carries less than half the
+//!   sponge's weight (the grasp holds it against gravity), from
+//!   `metrics.grasp_settle_s` after the grasp first closes until it first
+//!   opens;
+//! - *grasp force* at a step: the smallest over slaves of the sponge force on
+//!   the pad along the sponge's grasp axis; its mean and min are over the
+//!   held steps;
+//! - *dropped*: after the first grasp, no slave pad touches the sponge for
+//!   [`RELEASE_GRACE_S`] while the sponge does not rest on the ground
+//!   (the ground carries less than half its weight);
+//! - *pad offset*: distance from the sponge centroid to the midpoint of the
+//!   slaves' end effectors, max over the held steps.
+
+use crate::plant::PadContact;
+use crate::plant::sponge::SpongeShape;
+use nalgebra::Vector3;
+use serde::Serialize;
+
+/// A pad "touches" the sponge above this force, N.
+pub const TOUCH_FORCE_N: f64 = 0.01;
+/// A grasp counts as opened after this long without any pad contact, s.
+pub const RELEASE_GRACE_S: f64 = 0.05;
+
+/// Running grasp metrics.
+#[derive(Debug, Clone)]
+pub struct GraspMetrics {
+    grasp_settle_s: f64,
+    first_grasp_s: Option<f64>,
+    open_since_s: Option<f64>,
+    released_s: Option<f64>,
+    dropped_s: Option<f64>,
+    force_sum: f64,
+    force_min: f64,
+    offset_max_m: f64,
+    max_penetration_m: f64,
+    weight_n: f64,
+    held_steps: u64,
+}
+
+impl GraspMetrics {
+    /// For a sponge of weight `weight_n`.
+    pub fn new(grasp_settle_s: f64, weight_n: f64) -> Self {
+        Self {
+            grasp_settle_s,
+            first_grasp_s: None,
+            open_since_s: None,
+            released_s: None,
+            dropped_s: None,
+            force_sum: 0.0,
+            force_min: f64::INFINITY,
+            offset_max_m: 0.0,
+            max_penetration_m: 0.0,
+            weight_n,
+            held_steps: 0,
+        }
+    }
+
+    /// After a step at time `t_s`: the slaves' pad contacts and end-effector
+    /// positions, the sponge, and the ground's force on it.
+    pub fn update(
+        &mut self,
+        t_s: f64,
+        pads: &[&PadContact],
+        ee: &[Vector3<f64>],
+        sponge: &SpongeShape,
+        ground_force_n: &Vector3<f64>,
+    ) {
+        for p in pads {
+            self.max_penetration_m = self.max_penetration_m.max(p.max_penetration_m);
+        }
+        let touching = |p: &&PadContact| p.sponge_force_n.norm() > TOUCH_FORCE_N;
+        let grasped = !pads.is_empty() && pads.iter().all(touching);
+        let any_touch = pads.iter().any(touching);
+        if grasped && self.first_grasp_s.is_none() {
+            self.first_grasp_s = Some(t_s);
+        }
+        let Some(t0) = self.first_grasp_s else { return };
+        if any_touch {
+            self.open_since_s = None;
+        } else {
+            let since = *self.open_since_s.get_or_insert(t_s);
+            if t_s - since >= RELEASE_GRACE_S && self.released_s.is_none() {
+                self.released_s = Some(since);
+            }
+            if t_s - since >= RELEASE_GRACE_S
+                && self.dropped_s.is_none()
+                && ground_force_n.z < 0.5 * self.weight_n
+            {
+                self.dropped_s = Some(t_s);
+            }
+        }
+        let off_ground = ground_force_n.z < 0.5 * self.weight_n;
+        if grasped && off_ground && self.released_s.is_none() && t_s >= t0 + self.grasp_settle_s {
+            self.held_steps += 1;
+            let f = pads
+                .iter()
+                .map(|p| p.sponge_force_n.dot(&sponge.grasp_axis_world).abs())
+                .fold(f64::INFINITY, f64::min);
+            self.force_sum += f;
+            self.force_min = self.force_min.min(f);
+            let mid = ee.iter().sum::<Vector3<f64>>() / ee.len() as f64;
+            self.offset_max_m = self.offset_max_m.max((sponge.centroid_m - mid).norm());
+        }
+    }
+
+    /// Fills the grasp part of a summary.
+    pub fn write(&self, s: &mut Summary) {
+        s.sponge_dropped = self.dropped_s.is_some();
+        s.sponge_dropped_at_s = self.dropped_s;
+        s.grasp_start_s = self.first_grasp_s;
+        s.grasp_release_s = self.released_s;
+        s.max_penetration_m = self.max_penetration_m;
+        if self.held_steps > 0 {
+            s.grasp_force_mean_n = self.force_sum / self.held_steps as f64;
+            s.grasp_force_min_n = self.force_min;
+        }
+        s.sponge_pad_offset_max_m = self.offset_max_m;
+        s.held_steps = self.held_steps;
+    }
+}
+
+/// The summary of a run (`--summary PATH` writes it as JSON).
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct Summary {
+    /// Scene file.
+    pub scene: String,
+    /// Simulated time, s.
+    pub sim_time_s: f64,
+    /// Wall-clock time of the step loop, s.
+    pub wall_time_s: f64,
+    /// sim_time_s / wall_time_s.
+    pub real_time_factor: f64,
+    /// Steps simulated.
+    pub steps: u64,
+    /// See the module docs.
+    pub sponge_dropped: bool,
+    /// When the drop was detected, s.
+    pub sponge_dropped_at_s: Option<f64>,
+    /// When the grasp first closed, s.
+    pub grasp_start_s: Option<f64>,
+    /// When the grasp first opened, s.
+    pub grasp_release_s: Option<f64>,
+    /// Deepest penetration of any slave pad into anything, m.
+    pub max_penetration_m: f64,
+    /// Mean grasp force over the held steps, N (0 if never held).
+    pub grasp_force_mean_n: f64,
+    /// Minimum grasp force over the held steps, N (0 if never held).
+    pub grasp_force_min_n: f64,
+    /// Steps in which the grasp held the sponge off the ground.
+    pub held_steps: u64,
+    /// Max distance of the sponge centroid from the pads' midpoint, m.
+    pub sponge_pad_offset_max_m: f64,
+    /// Sponge centroid at the end, m (zeros without a sponge).
+    pub sponge_centroid_final_m: [f64; 3],
+    /// Sponge compression along its grasp axis at the end, m.
+    pub sponge_compression_final_m: f64,
+    /// Sponge lattice substeps per step.
+    pub sponge_substeps: usize,
+    /// Steps in which each robot had a joint command clamped, by robot.
+    pub clamped_steps: std::collections::BTreeMap<String, u64>,
+    /// The recording written, if any.
+    pub rrd: Option<String>,
+    /// Non-fatal findings (missing meshes, ...).
+    pub warnings: Vec<String>,
+}

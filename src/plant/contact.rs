@@ -1,0 +1,146 @@
+//! Obstacles the sponge touches (robot colliders, test plates) and the
+//! wrenches it returns to them.
+
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use parry3d_f64::shape::Shape;
+
+use super::convert::{iso_to_pose, vec_from_glam, vec_to_glam};
+
+/// A rigid shape moving with a constant twist over one step.
+pub struct Obstacle<'a> {
+    /// Parry shape in its local frame.
+    pub shape: &'a dyn Shape,
+    /// World pose of the shape at the start of the step.
+    pub world_from_shape: Isometry3<f64>,
+    /// Point the angular velocity is about (the body's centre of mass), world.
+    pub center_m: Vector3<f64>,
+    /// Linear velocity of `center_m`, m/s.
+    pub linear_velocity: Vector3<f64>,
+    /// Angular velocity, rad/s.
+    pub angular_velocity: Vector3<f64>,
+    /// Radius of a sphere around the shape origin that contains it, m.
+    pub bounding_radius_m: f64,
+}
+
+impl Obstacle<'_> {
+    /// The shape pose `t` seconds into the step.
+    pub fn pose_at(&self, t: f64) -> Isometry3<f64> {
+        if t == 0.0 {
+            return self.world_from_shape;
+        }
+        let c = self.center_m;
+        let rot = UnitQuaternion::from_scaled_axis(self.angular_velocity * t);
+        Isometry3::from_parts(Translation3::from(c + self.linear_velocity * t), rot)
+            * Isometry3::from_parts(Translation3::from(-c), UnitQuaternion::identity())
+            * self.world_from_shape
+    }
+
+    /// Velocity of the material point at world position `p` when the shape is
+    /// at `pose`.
+    pub fn point_velocity(&self, pose: &Isometry3<f64>, p: &Vector3<f64>) -> Vector3<f64> {
+        let c_now =
+            self.center_m + (pose.translation.vector - self.world_from_shape.translation.vector);
+        self.linear_velocity + self.angular_velocity.cross(&(p - c_now))
+    }
+
+    /// Closest surface point to `x`, the outward normal there (towards `x`)
+    /// and the signed distance (negative inside).
+    pub fn closest(
+        &self,
+        pose: &Isometry3<f64>,
+        x: &Vector3<f64>,
+    ) -> Option<(Vector3<f64>, Vector3<f64>, f64)> {
+        let proj = self
+            .shape
+            .project_point(&iso_to_pose(pose), vec_to_glam(x), false);
+        let surface = vec_from_glam(proj.point);
+        let d = x - surface;
+        let dist = d.norm();
+        if dist < 1e-12 {
+            return None;
+        }
+        if proj.is_inside {
+            Some((surface, -d / dist, -dist))
+        } else {
+            Some((surface, d / dist, dist))
+        }
+    }
+
+    /// World AABB of the shape over the step (swept by its motion), grown by
+    /// `margin`.
+    pub fn swept_aabb(&self, dt_s: f64, margin: f64) -> (Vector3<f64>, Vector3<f64>) {
+        let aabb = self
+            .shape
+            .compute_aabb(&iso_to_pose(&self.world_from_shape));
+        let c = self.world_from_shape.translation.vector;
+        let sweep = (self.linear_velocity.norm()
+            + self.angular_velocity.norm() * ((c - self.center_m).norm() + self.bounding_radius_m))
+            * dt_s;
+        let grow = Vector3::repeat(margin + sweep);
+        (
+            vec_from_glam(aabb.mins) - grow,
+            vec_from_glam(aabb.maxs) + grow,
+        )
+    }
+
+    /// Whether the shape's bounding sphere, swept over `dt_s`, can reach the box.
+    pub fn bounding_sphere_overlaps(
+        &self,
+        lo: &Vector3<f64>,
+        hi: &Vector3<f64>,
+        dt_s: f64,
+    ) -> bool {
+        let c = self.world_from_shape.translation.vector;
+        let sweep = (self.linear_velocity.norm()
+            + self.angular_velocity.norm() * (c - self.center_m).norm())
+            * dt_s;
+        let closest = c.sup(lo).inf(hi);
+        (closest - c).norm() <= self.bounding_radius_m + sweep
+    }
+}
+
+/// Force and torque (about the world origin) accumulated on one obstacle.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ObstacleWrench {
+    /// Total force, N, world.
+    pub force_n: Vector3<f64>,
+    /// Total torque about the world origin, N m.
+    pub torque_origin_nm: Vector3<f64>,
+    /// Sum of |f| p over contacts, to locate a mean contact point.
+    weighted_point: Vector3<f64>,
+    weight: f64,
+    /// Number of node contacts summed (over substeps).
+    pub contacts: usize,
+}
+
+impl ObstacleWrench {
+    /// Adds a force `f` acting at world point `p`.
+    pub fn add(&mut self, f: Vector3<f64>, p: &Vector3<f64>) {
+        self.force_n += f;
+        self.torque_origin_nm += p.cross(&f);
+        let w = f.norm();
+        self.weighted_point += p * w;
+        self.weight += w;
+        self.contacts += 1;
+    }
+
+    /// Force-weighted mean contact point, if any contact.
+    pub fn mean_point(&self) -> Option<Vector3<f64>> {
+        (self.weight > 0.0).then(|| self.weighted_point / self.weight)
+    }
+
+    /// Torque about `point`.
+    pub fn torque_about(&self, point: &Vector3<f64>) -> Vector3<f64> {
+        self.torque_origin_nm - point.cross(&self.force_n)
+    }
+
+    /// Back to zero.
+    pub fn clear(&mut self) {
+        *self = Self::default();
+    }
+}
+
+/// A point as nalgebra from a world position.
+pub fn point(v: &Vector3<f64>) -> Point3<f64> {
+    Point3::from(*v)
+}

@@ -1,0 +1,423 @@
+//! The simulated world: URDF arms as rapier3d-f64 multibodies, the sponge,
+//! free rigid objects and the ground. Owns every rapier type; the rest of
+//! coteleop sees joint states, torques and contact forces.
+
+pub mod contact;
+pub mod convert;
+pub mod mesh;
+pub mod robot;
+pub mod sponge;
+
+use contact::{Obstacle, ObstacleWrench};
+use convert::{iso_from_pose, iso_to_pose, vec_from_glam, vec_to_glam};
+use nalgebra::{Isometry3, Vector3};
+use rapier3d_f64::prelude::*;
+use robot::PlantRobot;
+use sponge::{SpongeModel, SpongeObservation, SpongeState};
+
+/// Why the plant could not be built or stepped.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum PlantError {
+    /// A configuration value the plant cannot use.
+    #[error("{field}: {message}")]
+    Config {
+        /// Scene field (dotted path).
+        field: String,
+        /// What is wrong and how to fix it.
+        message: String,
+    },
+    /// A collision mesh that exists but cannot be used.
+    #[error("robot '{robot}', link '{link}': {message}")]
+    Mesh {
+        /// Robot name.
+        robot: String,
+        /// Link name.
+        link: String,
+        /// What failed.
+        message: String,
+    },
+    /// The simulation produced non-finite or exploding values.
+    #[error("simulation diverged at t = {time_s:.4} s (step {step}): {what}")]
+    Diverged {
+        /// Simulation time, s.
+        time_s: f64,
+        /// Step index.
+        step: u64,
+        /// Where: which robot, joint or the sponge.
+        what: String,
+    },
+}
+
+/// Global settings of the physics world.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlantConfig {
+    /// Step, s.
+    pub dt_s: f64,
+    /// Rapier solver substeps per step.
+    pub substeps: usize,
+    /// Gravity, m/s^2, world.
+    pub gravity: Vector3<f64>,
+    /// Ground plane z = 0 (a half-space collider), or none.
+    pub ground: bool,
+}
+
+/// A free rigid box (test objects, props).
+#[derive(Debug, Clone)]
+pub struct RigidObject {
+    /// Scene name.
+    pub name: String,
+    /// Rapier body.
+    pub body: RigidBodyHandle,
+    /// Rapier collider.
+    pub collider: ColliderHandle,
+    /// Full size, m.
+    pub size_m: Vector3<f64>,
+}
+
+/// Contact seen by one robot's end-effector pad during the last step.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PadContact {
+    /// Total force the environment exerts on the pad, N, world.
+    pub force_n: Vector3<f64>,
+    /// The part of it that comes from the sponge.
+    pub sponge_force_n: Vector3<f64>,
+    /// Contact points (world): rigid contacts and the mean sponge contact.
+    pub points: Vec<Vector3<f64>>,
+    /// Deepest penetration of the pad into anything, m.
+    pub max_penetration_m: f64,
+}
+
+/// The sponge inside the plant.
+#[derive(Debug, Clone)]
+pub struct SpongeSim {
+    /// Constant lattice.
+    pub model: SpongeModel,
+    /// Nodes.
+    pub state: SpongeState,
+    /// Substeps of the lattice integration per plant step.
+    pub substeps: usize,
+}
+
+struct ObstacleRef {
+    robot: usize,
+    collider: usize,
+    shape: SharedShape,
+    bounding_radius_m: f64,
+}
+
+/// The physics world and what lives in it.
+pub struct Plant {
+    /// Rapier state; public for tests and advanced use.
+    pub world: PhysicsWorld,
+    /// Robots, scene order.
+    pub robots: Vec<PlantRobot>,
+    /// The sponge, if the scene has one.
+    pub sponge: Option<SpongeSim>,
+    /// Free rigid objects.
+    pub objects: Vec<RigidObject>,
+    /// Settings.
+    pub config: PlantConfig,
+    obstacles: Vec<ObstacleRef>,
+    wrenches: Vec<ObstacleWrench>,
+    pads: Vec<PadContact>,
+    /// Non-fatal findings while building (missing meshes...).
+    pub warnings: Vec<String>,
+    step_count: u64,
+}
+
+impl Plant {
+    /// An empty world.
+    pub fn new(config: PlantConfig) -> Result<Self, PlantError> {
+        if !(config.dt_s.is_finite() && config.dt_s > 0.0 && config.dt_s <= 0.01) {
+            return Err(PlantError::Config {
+                field: "sim.dt_s".into(),
+                message: format!("must be in (0, 0.01] s, got {}", config.dt_s),
+            });
+        }
+        if config.substeps == 0 || config.substeps > 64 {
+            return Err(PlantError::Config {
+                field: "sim.substeps".into(),
+                message: format!("must be in 1..=64, got {}", config.substeps),
+            });
+        }
+        let mut world = PhysicsWorld::new();
+        world.gravity = vec_to_glam(&config.gravity);
+        world.integration_parameters.dt = config.dt_s;
+        world.integration_parameters.num_solver_iterations = config.substeps;
+        if config.ground {
+            let ground = world.bodies.insert(RigidBodyBuilder::fixed());
+            let collider = ColliderBuilder::halfspace(nalgebra::Unit::new_unchecked(Vector::Z))
+                .friction(0.8)
+                .collision_groups(InteractionGroups::new(
+                    Group::GROUP_2,
+                    Group::GROUP_1 | Group::GROUP_3,
+                    InteractionTestMode::And,
+                ))
+                .build();
+            world
+                .colliders
+                .insert_with_parent(collider, ground, &mut world.bodies);
+        }
+        Ok(Self {
+            world,
+            robots: Vec::new(),
+            sponge: None,
+            objects: Vec::new(),
+            config,
+            obstacles: Vec::new(),
+            wrenches: Vec::new(),
+            pads: Vec::new(),
+            warnings: Vec::new(),
+            step_count: 0,
+        })
+    }
+
+    /// Adds a robot; returns its index.
+    pub fn add_robot(&mut self, build: robot::RobotBuild<'_>) -> Result<usize, PlantError> {
+        let touches = build.touches_world;
+        let robot = PlantRobot::build(&mut self.world, build, &mut self.warnings)?;
+        let index = self.robots.len();
+        if touches {
+            for (ci, c) in robot.colliders.iter().enumerate() {
+                let col = &self.world.colliders[c.handle];
+                let shape = col.shared_shape().clone();
+                let radius = shape.compute_local_bounding_sphere().radius;
+                self.obstacles.push(ObstacleRef {
+                    robot: index,
+                    collider: ci,
+                    shape,
+                    bounding_radius_m: radius,
+                });
+            }
+        }
+        self.wrenches = vec![ObstacleWrench::default(); self.obstacles.len()];
+        self.robots.push(robot);
+        self.pads.push(PadContact::default());
+        Ok(index)
+    }
+
+    /// Adds the sponge.
+    pub fn set_sponge(&mut self, model: SpongeModel) {
+        let substeps = model.substeps_for(self.config.dt_s, 1);
+        let state = model.rest_state();
+        self.sponge = Some(SpongeSim {
+            model,
+            state,
+            substeps,
+        });
+    }
+
+    /// Adds a free rigid box of full size `size_m` and mass `mass_kg`.
+    pub fn add_box(
+        &mut self,
+        name: &str,
+        size_m: Vector3<f64>,
+        mass_kg: f64,
+        pose: Isometry3<f64>,
+        friction: f64,
+    ) -> Result<usize, PlantError> {
+        if !(mass_kg.is_finite() && mass_kg > 0.0)
+            || !size_m.iter().all(|s| s.is_finite() && *s > 0.0)
+        {
+            return Err(PlantError::Config {
+                field: format!("objects.{name}"),
+                message: "size and mass must be positive".into(),
+            });
+        }
+        let body = self.world.bodies.insert(
+            RigidBodyBuilder::dynamic()
+                .pose(iso_to_pose(&pose))
+                .can_sleep(false)
+                .linear_damping(0.0)
+                .angular_damping(0.0),
+        );
+        let volume = size_m.x * size_m.y * size_m.z;
+        let collider = ColliderBuilder::cuboid(size_m.x / 2.0, size_m.y / 2.0, size_m.z / 2.0)
+            .density(mass_kg / volume)
+            .friction(friction)
+            .collision_groups(InteractionGroups::new(
+                Group::GROUP_3,
+                Group::GROUP_1 | Group::GROUP_2 | Group::GROUP_3,
+                InteractionTestMode::And,
+            ))
+            .build();
+        let collider =
+            self.world
+                .colliders
+                .insert_with_parent(collider, body, &mut self.world.bodies);
+        self.objects.push(RigidObject {
+            name: name.to_string(),
+            body,
+            collider,
+            size_m,
+        });
+        Ok(self.objects.len() - 1)
+    }
+
+    /// Sets the joint velocities of robot `i` (initial conditions, tests).
+    pub fn set_joint_velocities(&mut self, i: usize, qd: &[f64]) {
+        self.robots[i].set_velocities(&mut self.world, qd);
+    }
+
+    /// Joint positions and velocities of robot `i`.
+    pub fn read_state(&self, i: usize, q: &mut [f64], qd: &mut [f64]) {
+        self.robots[i].read_state(&self.world, q, qd);
+    }
+
+    /// One step: `tau[i]` (clamped in place to the effort limits) acts on
+    /// robot i; the sponge is advanced in its own substeps against the
+    /// robots' colliders at their start-of-step motion and its reactions act
+    /// on them; then rapier steps.
+    pub fn step(&mut self, tau: &mut [Vec<f64>]) -> Result<(), PlantError> {
+        for (robot, t) in self.robots.iter_mut().zip(tau.iter_mut()) {
+            robot.reset_forces(&mut self.world);
+            robot.apply_torques(&mut self.world, t);
+        }
+        for w in &mut self.wrenches {
+            w.clear();
+        }
+        if let Some(sim) = &mut self.sponge {
+            let obstacles: Vec<Obstacle<'_>> = self
+                .obstacles
+                .iter()
+                .map(|o| {
+                    let c = &self.robots[o.robot].colliders[o.collider];
+                    let (lin, ang, com) = robot::body_twist(&self.world, c.body);
+                    Obstacle {
+                        shape: o.shape.as_ref(),
+                        world_from_shape: iso_from_pose(self.world.colliders[c.handle].position()),
+                        center_m: com,
+                        linear_velocity: lin,
+                        angular_velocity: ang,
+                        bounding_radius_m: o.bounding_radius_m,
+                    }
+                })
+                .collect();
+            sim.state.step(
+                &sim.model,
+                self.config.dt_s,
+                sim.substeps,
+                &self.config.gravity,
+                &obstacles,
+                self.config.ground.then_some(0.0),
+                &mut self.wrenches,
+            );
+            for (o, w) in self.obstacles.iter().zip(&self.wrenches) {
+                if w.contacts == 0 {
+                    continue;
+                }
+                let body = self.robots[o.robot].colliders[o.collider].body;
+                let rb = &mut self.world.bodies[body];
+                let com = vec_from_glam(rb.center_of_mass());
+                rb.add_force(vec_to_glam(&w.force_n), false);
+                rb.add_torque(vec_to_glam(&w.torque_about(&com)), false);
+            }
+        }
+        self.world.step();
+        self.step_count += 1;
+        self.check_finite()?;
+        self.update_pad_contacts();
+        Ok(())
+    }
+
+    fn check_finite(&self) -> Result<(), PlantError> {
+        let time_s = self.step_count as f64 * self.config.dt_s;
+        let diverged = |what: String| PlantError::Diverged {
+            time_s,
+            step: self.step_count,
+            what,
+        };
+        for r in &self.robots {
+            if let Some((k, q, qd)) = r.first_bad_joint(&self.world) {
+                return Err(diverged(format!(
+                    "robot '{}' joint {k}: q = {q}, qdot = {qd}",
+                    r.name
+                )));
+            }
+        }
+        if let Some(s) = &self.sponge {
+            if s.state.has_non_finite() || s.state.vel.iter().any(|v| v.norm() > 1e3) {
+                return Err(diverged("sponge node positions or velocities exploded (lower sponge.stiffness or sim.dt_s)".into()));
+            }
+        }
+        Ok(())
+    }
+
+    fn update_pad_contacts(&mut self) {
+        let dt = self.config.dt_s;
+        for (ri, robot) in self.robots.iter().enumerate() {
+            let mut pad = PadContact::default();
+            for (ci, c) in robot.colliders.iter().enumerate() {
+                if !c.is_pad {
+                    continue;
+                }
+                for pair in self.world.narrow_phase.contact_pairs_with(c.handle) {
+                    if !pair.has_any_active_contact() {
+                        continue;
+                    }
+                    // Impulses push collider2 along the normal (1 -> 2).
+                    let impulse = vec_from_glam(pair.total_impulse());
+                    let sign = if pair.collider1 == c.handle {
+                        -1.0
+                    } else {
+                        1.0
+                    };
+                    pad.force_n += impulse * (sign / dt);
+                    for m in pair.manifolds() {
+                        for p in &m.points {
+                            let local = if pair.collider1 == c.handle {
+                                p.local_p1
+                            } else {
+                                p.local_p2
+                            };
+                            let world_point = self.world.colliders[c.handle]
+                                .position()
+                                .transform_point(local);
+                            pad.points.push(vec_from_glam(world_point));
+                            pad.max_penetration_m = pad.max_penetration_m.max(-p.dist);
+                        }
+                    }
+                }
+                if let Some(oi) = self
+                    .obstacles
+                    .iter()
+                    .position(|o| o.robot == ri && o.collider == ci)
+                {
+                    let w = &self.wrenches[oi];
+                    pad.sponge_force_n += w.force_n;
+                    if let Some(p) = w.mean_point() {
+                        pad.points.push(p);
+                    }
+                }
+            }
+            pad.force_n += pad.sponge_force_n;
+            if let Some(s) = &self.sponge {
+                if pad.sponge_force_n.norm() > 0.0 {
+                    pad.max_penetration_m = pad.max_penetration_m.max(s.state.max_penetration_m);
+                }
+            }
+            self.pads[ri] = pad;
+        }
+    }
+
+    /// Pad contact of robot `i` during the last step.
+    pub fn pad_contact(&self, i: usize) -> &PadContact {
+        &self.pads[i]
+    }
+
+    /// What the sponge observes of itself, if there is one.
+    pub fn sponge_observation(&self) -> Option<SpongeObservation> {
+        self.sponge.as_ref().map(|s| s.state.observe(&s.model))
+    }
+
+    /// World pose of a rapier body.
+    pub fn body_pose(&self, h: RigidBodyHandle) -> Isometry3<f64> {
+        iso_from_pose(self.world.bodies[h].position())
+    }
+
+    /// Steps taken.
+    pub fn steps(&self) -> u64 {
+        self.step_count
+    }
+}

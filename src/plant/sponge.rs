@@ -1,0 +1,840 @@
+//! The compliant sponge: a box lattice of point masses joined by springs and
+//! dampers along the lattice edges and both diagonals of every cell face
+//! (a fully triangulated lattice resists shear, not only stretch).
+//!
+//! The lattice is integrated here, not by the rigid-body solver: explicit
+//! spring forces on rapier bodies cost about 1 us per node and step
+//! (DESIGN.md 5), impulse `SpringJoint`s six times that and add numerical
+//! damping; a dedicated symplectic-Euler loop at a substep chosen for
+//! stability costs a few ns per spring. Nodes are spheres that touch the
+//! robots' colliders (any parry shape, by point projection) and the ground
+//! plane, never each other, through a penalty normal force and a stick-slip
+//! (elastic-plastic) Coulomb friction that really holds against gravity. The
+//! reaction of every contact is returned as a wrench on the touched body, so
+//! the robots feel the sponge through the physics engine.
+//!
+//! ## Parameters and stiffness
+//! `stiffness_n_per_m` is the sponge's compression stiffness along its grasp
+//! axis: force over change of thickness, at small strain, between two
+//! frictionless plates. All springs share one constant k, and by linearity
+//! `k = stiffness / K1`, where K1 is the stiffness of the same lattice with
+//! k = 1 computed once by a static solve ([`static_stiffness`]): plates fix
+//! the axial displacement of the two end faces, every other degree of freedom
+//! is free. For a lattice of axis-aligned edges alone this reduces to the
+//! closed form K1 = nx ny / (nz - 1) (nz nodes along the axis); the face
+//! diagonals make it stiffer and couple the axes (Poisson effect), which is
+//! why the solve is needed. `damping_n_s_per_m` maps to the per-spring
+//! dashpot the same way (c = damping / K1).
+
+use super::contact::{Obstacle, ObstacleWrench};
+use nalgebra::{Isometry3, Matrix3, Point3, UnitQuaternion, Vector3};
+
+/// What a scene says about the sponge.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpongeParams {
+    /// Outer size (x, y, z) in the sponge frame, m, node spheres included.
+    pub size_m: Vector3<f64>,
+    /// Nodes along x, y, z (each >= 2).
+    pub resolution: [usize; 3],
+    /// Total mass, kg.
+    pub mass_kg: f64,
+    /// Compression stiffness along the grasp axis, N/m (see module docs).
+    pub stiffness_n_per_m: f64,
+    /// Compression damping along the grasp axis, N s/m.
+    pub damping_n_s_per_m: f64,
+    /// Coulomb friction coefficient against pads and ground.
+    pub friction: f64,
+    /// Grasp axis in the sponge frame: 0 = x, 1 = y, 2 = z.
+    pub grasp_axis: usize,
+    /// Node sphere radius, m (default: a quarter of the smallest spacing).
+    pub node_radius_m: Option<f64>,
+    /// Penalty stiffness of one node's contact, N/m (default: 20 times the
+    /// sponge stiffness shared over the nodes of one grasp face).
+    pub contact_stiffness_n_per_m: Option<f64>,
+    /// Pose of the sponge frame (its centre) in the world at rest.
+    pub world_from_sponge: Isometry3<f64>,
+}
+
+/// Why sponge parameters were refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum SpongeError {
+    /// A parameter out of its range; names the field and the fix.
+    #[error("sponge.{field}: {message}")]
+    BadParameter {
+        /// Field name as in the scene.
+        field: &'static str,
+        /// What is wrong and how to fix it.
+        message: String,
+    },
+}
+
+/// One spring-damper between two nodes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Spring {
+    /// First node.
+    pub a: usize,
+    /// Second node.
+    pub b: usize,
+    /// Rest length, m.
+    pub rest_m: f64,
+}
+
+/// The constant part of a sponge: lattice, masses, spring constants, contact
+/// parameters.
+#[derive(Debug, Clone)]
+pub struct SpongeModel {
+    /// The parameters it was built from.
+    pub params: SpongeParams,
+    /// Rest positions in the sponge frame, m.
+    pub rest_local: Vec<Vector3<f64>>,
+    /// Node masses (equal), kg.
+    pub node_mass_kg: Vec<f64>,
+    /// Springs (edges and face diagonals).
+    pub springs: Vec<Spring>,
+    /// Stiffness of every spring, N/m.
+    pub spring_k_n_per_m: f64,
+    /// Dashpot of every spring, N s/m.
+    pub spring_c_n_s_per_m: f64,
+    /// Node sphere radius, m.
+    pub node_radius_m: f64,
+    /// Contact penalty stiffness per node, N/m.
+    pub contact_k_n_per_m: f64,
+    /// Contact damping per node, N s/m.
+    pub contact_c_n_s_per_m: f64,
+    /// Nodes of the face at the negative end of the grasp axis.
+    pub face_minus: Vec<usize>,
+    /// Nodes of the face at the positive end of the grasp axis.
+    pub face_plus: Vec<usize>,
+    /// Rest distance between the two grasp faces' node planes, m.
+    pub rest_thickness_m: f64,
+    /// Largest stable substep of the explicit integration, s.
+    pub max_stable_dt_s: f64,
+}
+
+/// Up to this many simultaneous contacts per node keep a friction anchor.
+const MAX_CONTACTS_PER_NODE: usize = 4;
+
+/// Friction anchor of one node against one obstacle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Anchor {
+    obstacle: usize,
+    /// Anchor point in the obstacle's frame (or the world for the ground).
+    local: Vector3<f64>,
+    seen: bool,
+}
+
+/// Ground plane pseudo-obstacle id.
+pub const GROUND_ID: usize = usize::MAX;
+
+/// The changing part of a sponge.
+#[derive(Debug, Clone)]
+pub struct SpongeState {
+    /// Node positions, world, m.
+    pub pos: Vec<Vector3<f64>>,
+    /// Node velocities, world, m/s.
+    pub vel: Vec<Vector3<f64>>,
+    force: Vec<Vector3<f64>>,
+    /// Unit direction of every spring in the current substep.
+    dir: Vec<Vector3<f64>>,
+    anchors: Vec<[Option<Anchor>; MAX_CONTACTS_PER_NODE]>,
+    /// Deepest node penetration into any obstacle or the ground during the
+    /// last step, m.
+    pub max_penetration_m: f64,
+    /// Ground reaction on the sponge during the last step (mean over substeps), N.
+    pub ground_force_n: Vector3<f64>,
+    /// Spring potential energy at the end of the last step, J.
+    pub elastic_energy_j: f64,
+}
+
+impl SpongeModel {
+    /// Builds the lattice and derives the spring constants (see module docs).
+    pub fn new(params: SpongeParams) -> Result<Self, SpongeError> {
+        let bad =
+            |field: &'static str, message: String| SpongeError::BadParameter { field, message };
+        for (a, &n) in params.resolution.iter().enumerate() {
+            if n < 2 {
+                return Err(bad(
+                    "resolution",
+                    format!("axis {a} has {n} nodes; every axis needs at least 2"),
+                ));
+            }
+            if n > 64 {
+                return Err(bad(
+                    "resolution",
+                    format!("axis {a} has {n} nodes; at most 64 are supported"),
+                ));
+            }
+        }
+        if !params.size_m.iter().all(|s| s.is_finite() && *s > 0.0) {
+            return Err(bad(
+                "size",
+                "every side must be a positive length in m".into(),
+            ));
+        }
+        let positive = |field: &'static str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(bad(field, format!("must be > 0, got {v}")))
+            }
+        };
+        positive("mass", params.mass_kg)?;
+        positive("stiffness", params.stiffness_n_per_m)?;
+        if !(params.damping_n_s_per_m.is_finite() && params.damping_n_s_per_m >= 0.0) {
+            return Err(bad(
+                "damping",
+                format!("must be >= 0, got {}", params.damping_n_s_per_m),
+            ));
+        }
+        if !(params.friction.is_finite() && params.friction >= 0.0) {
+            return Err(bad(
+                "friction",
+                format!("must be >= 0, got {}", params.friction),
+            ));
+        }
+        if params.grasp_axis > 2 {
+            return Err(bad("grasp_axis", "must be x, y or z".into()));
+        }
+        let [nx, ny, nz] = params.resolution;
+        let n = [nx, ny, nz];
+        let spacing0: Vec<f64> = (0..3)
+            .map(|a| params.size_m[a] / (n[a] - 1) as f64)
+            .collect();
+        let radius = match params.node_radius_m {
+            Some(r) => {
+                positive("node_radius", r)?;
+                r
+            }
+            None => 0.25 * spacing0.iter().cloned().fold(f64::INFINITY, f64::min),
+        };
+        let span: Vec<f64> = (0..3).map(|a| params.size_m[a] - 2.0 * radius).collect();
+        if span.iter().any(|s| *s <= 0.0) {
+            return Err(bad(
+                "node_radius",
+                format!(
+                    "{radius} m is too large for a sponge of size {:?}",
+                    params.size_m.as_slice()
+                ),
+            ));
+        }
+        let idx = |i: usize, j: usize, k: usize| i + nx * (j + ny * k);
+        let mut rest_local = Vec::with_capacity(nx * ny * nz);
+        for k in 0..nz {
+            for j in 0..ny {
+                for i in 0..nx {
+                    let c = [i, j, k];
+                    let p = Vector3::from_fn(|a, _| {
+                        -0.5 * span[a] + span[a] * c[a] as f64 / (n[a] - 1) as f64
+                    });
+                    rest_local.push(p);
+                }
+            }
+        }
+        // Equal node masses: the stable substep is set by the lightest node,
+        // and volume-weighted lumping would make corner nodes 8x lighter than
+        // interior ones for no gain in the grasp's physics.
+        let node_mass_kg = vec![params.mass_kg / rest_local.len() as f64; rest_local.len()];
+
+        let mut springs = Vec::new();
+        let mut add = |a: usize, b: usize| {
+            springs.push(Spring {
+                a,
+                b,
+                rest_m: (rest_local[a] - rest_local[b]).norm(),
+            });
+        };
+        for k in 0..nz {
+            for j in 0..ny {
+                for i in 0..nx {
+                    let (xi, yj, zk) = (i + 1 < nx, j + 1 < ny, k + 1 < nz);
+                    if xi {
+                        add(idx(i, j, k), idx(i + 1, j, k));
+                    }
+                    if yj {
+                        add(idx(i, j, k), idx(i, j + 1, k));
+                    }
+                    if zk {
+                        add(idx(i, j, k), idx(i, j, k + 1));
+                    }
+                    if xi && yj {
+                        add(idx(i, j, k), idx(i + 1, j + 1, k));
+                        add(idx(i + 1, j, k), idx(i, j + 1, k));
+                    }
+                    if xi && zk {
+                        add(idx(i, j, k), idx(i + 1, j, k + 1));
+                        add(idx(i + 1, j, k), idx(i, j, k + 1));
+                    }
+                    if yj && zk {
+                        add(idx(i, j, k), idx(i, j + 1, k + 1));
+                        add(idx(i, j + 1, k), idx(i, j, k + 1));
+                    }
+                }
+            }
+        }
+        let axis = params.grasp_axis;
+        let coord = |node: usize| -> usize {
+            let (i, j, k) = (node % nx, (node / nx) % ny, node / (nx * ny));
+            [i, j, k][axis]
+        };
+        let face_minus: Vec<usize> = (0..rest_local.len()).filter(|&v| coord(v) == 0).collect();
+        let face_plus: Vec<usize> = (0..rest_local.len())
+            .filter(|&v| coord(v) == n[axis] - 1)
+            .collect();
+        let unit = static_stiffness(&rest_local, &springs, 1.0, axis, &face_minus, &face_plus);
+        let spring_k = params.stiffness_n_per_m / unit;
+        let spring_c = params.damping_n_s_per_m / unit;
+        let contact_k = match params.contact_stiffness_n_per_m {
+            Some(k) => {
+                positive("contact_stiffness", k)?;
+                k
+            }
+            None => 20.0 * params.stiffness_n_per_m / face_plus.len() as f64,
+        };
+        let m_min = node_mass_kg.iter().cloned().fold(f64::INFINITY, f64::min);
+        // Critical damping ratio 0.5 for a node on a contact.
+        let contact_c = 2.0 * 0.5 * (contact_k * m_min).sqrt();
+        // Stability of symplectic Euler, from Gershgorin bounds on M^-1 K and
+        // M^-1 C (each at most twice a node's summed stiffness or damping over
+        // its mass): omega dt < 2 and (c/m) dt < 2 with margins, for the
+        // stiffest, most damped neighbourhood of any node (contact included).
+        let mut k_node = vec![0.0; rest_local.len()];
+        for s in &springs {
+            k_node[s.a] += spring_k;
+            k_node[s.b] += spring_k;
+        }
+        let mut max_dt = f64::INFINITY;
+        for (v, &m) in node_mass_kg.iter().enumerate() {
+            let k_tot = k_node[v] + 2.0 * contact_k; // normal + tangential
+            // Spring dashpots are integrated exactly (see `step`): only the
+            // contact damping limits the substep.
+            let c_tot = 2.0 * contact_c;
+            max_dt = max_dt.min(0.9 * (m / k_tot).sqrt());
+            if c_tot > 0.0 {
+                max_dt = max_dt.min(0.8 * m / c_tot);
+            }
+        }
+        let rest_thickness_m = span[axis];
+        Ok(Self {
+            params,
+            rest_local,
+            node_mass_kg,
+            springs,
+            spring_k_n_per_m: spring_k,
+            spring_c_n_s_per_m: spring_c,
+            node_radius_m: radius,
+            contact_k_n_per_m: contact_k,
+            contact_c_n_s_per_m: contact_c,
+            face_minus,
+            face_plus,
+            rest_thickness_m,
+            max_stable_dt_s: max_dt,
+        })
+    }
+
+    /// Number of nodes.
+    pub fn num_nodes(&self) -> usize {
+        self.rest_local.len()
+    }
+
+    /// Substeps of the sponge integration for a simulation step `dt_s`
+    /// (at least `min_substeps`).
+    pub fn substeps_for(&self, dt_s: f64, min_substeps: usize) -> usize {
+        ((dt_s / self.max_stable_dt_s).ceil() as usize)
+            .max(min_substeps)
+            .max(1)
+    }
+
+    /// The sponge at rest at its scene pose.
+    pub fn rest_state(&self) -> SpongeState {
+        let pose = &self.params.world_from_sponge;
+        let n = self.num_nodes();
+        SpongeState {
+            pos: self
+                .rest_local
+                .iter()
+                .map(|p| pose.transform_point(&Point3::from(*p)).coords)
+                .collect(),
+            vel: vec![Vector3::zeros(); n],
+            force: vec![Vector3::zeros(); n],
+            dir: vec![Vector3::zeros(); self.springs.len()],
+            anchors: vec![[None; MAX_CONTACTS_PER_NODE]; n],
+            max_penetration_m: 0.0,
+            ground_force_n: Vector3::zeros(),
+            elastic_energy_j: 0.0,
+        }
+    }
+
+    /// Total mass, kg.
+    pub fn mass_kg(&self) -> f64 {
+        self.params.mass_kg
+    }
+}
+
+/// Sponge stiffness between two plates along `axis` for springs of constant
+/// `k`: the plates fix the axial displacement of `face_minus` (0) and
+/// `face_plus` (-1 m); all other degrees of freedom are free (frictionless
+/// plates). Solves the linear statics K u = 0 on the free DOFs by conjugate
+/// gradients and returns the plate force per metre, N/m.
+pub fn static_stiffness(
+    rest: &[Vector3<f64>],
+    springs: &[Spring],
+    k: f64,
+    axis: usize,
+    face_minus: &[usize],
+    face_plus: &[usize],
+) -> f64 {
+    let n = rest.len();
+    let dof = 3 * n;
+    // Per-spring 3x3 blocks k u u^T.
+    let blocks: Vec<Matrix3<f64>> = springs
+        .iter()
+        .map(|s| {
+            let u = (rest[s.b] - rest[s.a]).normalize();
+            u * u.transpose() * k
+        })
+        .collect();
+    let mut fixed = vec![false; dof];
+    let mut u = vec![0.0; dof];
+    for &v in face_minus {
+        fixed[3 * v + axis] = true;
+    }
+    for &v in face_plus {
+        fixed[3 * v + axis] = true;
+        u[3 * v + axis] = -1.0;
+    }
+    let apply = |x: &[f64], out: &mut [f64]| {
+        out.iter_mut().for_each(|o| *o = 0.0);
+        for (s, b) in springs.iter().zip(&blocks) {
+            let d = Vector3::new(
+                x[3 * s.b] - x[3 * s.a],
+                x[3 * s.b + 1] - x[3 * s.a + 1],
+                x[3 * s.b + 2] - x[3 * s.a + 2],
+            );
+            let f = b * d;
+            for r in 0..3 {
+                out[3 * s.a + r] -= f[r];
+                out[3 * s.b + r] += f[r];
+            }
+        }
+    };
+    // Solve K_ff x_f = -K_fc u_c with CG; a tiny diagonal shift removes the
+    // lateral rigid-body modes the free plates leave.
+    let eps = 1e-9 * k;
+    let mut ku = vec![0.0; dof];
+    apply(&u, &mut ku);
+    let mut x = vec![0.0; dof];
+    let mut r: Vec<f64> = (0..dof)
+        .map(|i| if fixed[i] { 0.0 } else { -ku[i] })
+        .collect();
+    let mut p = r.clone();
+    let mut ap = vec![0.0; dof];
+    let mut rr: f64 = r.iter().map(|v| v * v).sum();
+    let rr0 = rr.max(f64::MIN_POSITIVE);
+    for _ in 0..(20 * dof + 100) {
+        if rr <= 1e-26 * rr0 {
+            break;
+        }
+        apply(&p, &mut ap);
+        for i in 0..dof {
+            ap[i] = if fixed[i] { 0.0 } else { ap[i] + eps * p[i] };
+        }
+        let pap: f64 = p.iter().zip(&ap).map(|(a, b)| a * b).sum();
+        let alpha = rr / pap;
+        for i in 0..dof {
+            x[i] += alpha * p[i];
+            r[i] -= alpha * ap[i];
+        }
+        let rr_new: f64 = r.iter().map(|v| v * v).sum();
+        let beta = rr_new / rr;
+        rr = rr_new;
+        for i in 0..dof {
+            p[i] = r[i] + beta * p[i];
+        }
+    }
+    for i in 0..dof {
+        if fixed[i] {
+            x[i] = u[i];
+        }
+    }
+    let mut f = vec![0.0; dof];
+    apply(&x, &mut f);
+    // Internal force on the moved face; the plate pushes with the opposite.
+    let plate: f64 = face_plus.iter().map(|&v| f[3 * v + axis]).sum();
+    plate.abs()
+}
+
+/// What the sponge observes of itself after a step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpongeObservation {
+    /// Mass-weighted centroid, world, m.
+    pub centroid_m: Vector3<f64>,
+    /// Best-fit rotation of the rest shape onto the current one (Kabsch).
+    pub orientation: UnitQuaternion<f64>,
+    /// Rest thickness minus current thickness along the grasp axis, m
+    /// (positive when squeezed).
+    pub compression_m: f64,
+    /// Spring potential energy, J.
+    pub elastic_energy_j: f64,
+    /// Kinetic energy, J.
+    pub kinetic_energy_j: f64,
+    /// Grasp axis in the world (current orientation), unit.
+    pub grasp_axis_world: Vector3<f64>,
+}
+
+/// The cheap per-step part of [`SpongeObservation`] (no rotation fit).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpongeShape {
+    /// Mass-weighted centroid, world, m.
+    pub centroid_m: Vector3<f64>,
+    /// Rest thickness minus current thickness along the grasp axis, m.
+    pub compression_m: f64,
+    /// Grasp axis in the world: from the minus face's centroid to the plus
+    /// face's, unit.
+    pub grasp_axis_world: Vector3<f64>,
+    /// Spring potential energy at the end of the last step, J.
+    pub elastic_energy_j: f64,
+}
+
+impl SpongeState {
+    /// Centroid, compression, grasp axis and elastic energy, in O(nodes).
+    pub fn observe_shape(&self, model: &SpongeModel) -> SpongeShape {
+        let mut c = Vector3::zeros();
+        for (p, m) in self.pos.iter().zip(&model.node_mass_kg) {
+            c += p * *m;
+        }
+        let mean = |face: &[usize]| {
+            face.iter().map(|&v| self.pos[v]).sum::<Vector3<f64>>() / face.len() as f64
+        };
+        let span = mean(&model.face_plus) - mean(&model.face_minus);
+        let thickness = span.norm();
+        SpongeShape {
+            centroid_m: c / model.params.mass_kg,
+            compression_m: model.rest_thickness_m - thickness,
+            grasp_axis_world: if thickness > 0.0 {
+                span / thickness
+            } else {
+                Vector3::zeros()
+            },
+            elastic_energy_j: self.elastic_energy_j,
+        }
+    }
+
+    /// Centroid, orientation, compression and energies.
+    pub fn observe(&self, model: &SpongeModel) -> SpongeObservation {
+        let m_tot = model.params.mass_kg;
+        let mut c = Vector3::zeros();
+        let mut ke = 0.0;
+        for ((p, v), m) in self.pos.iter().zip(&self.vel).zip(&model.node_mass_kg) {
+            c += p * *m;
+            ke += 0.5 * m * v.norm_squared();
+        }
+        c /= m_tot;
+        // Kabsch: H = sum m (r_i - r_c)(x_i - c)^T, R = V U^T from H = U S V^T.
+        let mut rc = Vector3::zeros();
+        for (r, m) in model.rest_local.iter().zip(&model.node_mass_kg) {
+            rc += r * *m;
+        }
+        rc /= m_tot;
+        let mut h = Matrix3::zeros();
+        for ((p, r), m) in self
+            .pos
+            .iter()
+            .zip(&model.rest_local)
+            .zip(&model.node_mass_kg)
+        {
+            h += (r - rc) * (p - c).transpose() * *m;
+        }
+        let svd = h.svd(true, true);
+        let (u, vt) = (
+            svd.u.unwrap_or_else(Matrix3::identity),
+            svd.v_t.unwrap_or_else(Matrix3::identity),
+        );
+        let mut d = Matrix3::identity();
+        if (vt.transpose() * u.transpose()).determinant() < 0.0 {
+            d[(2, 2)] = -1.0;
+        }
+        let rot = vt.transpose() * d * u.transpose();
+        let orientation = UnitQuaternion::from_matrix(&rot);
+        let axis_world = orientation * Vector3::ith(model.params.grasp_axis, 1.0);
+        let mean = |face: &[usize]| {
+            face.iter().map(|&v| self.pos[v]).sum::<Vector3<f64>>() / face.len() as f64
+        };
+        let thickness = (mean(&model.face_plus) - mean(&model.face_minus)).dot(&axis_world);
+        let mut ee = 0.0;
+        for s in &model.springs {
+            let l = (self.pos[s.b] - self.pos[s.a]).norm();
+            ee += 0.5 * model.spring_k_n_per_m * (l - s.rest_m).powi(2);
+        }
+        SpongeObservation {
+            centroid_m: c,
+            orientation,
+            compression_m: model.rest_thickness_m - thickness,
+            elastic_energy_j: ee,
+            kinetic_energy_j: ke,
+            grasp_axis_world: axis_world,
+        }
+    }
+
+    /// Advances the sponge by `dt_s` in `substeps` symplectic-Euler substeps
+    /// under `gravity`, touching `obstacles` (moving rigidly with their
+    /// start-of-step velocities) and, if `ground_z` is set, the plane
+    /// z = ground_z. Adds the time-averaged reaction wrench on every obstacle
+    /// to `wrenches` (same order as `obstacles`).
+    #[allow(clippy::too_many_arguments)]
+    pub fn step(
+        &mut self,
+        model: &SpongeModel,
+        dt_s: f64,
+        substeps: usize,
+        gravity: &Vector3<f64>,
+        obstacles: &[Obstacle<'_>],
+        ground_z: Option<f64>,
+        wrenches: &mut [ObstacleWrench],
+    ) {
+        let h = dt_s / substeps as f64;
+        let w_avg = 1.0 / substeps as f64;
+        let (k, c) = (model.spring_k_n_per_m, model.spring_c_n_s_per_m);
+        // Node masses are equal (see SpongeModel::new): one decay factor.
+        let m_node = model.node_mass_kg[0];
+        let inv_m = 1.0 / m_node;
+        let m_half = 0.5 * m_node; // reduced mass of two equal nodes
+        let damp_fraction = 1.0 - (-c * 2.0 * inv_m * h).exp();
+        let r = model.node_radius_m;
+        let (kc, cc, mu) = (
+            model.contact_k_n_per_m,
+            model.contact_c_n_s_per_m,
+            model.params.friction,
+        );
+        self.max_penetration_m = 0.0;
+        self.ground_force_n = Vector3::zeros();
+        // Sponge bounding box for a cheap obstacle pre-filter.
+        let (mut lo, mut hi) = (
+            Vector3::repeat(f64::INFINITY),
+            Vector3::repeat(f64::NEG_INFINITY),
+        );
+        for p in &self.pos {
+            lo = lo.inf(p);
+            hi = hi.sup(p);
+        }
+        let margin = r + 0.05;
+        // Per obstacle: None if it cannot reach the sponge this step, else its
+        // swept AABB grown by the node radius (a per-node pre-filter).
+        let near: Vec<Option<(Vector3<f64>, Vector3<f64>)>> = obstacles
+            .iter()
+            .map(|o| {
+                o.bounding_sphere_overlaps(
+                    &(lo - Vector3::repeat(margin)),
+                    &(hi + Vector3::repeat(margin)),
+                    dt_s,
+                )
+                .then(|| o.swept_aabb(dt_s, r))
+            })
+            .collect();
+        for sub in 0..substeps {
+            let t = sub as f64 * h;
+            for (f, m) in self.force.iter_mut().zip(&model.node_mass_kg) {
+                *f = gravity * *m;
+            }
+            for (s, dir) in model.springs.iter().zip(self.dir.iter_mut()) {
+                let d = self.pos[s.b] - self.pos[s.a];
+                let l = d.norm();
+                if l <= 1e-12 {
+                    *dir = Vector3::zeros();
+                    continue;
+                }
+                let u = d / l;
+                *dir = u;
+                let f = u * (k * (l - s.rest_m));
+                self.force[s.a] += f;
+                self.force[s.b] -= f;
+            }
+            for anchors in self.anchors.iter_mut() {
+                for a in anchors.iter_mut().flatten() {
+                    a.seen = false;
+                }
+            }
+            for (oi, o) in obstacles.iter().enumerate() {
+                let Some((box_lo, box_hi)) = near[oi] else {
+                    continue;
+                };
+                let pose = o.pose_at(t);
+                for v in 0..self.pos.len() {
+                    let x = self.pos[v];
+                    if (0..3).any(|a| x[a] < box_lo[a] || x[a] > box_hi[a]) {
+                        continue;
+                    }
+                    let Some((surface, normal, signed)) = o.closest(&pose, &x) else {
+                        continue;
+                    };
+                    let depth = r - signed;
+                    if depth <= 0.0 {
+                        continue;
+                    }
+                    let v_surface = o.point_velocity(&pose, &surface);
+                    let v_rel = self.vel[v] - v_surface;
+                    let fnrm = (kc * depth - cc * v_rel.dot(&normal)).max(0.0);
+                    let ft = friction(
+                        &mut self.anchors[v],
+                        oi,
+                        &pose,
+                        &surface,
+                        &normal,
+                        &v_rel,
+                        fnrm,
+                        kc,
+                        cc,
+                        mu,
+                    );
+                    let f = normal * fnrm + ft;
+                    self.force[v] += f;
+                    wrenches[oi].add(-f * w_avg, &surface);
+                    self.max_penetration_m = self.max_penetration_m.max(depth);
+                }
+            }
+            if let Some(z0) = ground_z {
+                let identity = Isometry3::identity();
+                for v in 0..self.pos.len() {
+                    let x = self.pos[v];
+                    let depth = r - (x.z - z0);
+                    if depth <= 0.0 {
+                        continue;
+                    }
+                    let normal = Vector3::z();
+                    let surface = Vector3::new(x.x, x.y, z0);
+                    let v_rel = self.vel[v];
+                    let fnrm = (kc * depth - cc * v_rel.dot(&normal)).max(0.0);
+                    let ft = friction(
+                        &mut self.anchors[v],
+                        GROUND_ID,
+                        &identity,
+                        &surface,
+                        &normal,
+                        &v_rel,
+                        fnrm,
+                        kc,
+                        cc,
+                        mu,
+                    );
+                    let f = normal * fnrm + ft;
+                    self.force[v] += f;
+                    self.ground_force_n += f * w_avg;
+                    self.max_penetration_m = self.max_penetration_m.max(depth);
+                }
+            }
+            // Contacts not touched this substep release their anchors.
+            for anchors in self.anchors.iter_mut() {
+                for slot in anchors.iter_mut() {
+                    if slot.is_some_and(|a| !a.seen) {
+                        *slot = None;
+                    }
+                }
+            }
+            for (vel, (f, m)) in self
+                .vel
+                .iter_mut()
+                .zip(self.force.iter().zip(&model.node_mass_kg))
+            {
+                *vel += f * (h / m);
+            }
+            // Spring dashpots, integrated exactly spring by spring: the
+            // relative speed along a spring decays by exp(-c (1/ma + 1/mb) h),
+            // momentum is kept and no substep is too long for it.
+            if c > 0.0 {
+                for (s, u) in model.springs.iter().zip(&self.dir) {
+                    let rate = (self.vel[s.b] - self.vel[s.a]).dot(u);
+                    let impulse = rate * damp_fraction * m_half;
+                    self.vel[s.a] += u * (impulse * inv_m);
+                    self.vel[s.b] -= u * (impulse * inv_m);
+                }
+            }
+            for (p, vel) in self.pos.iter_mut().zip(&self.vel) {
+                *p += vel * h;
+            }
+            if sub + 1 == substeps {
+                self.elastic_energy_j = model
+                    .springs
+                    .iter()
+                    .map(|s| 0.5 * k * ((self.pos[s.b] - self.pos[s.a]).norm() - s.rest_m).powi(2))
+                    .sum();
+            }
+        }
+    }
+
+    /// True if any node position or velocity is not finite.
+    pub fn has_non_finite(&self) -> bool {
+        self.pos
+            .iter()
+            .chain(&self.vel)
+            .any(|v| !v.iter().all(|x| x.is_finite()))
+    }
+}
+
+/// Stick-slip friction with an anchor fixed on the obstacle: a tangential
+/// spring-damper to the anchor, capped at mu F_n, the anchor dragged along
+/// when the cap is reached.
+#[allow(clippy::too_many_arguments)]
+fn friction(
+    anchors: &mut [Option<Anchor>; MAX_CONTACTS_PER_NODE],
+    obstacle: usize,
+    pose: &Isometry3<f64>,
+    surface: &Vector3<f64>,
+    normal: &Vector3<f64>,
+    v_rel: &Vector3<f64>,
+    fnrm: f64,
+    kt: f64,
+    ct: f64,
+    mu: f64,
+) -> Vector3<f64> {
+    if mu <= 0.0 || fnrm <= 0.0 {
+        return Vector3::zeros();
+    }
+    let local_of = |w: &Vector3<f64>| pose.inverse_transform_point(&Point3::from(*w)).coords;
+    let slot = match anchors
+        .iter()
+        .position(|a| a.is_some_and(|a| a.obstacle == obstacle))
+    {
+        Some(i) => i,
+        None => match anchors.iter().position(Option::is_none) {
+            Some(i) => {
+                anchors[i] = Some(Anchor {
+                    obstacle,
+                    local: local_of(surface),
+                    seen: true,
+                });
+                i
+            }
+            None => {
+                // No room for an anchor: kinetic friction only.
+                let vt = v_rel - normal * v_rel.dot(normal);
+                let s = vt.norm();
+                return if s > 1e-9 {
+                    -vt / s * (mu * fnrm).min(ct * s)
+                } else {
+                    Vector3::zeros()
+                };
+            }
+        },
+    };
+    let a = anchors[slot].as_mut().expect("slot filled above");
+    a.seen = true;
+    let anchor_world = pose.transform_point(&Point3::from(a.local)).coords;
+    let d = surface - anchor_world;
+    let dt = d - normal * d.dot(normal);
+    let vt = v_rel - normal * v_rel.dot(normal);
+    let mut ft = -dt * kt - vt * ct;
+    let cap = mu * fnrm;
+    let norm = ft.norm();
+    if norm > cap {
+        ft *= cap / norm;
+        // Slide: put the anchor where the spring alone gives the cap.
+        let dir = if dt.norm() > 1e-15 {
+            dt / dt.norm()
+        } else {
+            -ft / cap
+        };
+        let new_anchor = surface - dir * (cap / kt);
+        a.local = local_of(&new_anchor);
+    }
+    ft
+}

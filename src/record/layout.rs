@@ -1,0 +1,63 @@
+//! Entity paths of a coteleop recording, all in one place (documented in the
+//! README).
+
+/// 3D world root.
+pub const WORLD: &str = "world";
+/// Time-series root.
+pub const SIGNALS: &str = "signals";
+
+/// A link's frame (Transform3D at the pose rate).
+pub fn link(robot: &str, link: &str) -> String {
+    format!("{WORLD}/robots/{robot}/{link}")
+}
+
+/// The i-th static shape of a link (child of the link frame).
+pub fn link_shape(robot: &str, link: &str, i: usize) -> String {
+    format!("{WORLD}/robots/{robot}/{link}/shape_{i}")
+}
+
+/// A robot's pad contact-force arrows.
+pub fn contact_arrows(robot: &str) -> String {
+    format!("{WORLD}/contacts/{robot}")
+}
+
+/// Sponge nodes (Points3D) and springs (LineStrips3D).
+pub const SPONGE_NODES: &str = "world/sponge/nodes";
+/// Sponge springs.
+pub const SPONGE_SPRINGS: &str = "world/sponge/springs";
+/// The ground plane.
+pub const GROUND: &str = "world/ground";
+
+/// A free object's frame and shape.
+pub fn object(name: &str) -> String {
+    format!("{WORLD}/objects/{name}")
+}
+
+/// Joint position of a robot's joint, rad or m.
+pub fn joint_q(robot: &str, joint: &str) -> String {
+    format!("{SIGNALS}/robots/{robot}/q/{joint}")
+}
+
+/// Commanded (clamped) joint torque, N m or N.
+pub fn joint_tau(robot: &str, joint: &str) -> String {
+    format!("{SIGNALS}/robots/{robot}/tau/{joint}")
+}
+
+/// End-effector position component (`x`, `y`, `z`), m.
+pub fn ee_position(robot: &str, axis: &str) -> String {
+    format!("{SIGNALS}/robots/{robot}/ee/{axis}")
+}
+
+/// Magnitude of the sponge's force on a robot's pad, N.
+pub fn grasp_force(robot: &str) -> String {
+    format!("{SIGNALS}/grasp/{robot}/force_n")
+}
+
+/// Sponge compression along its grasp axis, m.
+pub const SPONGE_COMPRESSION: &str = "signals/sponge/compression_m";
+/// Sponge centroid component, m.
+pub fn sponge_centroid(axis: &str) -> String {
+    format!("{SIGNALS}/sponge/centroid/{axis}")
+}
+/// Sponge elastic energy, J.
+pub const SPONGE_ELASTIC_ENERGY: &str = "signals/sponge/elastic_energy_j";

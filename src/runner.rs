@@ -1,0 +1,706 @@
+//! The step loop: build a simulation from a scene, then per step
+//! observe -> model -> control -> actuate -> step plant -> metrics and record.
+
+use crate::control::pd;
+use crate::control::trajectory::Waypoints;
+use crate::metrics::{GraspMetrics, Summary};
+use crate::model::{RobotData, RobotModel, TaskAxes, TaskSpace, dynamics};
+use crate::plant::robot::RobotBuild;
+use crate::plant::sponge::{SpongeModel, SpongeParams};
+use crate::plant::{Plant, PlantConfig, PlantError};
+use crate::record::{RecordError, Recorder, SeriesId, layout, world};
+use crate::scene::{ControlKind, LoadedScene, Role, SceneError};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Why a run could not start or finish.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum RunError {
+    /// The scene is invalid.
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    /// A robot's URDF could not be used.
+    #[error("robot '{robot}' ({file}): {message}")]
+    Robot {
+        /// Scene name of the robot.
+        robot: String,
+        /// URDF path.
+        file: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// The physics world could not be built.
+    #[error("{file}: {source}")]
+    Plant {
+        /// Scene path.
+        file: PathBuf,
+        /// Plant error.
+        source: PlantError,
+    },
+    /// The recording failed.
+    #[error(transparent)]
+    Record(#[from] RecordError),
+    /// The simulation diverged; the summary and recording cover the run up
+    /// to the last good step.
+    #[error("{source}; the recording up to that point is {}", rrd.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "not written (--no-record)".into()))]
+    Diverged {
+        /// What diverged, when.
+        source: PlantError,
+        /// Summary of the run up to the divergence.
+        summary: Box<Summary>,
+        /// The recording, if any.
+        rrd: Option<PathBuf>,
+    },
+}
+
+/// One robot of the simulation: true model for the plant, the controller's
+/// model, and per-step state.
+pub struct SimRobot {
+    /// Scene name.
+    pub name: String,
+    /// Master or slave.
+    pub role: Role,
+    /// The model built from the URDF (the plant is built from it too).
+    pub model: RobotModel,
+    /// The model the controllers use (may differ from the plant).
+    pub ctrl_model: RobotModel,
+    /// Kernel data of `ctrl_model`.
+    pub data: RobotData,
+    /// Task-space quantities of `ctrl_model`.
+    pub task: TaskSpace,
+    /// Control target (task or joint waypoints).
+    pub target: Waypoints,
+    /// Extra pad on the end effector (size, pose in the link frame).
+    pub extra_pad: Option<(Vector3<f64>, Isometry3<f64>)>,
+    /// Joint positions.
+    pub q: Vec<f64>,
+    /// Joint velocities.
+    pub qd: Vec<f64>,
+    /// Joint torques commanded (clamped by the plant).
+    pub tau: Vec<f64>,
+    /// Task position.
+    pub x: Vec<f64>,
+    /// Task velocity.
+    pub xd: Vec<f64>,
+    scratch: [Vec<f64>; 2],
+}
+
+/// Options of a run.
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    /// Where to write the recording (`None`: no recording).
+    pub rrd: Option<PathBuf>,
+    /// Show a progress bar.
+    pub progress: bool,
+    /// Set asynchronously (Ctrl-C) to stop the run early, cleanly.
+    pub interrupt: Option<Arc<AtomicBool>>,
+}
+
+/// Series of one robot in the recording.
+struct RobotSeries {
+    q: Vec<SeriesId>,
+    tau: Vec<SeriesId>,
+    ee: [SeriesId; 3],
+    grasp: Option<SeriesId>,
+}
+
+/// Every scalar series of a run, registered once.
+struct Series {
+    robots: Vec<RobotSeries>,
+    sponge: Option<[SeriesId; 5]>,
+}
+
+/// A built simulation, ready to run.
+pub struct Simulation {
+    /// The scene.
+    pub loaded: LoadedScene,
+    /// Robots, scene (name) order.
+    pub robots: Vec<SimRobot>,
+    /// The physics world.
+    pub plant: Plant,
+    /// Steps to simulate.
+    pub total_steps: u64,
+    metrics: GraspMetrics,
+    taus: Vec<Vec<f64>>,
+    /// Whether the last run was stopped by the interrupt flag.
+    pub interrupted: bool,
+}
+
+fn iso(xyz: &[f64; 3], rpy: &[f64; 3]) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::new(xyz[0], xyz[1], xyz[2]),
+        UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]),
+    )
+}
+
+fn finite(v: &[f64]) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+/// Task position of the end effector on `axes`: position components for
+/// x, y, z; rotation-vector components for rx, ry, rz.
+pub fn task_position(data: &RobotData, axes: &TaskAxes, out: &mut [f64]) {
+    let p = data.world_from_ee.translation.vector;
+    let r = data.world_from_ee.rotation.scaled_axis();
+    for (o, &row) in out.iter_mut().zip(axes.rows()) {
+        *o = if row < 3 { p[row] } else { r[row - 3] };
+    }
+}
+
+impl Simulation {
+    /// Builds robots, plant, sponge and objects from a scene, validating
+    /// every value.
+    pub fn build(loaded: LoadedScene) -> Result<Self, RunError> {
+        let sc = &loaded.scene;
+        let verr = |field: &str, msg: String| RunError::Scene(loaded.value_error(field, msg));
+        if !(sc.sim.duration_s.is_finite() && sc.sim.duration_s > 0.0) {
+            return Err(verr(
+                "sim.duration_s",
+                format!("must be > 0 s, got {}", sc.sim.duration_s),
+            ));
+        }
+        if !finite(&sc.sim.gravity) {
+            return Err(verr("sim.gravity", "must be three finite numbers".into()));
+        }
+        if sc.robots.is_empty() {
+            return Err(verr(
+                "robots",
+                "the scene has no robot; add a [robots.<name>] table".into(),
+            ));
+        }
+        if !(sc.record.pose_rate_hz.is_finite() && sc.record.pose_rate_hz > 0.0) {
+            return Err(verr(
+                "record.pose_rate_hz",
+                format!("must be > 0, got {}", sc.record.pose_rate_hz),
+            ));
+        }
+        let gravity = Vector3::from(sc.sim.gravity);
+        let mut plant = Plant::new(PlantConfig {
+            dt_s: sc.sim.dt_s,
+            substeps: sc.sim.substeps,
+            gravity,
+            ground: sc.sim.ground,
+        })
+        .map_err(|source| RunError::Plant {
+            file: loaded.path.clone(),
+            source,
+        })?;
+        let mut robots = Vec::new();
+        for (name, spec) in &sc.robots {
+            let field = |f: &str| format!("robots.{name}.{f}");
+            let urdf = loaded.resolve(&field("urdf"), &spec.urdf);
+            let robot_err = |message: String| RunError::Robot {
+                robot: name.clone(),
+                file: urdf.clone(),
+                message,
+            };
+            if !urdf.is_file() {
+                return Err(robot_err(format!(
+                    "URDF file not found (set {} to an existing file)",
+                    field("urdf")
+                )));
+            }
+            let mut model = RobotModel::from_urdf_file(&urdf, spec.ee_link.as_deref())
+                .map_err(|e| robot_err(e.to_string()))?;
+            if !finite(&spec.base_xyz) || !finite(&spec.base_rpy) {
+                return Err(verr(
+                    &field("base_xyz"),
+                    "base_xyz and base_rpy must be finite".into(),
+                ));
+            }
+            model.set_base_pose(iso(&spec.base_xyz, &spec.base_rpy));
+            model.set_gravity(gravity);
+            let n = model.dof();
+            let q0 = spec.q0.clone().unwrap_or_else(|| vec![0.0; n]);
+            if q0.len() != n || !finite(&q0) {
+                return Err(verr(
+                    &field("q0"),
+                    format!(
+                        "has {} values but '{}' has {n} joints ({})",
+                        q0.len(),
+                        urdf.display(),
+                        model.joint_names().join(", ")
+                    ),
+                ));
+            }
+            let axes = TaskAxes::parse(&spec.task_axes)
+                .map_err(|e| verr(&field("task_axes"), e.to_string()))?;
+            let task = TaskSpace::new(&model, axes)
+                .map_err(|e| verr(&field("task_axes"), e.to_string()))?;
+            let extra_pad = match &spec.pad {
+                Some(p) => {
+                    if !p.size.iter().all(|s| s.is_finite() && *s > 0.0) {
+                        return Err(verr(
+                            &field("pad.size"),
+                            "must be three positive lengths".into(),
+                        ));
+                    }
+                    Some((Vector3::from(p.size), iso(&p.xyz, &p.rpy)))
+                }
+                None => None,
+            };
+            if !(spec.friction.is_finite() && spec.friction >= 0.0) {
+                return Err(verr(&field("friction"), "must be >= 0".into()));
+            }
+            plant
+                .add_robot(RobotBuild {
+                    name,
+                    model: &model,
+                    q0: &q0,
+                    touches_world: spec.role == Role::Slave,
+                    extra_pad,
+                    friction: spec.friction,
+                })
+                .map_err(|source| RunError::Plant {
+                    file: loaded.path.clone(),
+                    source,
+                })?;
+            for w in model.warnings.iter() {
+                plant
+                    .warnings
+                    .push(format!("robot '{name}' ({}): {w}", urdf.display()));
+            }
+            let ctrl_model = model.clone();
+            let mut data = ctrl_model.make_data();
+            dynamics::compute_all(&ctrl_model, &mut data, &q0, &vec![0.0; n])
+                .map_err(|e| robot_err(e.to_string()))?;
+            let k = task.axes.len();
+            let mut x0 = vec![0.0; k];
+            task_position(&data, &task.axes, &mut x0);
+            let (target, dim) = match sc.control.kind {
+                ControlKind::JointPd => (Waypoints::hold(&q0), n),
+                _ => (Waypoints::hold(&x0), k),
+            };
+            let target = match sc.control.targets.get(name) {
+                Some(t) => Waypoints::new(&t.waypoints, dim)
+                    .map_err(|m| verr(&format!("control.targets.{name}.waypoints"), m))?,
+                None => target,
+            };
+            robots.push(SimRobot {
+                name: name.clone(),
+                role: spec.role,
+                model,
+                ctrl_model,
+                data,
+                task,
+                target,
+                extra_pad,
+                q: q0,
+                qd: vec![0.0; n],
+                tau: vec![0.0; n],
+                x: x0,
+                xd: vec![0.0; k],
+                scratch: [vec![0.0; dim], vec![0.0; dim]],
+            });
+        }
+        for name in sc.control.targets.keys() {
+            if !sc.robots.contains_key(name) {
+                return Err(verr(
+                    &format!("control.targets.{name}"),
+                    format!("no robot named '{name}'"),
+                ));
+            }
+        }
+        let mut weight = 0.0;
+        if let Some(sp) = &sc.sponge {
+            let axis = match sp.grasp_axis.as_str() {
+                "x" => 0,
+                "y" => 1,
+                "z" => 2,
+                other => {
+                    return Err(verr(
+                        "sponge.grasp_axis",
+                        format!("'{other}' is not x, y or z"),
+                    ));
+                }
+            };
+            if !finite(&sp.xyz) || !finite(&sp.rpy) {
+                return Err(verr("sponge.xyz", "xyz and rpy must be finite".into()));
+            }
+            let model = SpongeModel::new(SpongeParams {
+                size_m: Vector3::from(sp.size),
+                resolution: sp.resolution,
+                mass_kg: sp.mass,
+                stiffness_n_per_m: sp.stiffness,
+                damping_n_s_per_m: sp.damping,
+                friction: sp.friction,
+                grasp_axis: axis,
+                node_radius_m: sp.node_radius,
+                contact_stiffness_n_per_m: sp.contact_stiffness,
+                world_from_sponge: iso(&sp.xyz, &sp.rpy),
+            })
+            .map_err(|e| match e {
+                crate::plant::sponge::SpongeError::BadParameter { field, message } => {
+                    verr(&format!("sponge.{field}"), message)
+                }
+            })?;
+            weight = model.mass_kg() * gravity.norm();
+            plant.set_sponge(model);
+        }
+        for (name, o) in &sc.objects {
+            if !finite(&o.xyz) || !finite(&o.rpy) {
+                return Err(verr(
+                    &format!("objects.{name}.xyz"),
+                    "xyz and rpy must be finite".into(),
+                ));
+            }
+            plant
+                .add_box(
+                    name,
+                    Vector3::from(o.size),
+                    o.mass,
+                    iso(&o.xyz, &o.rpy),
+                    o.friction,
+                )
+                .map_err(|source| RunError::Plant {
+                    file: loaded.path.clone(),
+                    source,
+                })?;
+        }
+        let total_steps = (sc.sim.duration_s / sc.sim.dt_s).round() as u64;
+        let metrics = GraspMetrics::new(sc.metrics.grasp_settle_s, weight);
+        let taus = robots.iter().map(|r| r.tau.clone()).collect();
+        Ok(Self {
+            loaded,
+            robots,
+            plant,
+            total_steps,
+            metrics,
+            taus,
+            interrupted: false,
+        })
+    }
+
+    /// Runs every step; writes the recording if asked.
+    pub fn run(&mut self, opts: &RunOptions) -> Result<Summary, RunError> {
+        let mut recorder = match &opts.rrd {
+            Some(p) => Some(self.start_recording(p)?),
+            None => None,
+        };
+        let series = recorder.as_mut().map(|rec| self.register_series(rec));
+        let dt = self.plant.config.dt_s;
+        let pose_every =
+            ((1.0 / (self.loaded.scene.record.pose_rate_hz * dt)).round() as u64).max(1);
+        let bar = opts.progress.then(|| {
+            let b = indicatif::ProgressBar::new(self.total_steps);
+            b.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{bar:40} {percent:>3}% sim {msg} eta {eta}",
+                )
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            );
+            b
+        });
+        let wall = std::time::Instant::now();
+        let mut failure = None;
+        let mut step = 0;
+        while step < self.total_steps {
+            if opts
+                .interrupt
+                .as_ref()
+                .is_some_and(|f| f.load(Ordering::Relaxed))
+            {
+                self.interrupted = true;
+                break;
+            }
+            let t = step as f64 * dt;
+            if let Err(e) = self.advance(step) {
+                failure = Some(e);
+                break;
+            }
+            if let (Some(rec), Some(ids)) = (recorder.as_mut(), series.as_ref()) {
+                self.record_step(rec, ids, step, t, step % pose_every == 0)?;
+            }
+            step += 1;
+            if let Some(b) = &bar {
+                if step % 100 == 0 {
+                    b.set_position(step);
+                    b.set_message(format!("{:.1}/{:.1} s", t, self.total_steps as f64 * dt));
+                }
+            }
+        }
+        if let Some(b) = bar {
+            b.finish_and_clear();
+        }
+        let wall_s = wall.elapsed().as_secs_f64();
+        let rrd = match recorder {
+            Some(r) => Some(r.finish()?),
+            None => None,
+        };
+        let summary = self.summary(step, wall_s, rrd.as_ref());
+        match failure {
+            Some(source) => Err(RunError::Diverged {
+                source,
+                summary: Box::new(summary),
+                rrd,
+            }),
+            None => Ok(summary),
+        }
+    }
+
+    /// Simulates step `step` (time step * dt -> (step + 1) * dt): observe,
+    /// control, actuate, step the plant, update the metrics. After it, each
+    /// robot's `q`, `qd`, `x`, `xd` are the state the torques `tau` (as
+    /// clamped by the plant) were computed from.
+    pub fn advance(&mut self, step: u64) -> Result<(), PlantError> {
+        let dt = self.plant.config.dt_s;
+        let t = step as f64 * dt;
+        self.observe_and_control(t);
+        for (tau, r) in self.taus.iter_mut().zip(&self.robots) {
+            tau.copy_from_slice(&r.tau);
+        }
+        self.plant.step(&mut self.taus)?;
+        for (tau, r) in self.taus.iter().zip(self.robots.iter_mut()) {
+            r.tau.copy_from_slice(tau);
+        }
+        self.update_metrics(t + dt);
+        Ok(())
+    }
+
+    /// End-effector positions of the slaves now, and the sponge's shape.
+    pub fn grasp_geometry(&self) -> (Vec<Vector3<f64>>, Option<crate::plant::sponge::SpongeShape>) {
+        let ee = self
+            .slave_indices()
+            .iter()
+            .map(|&i| self.ee_position(i))
+            .collect();
+        (
+            ee,
+            self.plant
+                .sponge
+                .as_ref()
+                .map(|s| s.state.observe_shape(&s.model)),
+        )
+    }
+
+    /// Reads the plant, updates every controller model and computes torques.
+    fn observe_and_control(&mut self, t: f64) {
+        let control = &self.loaded.scene.control;
+        for (i, r) in self.robots.iter_mut().enumerate() {
+            self.plant.read_state(i, &mut r.q, &mut r.qd);
+            // A failure here means a singular state; fall back to zero torque
+            // for this step rather than garbage (the plant checks divergence).
+            if dynamics::compute_all(&r.ctrl_model, &mut r.data, &r.q, &r.qd).is_err() {
+                r.tau.iter_mut().for_each(|x| *x = 0.0);
+                continue;
+            }
+            task_position(&r.data, &r.task.axes, &mut r.x);
+            for (o, &row) in r.xd.iter_mut().zip(r.task.axes.rows()) {
+                *o = (0..r.qd.len())
+                    .map(|k| r.data.jacobian[(row, k)] * r.qd[k])
+                    .sum();
+            }
+            match control.kind {
+                ControlKind::None => r.tau.iter_mut().for_each(|x| *x = 0.0),
+                ControlKind::JointPd => pd::joint_pd(
+                    &r.data,
+                    &r.target,
+                    control.joint_pd.kp,
+                    control.joint_pd.kd,
+                    t,
+                    &r.q,
+                    &r.qd,
+                    &mut r.scratch,
+                    &mut r.tau,
+                ),
+                ControlKind::TaskPd => pd::task_pd(
+                    &r.data,
+                    &r.task,
+                    &r.target,
+                    control.task_pd.kp,
+                    control.task_pd.kd,
+                    t,
+                    &r.x,
+                    &r.xd,
+                    &mut r.scratch,
+                    &mut r.tau,
+                ),
+            }
+        }
+    }
+
+    fn slave_indices(&self) -> Vec<usize> {
+        (0..self.robots.len())
+            .filter(|&i| self.robots[i].role == Role::Slave)
+            .collect()
+    }
+
+    /// End-effector position of robot `i` in the plant now (from its body pose).
+    fn ee_position(&self, i: usize) -> Vector3<f64> {
+        let r = &self.robots[i];
+        let link = &r.model.links[r.model.ee_link];
+        let pr = &self.plant.robots[i];
+        let body = link.body.map(|k| pr.bodies[k]).unwrap_or(pr.base);
+        (self.plant.body_pose(body) * link.body_from_link)
+            .translation
+            .vector
+    }
+
+    fn update_metrics(&mut self, t: f64) {
+        let Some(obs) = self
+            .plant
+            .sponge
+            .as_ref()
+            .map(|s| s.state.observe_shape(&s.model))
+        else {
+            return;
+        };
+        let slaves = self.slave_indices();
+        let pads: Vec<_> = slaves.iter().map(|&i| self.plant.pad_contact(i)).collect();
+        let ee: Vec<_> = slaves.iter().map(|&i| self.ee_position(i)).collect();
+        let ground = self
+            .plant
+            .sponge
+            .as_ref()
+            .map(|s| s.state.ground_force_n)
+            .unwrap_or_default();
+        self.metrics.update(t, &pads, &ee, &obs, &ground);
+    }
+
+    /// The summary after `steps` steps and `wall_s` seconds.
+    pub fn summary(&self, steps: u64, wall_s: f64, rrd: Option<&PathBuf>) -> Summary {
+        let sim_time_s = steps as f64 * self.plant.config.dt_s;
+        let mut s = Summary {
+            scene: self.loaded.path.display().to_string(),
+            sim_time_s,
+            wall_time_s: wall_s,
+            real_time_factor: if wall_s > 0.0 {
+                sim_time_s / wall_s
+            } else {
+                0.0
+            },
+            steps,
+            rrd: rrd.map(|p| p.display().to_string()),
+            warnings: self.plant.warnings.clone(),
+            ..Default::default()
+        };
+        self.metrics.write(&mut s);
+        if let Some(sim) = &self.plant.sponge {
+            let obs = sim.state.observe(&sim.model);
+            s.sponge_centroid_final_m = [obs.centroid_m.x, obs.centroid_m.y, obs.centroid_m.z];
+            s.sponge_compression_final_m = obs.compression_m;
+            s.sponge_substeps = sim.substeps;
+        }
+        for (r, pr) in self.robots.iter().zip(&self.plant.robots) {
+            s.clamped_steps.insert(
+                r.name.clone(),
+                pr.clamp_counts.iter().copied().max().unwrap_or(0),
+            );
+        }
+        s
+    }
+
+    fn start_recording(&self, path: &std::path::Path) -> Result<Recorder, RunError> {
+        let rec = Recorder::create("coteleop", path)?;
+        for r in &self.robots {
+            world::log_robot_geometry(
+                &rec,
+                &r.name,
+                &r.model,
+                r.role == Role::Master,
+                r.extra_pad,
+            )?;
+        }
+        for o in &self.plant.objects {
+            world::log_object_shape(&rec, &o.name, &o.size_m)?;
+        }
+        if self.plant.config.ground {
+            world::log_ground(&rec)?;
+        }
+        world::send_blueprint(&rec, Vec::new())?;
+        Ok(rec)
+    }
+
+    fn register_series(&self, rec: &mut Recorder) -> Series {
+        let robots = self
+            .robots
+            .iter()
+            .map(|r| RobotSeries {
+                q: r.model
+                    .joints
+                    .iter()
+                    .map(|j| rec.series(layout::joint_q(&r.name, &j.name)))
+                    .collect(),
+                tau: r
+                    .model
+                    .joints
+                    .iter()
+                    .map(|j| rec.series(layout::joint_tau(&r.name, &j.name)))
+                    .collect(),
+                ee: ["x", "y", "z"].map(|a| rec.series(layout::ee_position(&r.name, a))),
+                grasp: (r.role == Role::Slave && self.plant.sponge.is_some())
+                    .then(|| rec.series(layout::grasp_force(&r.name))),
+            })
+            .collect();
+        let sponge = self.plant.sponge.is_some().then(|| {
+            [
+                rec.series(layout::SPONGE_COMPRESSION),
+                rec.series(layout::SPONGE_ELASTIC_ENERGY),
+                rec.series(layout::sponge_centroid("x")),
+                rec.series(layout::sponge_centroid("y")),
+                rec.series(layout::sponge_centroid("z")),
+            ]
+        });
+        Series { robots, sponge }
+    }
+
+    fn record_step(
+        &self,
+        rec: &mut Recorder,
+        ids: &Series,
+        step: u64,
+        t: f64,
+        poses: bool,
+    ) -> Result<(), RunError> {
+        rec.begin_scalars(step, t)?;
+        for (i, (r, s)) in self.robots.iter().zip(&ids.robots).enumerate() {
+            for k in 0..r.q.len() {
+                rec.scalar(s.q[k], r.q[k]);
+                rec.scalar(s.tau[k], r.tau[k]);
+            }
+            let p = r.data.world_from_ee.translation.vector;
+            for a in 0..3 {
+                rec.scalar(s.ee[a], p[a]);
+            }
+            if let Some(g) = s.grasp {
+                rec.scalar(g, self.plant.pad_contact(i).sponge_force_n.norm());
+            }
+        }
+        if let (Some(sim), Some(sp)) = (&self.plant.sponge, &ids.sponge) {
+            let o = sim.state.observe_shape(&sim.model);
+            rec.scalar(sp[0], o.compression_m);
+            rec.scalar(sp[1], o.elastic_energy_j);
+            for a in 0..3 {
+                rec.scalar(sp[2 + a], o.centroid_m[a]);
+            }
+        }
+        if !poses {
+            return Ok(());
+        }
+        rec.set_time(step, t);
+        for (i, r) in self.robots.iter().enumerate() {
+            let pr = &self.plant.robots[i];
+            for link in &r.model.links {
+                let body = link.body.map(|k| pr.bodies[k]).unwrap_or(pr.base);
+                let pose = self.plant.body_pose(body) * link.body_from_link;
+                world::log_link_pose(rec, &r.name, &link.name, &pose)?;
+            }
+            if r.role == Role::Slave {
+                let pad = self.plant.pad_contact(i);
+                world::log_contact_arrows(rec, &r.name, &pad.points, &pad.force_n)?;
+            }
+        }
+        for o in &self.plant.objects {
+            world::log_object_pose(rec, &o.name, &self.plant.body_pose(o.body))?;
+        }
+        if let Some(sim) = &self.plant.sponge {
+            let springs: Vec<(usize, usize)> =
+                sim.model.springs.iter().map(|s| (s.a, s.b)).collect();
+            world::log_sponge(rec, &sim.state.pos, &springs, sim.model.node_radius_m)?;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,303 @@
+//! The sponge lattice: its static stiffness against a closed form, a
+//! quasi-static squeeze between plates matching the stiffness the
+//! parameters set (10 %), return to the rest shape, settling on the ground,
+//! and no energy growth over 60 s at dt = 1 ms.
+
+use coteleop::plant::contact::{Obstacle, ObstacleWrench};
+use coteleop::plant::sponge::{SpongeModel, SpongeParams, Spring, static_stiffness};
+use nalgebra::{Isometry3, Vector3};
+use parry3d_f64::shape::{Cuboid, Shape};
+
+fn params(stiffness: f64, damping: f64, friction: f64) -> SpongeParams {
+    SpongeParams {
+        size_m: Vector3::new(0.1, 0.1, 0.1),
+        resolution: [4, 4, 4],
+        mass_kg: 0.05,
+        stiffness_n_per_m: stiffness,
+        damping_n_s_per_m: damping,
+        friction,
+        grasp_axis: 0,
+        node_radius_m: None,
+        contact_stiffness_n_per_m: None,
+        world_from_sponge: Isometry3::translation(0.0, 0.0, 0.5),
+    }
+}
+
+#[test]
+fn static_stiffness_of_an_edge_lattice_is_the_closed_form() {
+    // Axis-aligned edges only: nx * ny springs in each of (nz - 1) layers in series.
+    let (nx, ny, nz) = (3usize, 4usize, 5usize);
+    let idx = |i: usize, j: usize, k: usize| i + nx * (j + ny * k);
+    let mut rest = Vec::new();
+    for k in 0..nz {
+        for j in 0..ny {
+            for i in 0..nx {
+                rest.push(Vector3::new(
+                    i as f64 * 0.02,
+                    j as f64 * 0.03,
+                    k as f64 * 0.025,
+                ));
+            }
+        }
+    }
+    let mut springs = Vec::new();
+    for k in 0..nz {
+        for j in 0..ny {
+            for i in 0..nx {
+                let mut add = |b: usize| {
+                    springs.push(Spring {
+                        a: idx(i, j, k),
+                        b,
+                        rest_m: (rest[idx(i, j, k)] - rest[b]).norm(),
+                    })
+                };
+                if i + 1 < nx {
+                    add(idx(i + 1, j, k));
+                }
+                if j + 1 < ny {
+                    add(idx(i, j + 1, k));
+                }
+                if k + 1 < nz {
+                    add(idx(i, j, k + 1));
+                }
+            }
+        }
+    }
+    let minus: Vec<usize> = (0..nx * ny).collect();
+    let plus: Vec<usize> = (0..nx * ny).map(|v| v + nx * ny * (nz - 1)).collect();
+    let k = 37.0;
+    let got = static_stiffness(&rest, &springs, k, 2, &minus, &plus);
+    let want = k * (nx * ny) as f64 / (nz - 1) as f64;
+    assert!((got - want).abs() < 1e-6 * want, "{got} vs {want}");
+}
+
+/// A plate normal to x, 1 cm thick, 30 cm square.
+fn plate() -> Cuboid {
+    Cuboid::new(parry3d_f64::math::Vector::new(0.005, 0.15, 0.15))
+}
+
+#[test]
+fn quasi_static_squeeze_matches_the_stiffness() {
+    let model = SpongeModel::new(params(200.0, 1.0, 0.0)).unwrap();
+    let mut state = model.rest_state();
+    let dt = 1e-3;
+    let sub = model.substeps_for(dt, 1);
+    let shape = plate();
+    let half = 0.05 + 0.005; // sponge half size + plate half thickness
+    let speed = 0.005; // m/s per plate: quasi-static
+    let mut samples = Vec::new();
+    let mut wrenches = vec![ObstacleWrench::default(); 2];
+    // 3 mm per plate: 6 % strain, the small-strain range the stiffness is
+    // defined in (at 20 % the lattice's geometric softening reaches ~15 %).
+    let steps = 600;
+    for s in 0..steps {
+        let d = speed * s as f64 * dt;
+        let obstacles = [-1.0f64, 1.0].map(|side| Obstacle {
+            shape: &shape as &dyn Shape,
+            world_from_shape: Isometry3::translation(side * (half - d), 0.0, 0.5),
+            center_m: Vector3::new(side * (half - d), 0.0, 0.5),
+            linear_velocity: Vector3::new(-side * speed, 0.0, 0.0),
+            angular_velocity: Vector3::zeros(),
+            bounding_radius_m: 0.25,
+        });
+        wrenches.iter_mut().for_each(ObstacleWrench::clear);
+        state.step(
+            &model,
+            dt,
+            sub,
+            &Vector3::zeros(),
+            &obstacles,
+            None,
+            &mut wrenches,
+        );
+        if s % 25 == 0 {
+            let obs = state.observe(&model);
+            samples.push((
+                obs.compression_m,
+                wrenches[1].force_n.x,
+                -wrenches[0].force_n.x,
+            ));
+        }
+    }
+    // Slope of force against compression where both plates push (least squares).
+    let pts: Vec<(f64, f64)> = samples
+        .iter()
+        .filter(|s| s.0 > 0.0005)
+        .map(|s| (s.0, 0.5 * (s.1 + s.2)))
+        .collect();
+    assert!(pts.len() > 5, "too few squeezed samples: {samples:?}");
+    let n = pts.len() as f64;
+    let (mx, my) = (
+        pts.iter().map(|p| p.0).sum::<f64>() / n,
+        pts.iter().map(|p| p.1).sum::<f64>() / n,
+    );
+    let slope = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum::<f64>()
+        / pts.iter().map(|p| (p.0 - mx).powi(2)).sum::<f64>();
+    let rel = (slope - 200.0).abs() / 200.0;
+    eprintln!(
+        "squeeze: measured stiffness {slope:.1} N/m for 200 N/m set ({:+.1} %)",
+        (slope - 200.0) / 2.0
+    );
+    assert!(
+        rel < 0.10,
+        "measured stiffness {slope:.1} N/m vs 200 N/m ({:.1} %)\n{samples:?}",
+        rel * 100.0
+    );
+    // The two plates feel equal and opposite pushes.
+    let last = samples.last().unwrap();
+    assert!((last.1 - last.2).abs() < 0.05 * last.1.abs(), "{last:?}");
+}
+
+#[test]
+fn released_sponge_returns_to_rest_shape() {
+    let model = SpongeModel::new(params(200.0, 2.0, 0.0)).unwrap();
+    let mut state = model.rest_state();
+    // Deform: stretch the x coordinate by 10 % and shear.
+    let c = model.params.world_from_sponge.translation.vector;
+    for p in state.pos.iter_mut() {
+        let r = *p - c;
+        *p = c + Vector3::new(r.x * 1.1 + 0.2 * r.z, r.y * 0.95, r.z);
+    }
+    let dt = 1e-3;
+    let sub = model.substeps_for(dt, 1);
+    for _ in 0..3000 {
+        state.step(&model, dt, sub, &Vector3::zeros(), &[], None, &mut []);
+    }
+    let obs = state.observe(&model);
+    // Compare with the rest shape moved by the best-fit rigid motion.
+    let worst = state
+        .pos
+        .iter()
+        .zip(&model.rest_local)
+        .map(|(p, r)| (p - (obs.centroid_m + obs.orientation * r)).norm())
+        .fold(0.0, f64::max);
+    assert!(
+        worst < 1e-4,
+        "max node offset from the rest shape {worst:e} m"
+    );
+    assert!(obs.elastic_energy_j < 1e-8, "{}", obs.elastic_energy_j);
+}
+
+#[test]
+fn resting_on_the_ground_it_settles() {
+    let mut p = params(200.0, 2.0, 0.8);
+    p.world_from_sponge = Isometry3::translation(0.0, 0.0, 0.06); // 1 cm drop
+    let model = SpongeModel::new(p).unwrap();
+    let mut state = model.rest_state();
+    let dt = 1e-3;
+    let sub = model.substeps_for(dt, 1);
+    let g = Vector3::new(0.0, 0.0, -9.81);
+    for _ in 0..3000 {
+        state.step(&model, dt, sub, &g, &[], Some(0.0), &mut []);
+    }
+    let obs = state.observe(&model);
+    assert!(
+        obs.kinetic_energy_j < 1e-9,
+        "still moving: {} J",
+        obs.kinetic_energy_j
+    );
+    // Supported by the ground: its reaction carries the weight.
+    let weight = 0.05 * 9.81;
+    assert!(
+        (state.ground_force_n.z - weight).abs() < 0.01 * weight,
+        "{} vs {weight}",
+        state.ground_force_n.z
+    );
+    // Centroid a little below the rest centre height (own weight + contact).
+    assert!(
+        obs.centroid_m.z < 0.05 && obs.centroid_m.z > 0.045,
+        "{}",
+        obs.centroid_m.z
+    );
+    assert!(
+        obs.centroid_m.xy().norm() < 1e-6,
+        "drifted sideways: {}",
+        obs.centroid_m
+    );
+}
+
+#[test]
+fn no_energy_growth_over_60_s() {
+    // Undamped free vibration: symplectic Euler keeps the energy bounded.
+    let model = SpongeModel::new(params(200.0, 0.0, 0.0)).unwrap();
+    let mut state = model.rest_state();
+    let c = model.params.world_from_sponge.translation.vector;
+    for p in state.pos.iter_mut() {
+        let r = *p - c;
+        *p = c + r * 1.05 + Vector3::new(0.0, 0.1 * r.x, 0.0);
+    }
+    let dt = 1e-3;
+    let sub = model.substeps_for(dt, 1);
+    let energy = |s: &coteleop::plant::sponge::SpongeState| {
+        let o = s.observe(&model);
+        o.elastic_energy_j + o.kinetic_energy_j
+    };
+    let e0 = energy(&state);
+    let mut e_max: f64 = 0.0;
+    let mut e_late: f64 = 0.0;
+    for step in 0..60_000 {
+        state.step(&model, dt, sub, &Vector3::zeros(), &[], None, &mut []);
+        if step % 100 == 0 {
+            let e = energy(&state);
+            e_max = e_max.max(e);
+            if step > 50_000 {
+                e_late = e_late.max(e);
+            }
+        }
+    }
+    assert!(e0 > 1e-4, "the test must store energy: {e0}");
+    assert!(e_max < 1.05 * e0, "energy grew: {e_max} vs {e0}");
+    assert!(
+        e_late < 1.05 * e0,
+        "energy grew late in the run: {e_late} vs {e0}"
+    );
+
+    // Damped, on the ground, with friction: the total energy only decreases.
+    let mut p = params(200.0, 2.0, 0.8);
+    p.world_from_sponge = Isometry3::translation(0.0, 0.0, 0.1);
+    let model = SpongeModel::new(p).unwrap();
+    let mut state = model.rest_state();
+    let g = Vector3::new(0.0, 0.0, -9.81);
+    let total = |s: &coteleop::plant::sponge::SpongeState| {
+        let o = s.observe(&model);
+        o.elastic_energy_j + o.kinetic_energy_j + 0.05 * 9.81 * o.centroid_m.z
+    };
+    let e0 = total(&state);
+    let mut e_prev = e0;
+    for step in 0..60_000 {
+        state.step(&model, dt, sub, &g, &[], Some(0.0), &mut []);
+        if step % 1000 == 999 {
+            let e = total(&state);
+            assert!(
+                e <= e_prev + 1e-6,
+                "energy rose from {e_prev} to {e} at step {step}"
+            );
+            e_prev = e;
+        }
+    }
+    assert!(e_prev < e0);
+}
+
+#[test]
+fn bad_parameters_name_the_field() {
+    let mut p = params(200.0, 1.0, 0.5);
+    p.resolution = [1, 4, 4];
+    let e = SpongeModel::new(p).unwrap_err().to_string();
+    assert!(e.contains("sponge.resolution"), "{e}");
+    let mut p = params(-1.0, 1.0, 0.5);
+    p.stiffness_n_per_m = -1.0;
+    assert!(
+        SpongeModel::new(p)
+            .unwrap_err()
+            .to_string()
+            .contains("sponge.stiffness")
+    );
+    let mut p = params(200.0, 1.0, 0.5);
+    p.mass_kg = 0.0;
+    assert!(
+        SpongeModel::new(p)
+            .unwrap_err()
+            .to_string()
+            .contains("sponge.mass")
+    );
+}
