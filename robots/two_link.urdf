@@ -75,13 +75,14 @@
     <origin xyz="0.75 0 0" rpy="0 0 0"/>
   </joint>
 
-  <!-- End effector with the grasp pad: a 4 x 4 x 8 cm box, massless. -->
+  <!-- End effector with the grasp pad: a 4 x 5 x 8 cm box, massless (taller
+       than the 4 cm link so objects rest on the pad, not on the link). -->
   <link name="tip">
     <visual>
-      <geometry><box size="0.04 0.04 0.08"/></geometry>
+      <geometry><box size="0.04 0.05 0.08"/></geometry>
     </visual>
     <collision>
-      <geometry><box size="0.04 0.04 0.08"/></geometry>
+      <geometry><box size="0.04 0.05 0.08"/></geometry>
     </collision>
   </link>
 </robot>

@@ -338,7 +338,10 @@ impl Simulation {
                 }
             })?;
             weight = model.mass_kg() * gravity.norm();
-            plant.set_sponge(model);
+            plant.set_sponge(model).map_err(|source| RunError::Plant {
+                file: loaded.path.clone(),
+                source,
+            })?;
         }
         for (name, o) in &sc.objects {
             if !finite(&o.xyz) || !finite(&o.rpy) {

@@ -197,15 +197,29 @@ impl Plant {
         Ok(index)
     }
 
-    /// Adds the sponge.
-    pub fn set_sponge(&mut self, model: SpongeModel) {
+    /// Most lattice substeps per step before a sponge counts as too stiff.
+    pub const MAX_SPONGE_SUBSTEPS: usize = 1000;
+
+    /// Adds the sponge; refuses one too stiff (or too light) to integrate
+    /// stably at this step in at most [`Self::MAX_SPONGE_SUBSTEPS`] substeps.
+    pub fn set_sponge(&mut self, model: SpongeModel) -> Result<(), PlantError> {
         let substeps = model.substeps_for(self.config.dt_s, 1);
+        if substeps > Self::MAX_SPONGE_SUBSTEPS {
+            return Err(PlantError::Config {
+                field: "sponge".into(),
+                message: format!(
+                    "needs {substeps} substeps per {} s step to stay stable (stable substep {:.2e} s); lower stiffness or contact_stiffness, raise mass, or lower sim.dt_s",
+                    self.config.dt_s, model.max_stable_dt_s
+                ),
+            });
+        }
         let state = model.rest_state();
         self.sponge = Some(SpongeSim {
             model,
             state,
             substeps,
         });
+        Ok(())
     }
 
     /// Adds a free rigid box of full size `size_m` and mass `mass_kg`.

@@ -189,3 +189,31 @@ pub fn rel_err(a: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
     let scale = 1.0 + b.amax();
     (a - b).amax() / scale
 }
+
+/// Every chunk of a recording: (entity path, rows, is blueprint store).
+pub fn read_rrd(path: &std::path::Path) -> Result<Vec<(String, usize, bool)>, String> {
+    use re_log_encoding::DecoderApp;
+    use re_log_types::{LogMsg, StoreKind};
+    let file = std::fs::File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut out = Vec::new();
+    for msg in DecoderApp::decode_lazy(std::io::BufReader::new(file)) {
+        let msg = msg.map_err(|e| format!("{}: decode: {e}", path.display()))?;
+        if let LogMsg::ArrowMsg(store, arrow) = &msg {
+            let chunk = re_chunk::Chunk::from_arrow_msg(arrow).map_err(|e| e.to_string())?;
+            out.push((
+                chunk.entity_path().to_string(),
+                chunk.num_rows(),
+                store.kind() == StoreKind::Blueprint,
+            ));
+        }
+    }
+    Ok(out)
+}
+
+/// A fresh temporary folder for one test.
+pub fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("coteleop-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}

@@ -1,0 +1,141 @@
+//! A run's .rrd decodes with Rerun's own decoder and holds the documented
+//! entities with the expected row counts; the file is complete after a
+//! normal run, a diverged run, Ctrl-C and a panic; bad input leaves no file.
+
+mod common;
+
+use common::{crate_path, read_rrd, temp_dir};
+use std::process::Command;
+
+fn coteleop() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_coteleop"))
+}
+
+fn rows(chunks: &[(String, usize, bool)], entity: &str) -> usize {
+    chunks
+        .iter()
+        .filter(|c| c.0 == entity && !c.2)
+        .map(|c| c.1)
+        .sum()
+}
+
+#[test]
+fn normal_run_records_the_documented_entities() {
+    let dir = temp_dir("rec-normal");
+    let rrd = dir.join("run.rrd");
+    let out = coteleop()
+        .arg("run")
+        .arg(crate_path("scenes/grasp_lift.toml"))
+        .args(["--duration", "1.5", "--rrd"])
+        .arg(&rrd)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(!dir.join("run.rrd.partial").exists());
+    let chunks = read_rrd(&rrd).unwrap();
+    // Scalars at every step (1500), poses at 100 Hz (150 rows).
+    assert_eq!(rows(&chunks, "/signals/robots/slave1/tau/joint1"), 1500);
+    assert_eq!(rows(&chunks, "/signals/robots/master/q/joint2"), 1500);
+    assert_eq!(rows(&chunks, "/signals/grasp/slave2/force_n"), 1500);
+    assert_eq!(rows(&chunks, "/signals/robots/slave1/ee/z"), 1500);
+    assert_eq!(rows(&chunks, "/world/robots/slave1/link2"), 150);
+    assert_eq!(rows(&chunks, "/world/sponge/nodes"), 150);
+    assert_eq!(rows(&chunks, "/world/sponge/springs"), 150);
+    assert_eq!(rows(&chunks, "/world/contacts/slave1"), 150);
+    assert!(
+        rows(&chunks, "/world/robots/slave1/tip/shape_0") >= 1,
+        "static pad geometry"
+    );
+    assert!(chunks.iter().any(|c| c.2), "no blueprint in the file");
+}
+
+#[test]
+fn diverged_run_leaves_a_valid_recording_and_says_when() {
+    let dir = temp_dir("rec-diverged");
+    let rrd = dir.join("boom.rrd");
+    // An absurd gravity makes everything fly apart within a few steps.
+    let out = coteleop()
+        .arg("run")
+        .arg(crate_path("scenes/grasp_lift.toml"))
+        .args(["--set", "sim.gravity=[0.0, 0.0, -1e6]", "--rrd"])
+        .arg(&rrd)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("diverged at t ="), "{stderr}");
+    assert!(stderr.contains("boom.rrd"), "names the recording: {stderr}");
+    let chunks = read_rrd(&rrd).expect("the diverged run's recording decodes");
+    assert!(rows(&chunks, "/signals/robots/slave1/tau/joint1") > 0);
+}
+
+#[test]
+fn ctrl_c_leaves_a_valid_recording() {
+    let dir = temp_dir("rec-sigint");
+    let rrd = dir.join("interrupted.rrd");
+    let child = coteleop()
+        .arg("run")
+        .arg(crate_path("scenes/grasp_lift.toml"))
+        .args(["--duration", "600", "--rrd"])
+        .arg(&rrd)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    // SIGINT, as a terminal's Ctrl-C sends.
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let chunks = read_rrd(&rrd).expect("the interrupted run's recording decodes");
+    let n = rows(&chunks, "/signals/robots/slave1/tau/joint1");
+    assert!(n > 100, "only {n} rows recorded");
+}
+
+#[test]
+fn a_panic_while_recording_still_finalizes_the_file() {
+    let dir = temp_dir("rec-panic");
+    let rrd = dir.join("panic.rrd");
+    let path = rrd.clone();
+    let result = std::panic::catch_unwind(move || {
+        let mut rec = coteleop::record::Recorder::create("coteleop-test", &path).unwrap();
+        let id = rec.series("signals/test/value");
+        for step in 0..50u64 {
+            rec.begin_scalars(step, step as f64 * 0.001).unwrap();
+            rec.scalar(id, step as f64);
+        }
+        panic!("boom while the recorder is open");
+    });
+    assert!(result.is_err());
+    let chunks = read_rrd(&rrd).expect("the file is complete after the panic");
+    assert_eq!(rows(&chunks, "/signals/test/value"), 50);
+}
+
+#[test]
+fn bad_scene_input_leaves_no_file() {
+    let dir = temp_dir("rec-bad");
+    let rrd = dir.join("never.rrd");
+    let out = coteleop()
+        .arg("run")
+        .arg(crate_path("scenes/grasp_lift.toml"))
+        .args(["--set", "sponge.stiffness=-5", "--rrd"])
+        .arg(&rrd)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("sponge.stiffness"));
+    assert!(!rrd.exists() && !dir.join("never.rrd.partial").exists());
+}
