@@ -8,7 +8,7 @@ use crate::model::{RobotData, RobotModel, TaskAxes, TaskSpace, dynamics};
 use crate::plant::robot::RobotBuild;
 use crate::plant::sponge::{SpongeModel, SpongeParams};
 use crate::plant::{Plant, PlantConfig, PlantError};
-use crate::record::{RecordError, Recorder, SeriesId, layout, world};
+use crate::record::{BatchId, BatchKind, PoseId, RecordError, Recorder, SeriesId, layout, world};
 use crate::scene::{ControlKind, LoadedScene, Role, SceneError};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use std::path::PathBuf;
@@ -101,16 +101,20 @@ pub struct RunOptions {
 
 /// Series of one robot in the recording.
 struct RobotSeries {
+    links: Vec<PoseId>,
     q: Vec<SeriesId>,
     tau: Vec<SeriesId>,
     ee: [SeriesId; 3],
     grasp: Option<SeriesId>,
+    arrows: Option<BatchId>,
 }
 
 /// Every scalar series of a run, registered once.
 struct Series {
     robots: Vec<RobotSeries>,
+    objects: Vec<PoseId>,
     sponge: Option<[SeriesId; 5]>,
+    sponge_nodes: Option<(BatchId, BatchId)>,
 }
 
 /// A built simulation, ready to run.
@@ -613,6 +617,12 @@ impl Simulation {
         if self.plant.config.ground {
             world::log_ground(&rec)?;
         }
+        if let Some(sim) = &self.plant.sponge {
+            world::log_sponge_style(&rec, sim.model.node_radius_m)?;
+        }
+        for r in self.robots.iter().filter(|r| r.role == Role::Slave) {
+            world::log_arrow_style(&rec, &r.name)?;
+        }
         world::send_blueprint(&rec, Vec::new())?;
         Ok(rec)
     }
@@ -622,6 +632,12 @@ impl Simulation {
             .robots
             .iter()
             .map(|r| RobotSeries {
+                links: r
+                    .model
+                    .links
+                    .iter()
+                    .map(|l| rec.pose_series(layout::link(&r.name, &l.name)))
+                    .collect(),
                 q: r.model
                     .joints
                     .iter()
@@ -636,6 +652,8 @@ impl Simulation {
                 ee: ["x", "y", "z"].map(|a| rec.series(layout::ee_position(&r.name, a))),
                 grasp: (r.role == Role::Slave && self.plant.sponge.is_some())
                     .then(|| rec.series(layout::grasp_force(&r.name))),
+                arrows: (r.role == Role::Slave)
+                    .then(|| rec.batch_series(layout::contact_arrows(&r.name), BatchKind::Arrows)),
             })
             .collect();
         let sponge = self.plant.sponge.is_some().then(|| {
@@ -647,7 +665,24 @@ impl Simulation {
                 rec.series(layout::sponge_centroid("z")),
             ]
         });
-        Series { robots, sponge }
+        let objects = self
+            .plant
+            .objects
+            .iter()
+            .map(|o| rec.pose_series(layout::object(&o.name)))
+            .collect();
+        let sponge_nodes = self.plant.sponge.is_some().then(|| {
+            (
+                rec.batch_series(layout::SPONGE_NODES, BatchKind::Points),
+                rec.batch_series(layout::SPONGE_SPRINGS, BatchKind::Segments),
+            )
+        });
+        Series {
+            robots,
+            objects,
+            sponge,
+            sponge_nodes,
+        }
     }
 
     fn record_step(
@@ -684,25 +719,38 @@ impl Simulation {
             return Ok(());
         }
         rec.set_time(step, t);
-        for (i, r) in self.robots.iter().enumerate() {
+        rec.begin_poses(step, t)?;
+        for (i, (r, s)) in self.robots.iter().zip(&ids.robots).enumerate() {
             let pr = &self.plant.robots[i];
-            for link in &r.model.links {
+            for (link, &id) in r.model.links.iter().zip(&s.links) {
                 let body = link.body.map(|k| pr.bodies[k]).unwrap_or(pr.base);
-                let pose = self.plant.body_pose(body) * link.body_from_link;
-                world::log_link_pose(rec, &r.name, &link.name, &pose)?;
+                rec.pose(id, &(self.plant.body_pose(body) * link.body_from_link));
             }
-            if r.role == Role::Slave {
+            if let Some(id) = s.arrows {
                 let pad = self.plant.pad_contact(i);
-                world::log_contact_arrows(rec, &r.name, &pad.points, &pad.force_n)?;
+                let f = pad.force_n * world::ARROW_M_PER_N;
+                match pad.points.last().filter(|_| f.norm() > 0.0) {
+                    Some(p) => rec.batch(
+                        id,
+                        [[p.x as f32, p.y as f32, p.z as f32]],
+                        [[f.x as f32, f.y as f32, f.z as f32]],
+                    ),
+                    None => rec.batch(id, [], []),
+                }
             }
         }
-        for o in &self.plant.objects {
-            world::log_object_pose(rec, &o.name, &self.plant.body_pose(o.body))?;
+        for (o, &id) in self.plant.objects.iter().zip(&ids.objects) {
+            rec.pose(id, &self.plant.body_pose(o.body));
         }
-        if let Some(sim) = &self.plant.sponge {
-            let springs: Vec<(usize, usize)> =
-                sim.model.springs.iter().map(|s| (s.a, s.b)).collect();
-            world::log_sponge(rec, &sim.state.pos, &springs, sim.model.node_radius_m)?;
+        if let (Some(sim), Some((nodes, springs))) = (&self.plant.sponge, ids.sponge_nodes) {
+            let p = |v: &Vector3<f64>| [v.x as f32, v.y as f32, v.z as f32];
+            rec.batch(nodes, sim.state.pos.iter().map(p), []);
+            let pos = &sim.state.pos;
+            rec.batch(
+                springs,
+                sim.model.springs.iter().map(|s| p(&pos[s.a])),
+                sim.model.springs.iter().map(|s| p(&pos[s.b])),
+            );
         }
         Ok(())
     }

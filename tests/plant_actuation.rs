@@ -163,7 +163,14 @@ fn free_motion_under_gravity_follows_rk4() {
     let q0 = [-1.0, 0.6];
     let mut table = String::new();
     let mut errors = Vec::new();
-    for (dt, sub) in [(1e-3, 1), (1e-3, 4), (1e-3, 8), (5e-4, 4), (2.5e-4, 4)] {
+    for (dt, sub) in [
+        (1e-3, 1),
+        (1e-3, 4),
+        (1e-3, 8),
+        (5e-4, 4),
+        (2.5e-4, 4),
+        (1e-3, 2),
+    ] {
         let e = free_motion_error(&model, &q0, 1.0, dt, sub);
         table.push_str(&format!(
             "dt {dt:.1e} s, substeps {sub}: max |q - q_rk4| = {e:.3e} rad\n"

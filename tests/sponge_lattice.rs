@@ -6,7 +6,7 @@
 use coteleop::plant::contact::{Obstacle, ObstacleWrench};
 use coteleop::plant::sponge::{SpongeModel, SpongeParams, Spring, static_stiffness};
 use nalgebra::{Isometry3, Vector3};
-use parry3d_f64::shape::{Cuboid, Shape};
+use parry3d_f64::shape::SharedShape;
 
 fn params(stiffness: f64, damping: f64, friction: f64) -> SpongeParams {
     SpongeParams {
@@ -72,8 +72,8 @@ fn static_stiffness_of_an_edge_lattice_is_the_closed_form() {
 }
 
 /// A plate normal to x, 1 cm thick, 30 cm square.
-fn plate() -> Cuboid {
-    Cuboid::new(parry3d_f64::math::Vector::new(0.005, 0.15, 0.15))
+fn plate() -> SharedShape {
+    SharedShape::cuboid(0.005, 0.15, 0.15)
 }
 
 #[test]
@@ -93,7 +93,7 @@ fn quasi_static_squeeze_matches_the_stiffness() {
     for s in 0..steps {
         let d = speed * s as f64 * dt;
         let obstacles = [-1.0f64, 1.0].map(|side| Obstacle {
-            shape: &shape as &dyn Shape,
+            shape: shape.clone(),
             world_from_shape: Isometry3::translation(side * (half - d), 0.0, 0.5),
             center_m: Vector3::new(side * (half - d), 0.0, 0.5),
             linear_velocity: Vector3::new(-side * speed, 0.0, 0.0),

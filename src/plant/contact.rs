@@ -2,14 +2,15 @@
 //! wrenches it returns to them.
 
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
-use parry3d_f64::shape::Shape;
+use parry3d_f64::shape::SharedShape;
 
 use super::convert::{iso_to_pose, vec_from_glam, vec_to_glam};
 
 /// A rigid shape moving with a constant twist over one step.
-pub struct Obstacle<'a> {
-    /// Parry shape in its local frame.
-    pub shape: &'a dyn Shape,
+#[derive(Clone)]
+pub struct Obstacle {
+    /// Parry shape in its local frame (shared, cheap to clone).
+    pub shape: SharedShape,
     /// World pose of the shape at the start of the step.
     pub world_from_shape: Isometry3<f64>,
     /// Point the angular velocity is about (the body's centre of mass), world.
@@ -22,7 +23,7 @@ pub struct Obstacle<'a> {
     pub bounding_radius_m: f64,
 }
 
-impl Obstacle<'_> {
+impl Obstacle {
     /// The shape pose `t` seconds into the step.
     pub fn pose_at(&self, t: f64) -> Isometry3<f64> {
         if t == 0.0 {

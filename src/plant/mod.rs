@@ -119,6 +119,7 @@ pub struct Plant {
     /// Settings.
     pub config: PlantConfig,
     obstacles: Vec<ObstacleRef>,
+    obstacle_buf: Vec<Obstacle>,
     wrenches: Vec<ObstacleWrench>,
     pads: Vec<PadContact>,
     /// Non-fatal findings while building (missing meshes...).
@@ -166,6 +167,7 @@ impl Plant {
             objects: Vec::new(),
             config,
             obstacles: Vec::new(),
+            obstacle_buf: Vec::new(),
             wrenches: Vec::new(),
             pads: Vec::new(),
             warnings: Vec::new(),
@@ -292,22 +294,20 @@ impl Plant {
             w.clear();
         }
         if let Some(sim) = &mut self.sponge {
-            let obstacles: Vec<Obstacle<'_>> = self
-                .obstacles
-                .iter()
-                .map(|o| {
-                    let c = &self.robots[o.robot].colliders[o.collider];
-                    let (lin, ang, com) = robot::body_twist(&self.world, c.body);
-                    Obstacle {
-                        shape: o.shape.as_ref(),
-                        world_from_shape: iso_from_pose(self.world.colliders[c.handle].position()),
-                        center_m: com,
-                        linear_velocity: lin,
-                        angular_velocity: ang,
-                        bounding_radius_m: o.bounding_radius_m,
-                    }
-                })
-                .collect();
+            let mut obstacles = std::mem::take(&mut self.obstacle_buf);
+            obstacles.clear();
+            obstacles.extend(self.obstacles.iter().map(|o| {
+                let c = &self.robots[o.robot].colliders[o.collider];
+                let (lin, ang, com) = robot::body_twist(&self.world, c.body);
+                Obstacle {
+                    shape: o.shape.clone(),
+                    world_from_shape: iso_from_pose(self.world.colliders[c.handle].position()),
+                    center_m: com,
+                    linear_velocity: lin,
+                    angular_velocity: ang,
+                    bounding_radius_m: o.bounding_radius_m,
+                }
+            }));
             sim.state.step(
                 &sim.model,
                 self.config.dt_s,
@@ -317,6 +317,7 @@ impl Plant {
                 self.config.ground.then_some(0.0),
                 &mut self.wrenches,
             );
+            self.obstacle_buf = obstacles;
             for (o, w) in self.obstacles.iter().zip(&self.wrenches) {
                 if w.contacts == 0 {
                     continue;

@@ -135,16 +135,16 @@ pub struct SpongeState {
     /// Node velocities, world, m/s.
     pub vel: Vec<Vector3<f64>>,
     force: Vec<Vector3<f64>>,
-    /// Unit direction of every spring in the current substep.
-    dir: Vec<Vector3<f64>>,
     anchors: Vec<[Option<Anchor>; MAX_CONTACTS_PER_NODE]>,
     /// Deepest node penetration into any obstacle or the ground during the
     /// last step, m.
     pub max_penetration_m: f64,
     /// Ground reaction on the sponge during the last step (mean over substeps), N.
     pub ground_force_n: Vector3<f64>,
-    /// Spring potential energy at the end of the last step, J.
+    /// Spring potential energy at the start of the last substep, J.
     pub elastic_energy_j: f64,
+    /// Scratch: per obstacle, its grown swept AABB if it can reach the sponge.
+    near: Vec<Option<(Vector3<f64>, Vector3<f64>)>>,
 }
 
 impl SpongeModel {
@@ -357,11 +357,11 @@ impl SpongeModel {
                 .collect(),
             vel: vec![Vector3::zeros(); n],
             force: vec![Vector3::zeros(); n],
-            dir: vec![Vector3::zeros(); self.springs.len()],
             anchors: vec![[None; MAX_CONTACTS_PER_NODE]; n],
             max_penetration_m: 0.0,
             ground_force_n: Vector3::zeros(),
             elastic_energy_j: 0.0,
+            near: Vec::new(),
         }
     }
 
@@ -588,7 +588,7 @@ impl SpongeState {
         dt_s: f64,
         substeps: usize,
         gravity: &Vector3<f64>,
-        obstacles: &[Obstacle<'_>],
+        obstacles: &[Obstacle],
         ground_z: Option<f64>,
         wrenches: &mut [ObstacleWrench],
     ) {
@@ -620,34 +620,50 @@ impl SpongeState {
         let margin = r + 0.05;
         // Per obstacle: None if it cannot reach the sponge this step, else its
         // swept AABB grown by the node radius (a per-node pre-filter).
-        let near: Vec<Option<(Vector3<f64>, Vector3<f64>)>> = obstacles
-            .iter()
-            .map(|o| {
-                o.bounding_sphere_overlaps(
-                    &(lo - Vector3::repeat(margin)),
-                    &(hi + Vector3::repeat(margin)),
-                    dt_s,
-                )
-                .then(|| o.swept_aabb(dt_s, r))
-            })
-            .collect();
+        let mut near = std::mem::take(&mut self.near);
+        near.clear();
+        near.extend(obstacles.iter().map(|o| {
+            o.bounding_sphere_overlaps(
+                &(lo - Vector3::repeat(margin)),
+                &(hi + Vector3::repeat(margin)),
+                dt_s,
+            )
+            .then(|| o.swept_aabb(dt_s, r))
+        }));
         for sub in 0..substeps {
             let t = sub as f64 * h;
             for (f, m) in self.force.iter_mut().zip(&model.node_mass_kg) {
                 *f = gravity * *m;
             }
-            for (s, dir) in model.springs.iter().zip(self.dir.iter_mut()) {
+            // Springs: elastic forces, and the dashpots integrated exactly
+            // spring by spring (the relative speed along a spring decays by
+            // exp(-c (1/ma + 1/mb) h); momentum is kept and no substep is too
+            // long for it), applied to the velocities before the kick.
+            let last = sub + 1 == substeps;
+            let mut elastic = 0.0;
+            for s in &model.springs {
                 let d = self.pos[s.b] - self.pos[s.a];
                 let l = d.norm();
                 if l <= 1e-12 {
-                    *dir = Vector3::zeros();
                     continue;
                 }
                 let u = d / l;
-                *dir = u;
-                let f = u * (k * (l - s.rest_m));
+                let stretch = l - s.rest_m;
+                let f = u * (k * stretch);
                 self.force[s.a] += f;
                 self.force[s.b] -= f;
+                if c > 0.0 {
+                    let rate = (self.vel[s.b] - self.vel[s.a]).dot(&u);
+                    let dv = u * (rate * damp_fraction * m_half * inv_m);
+                    self.vel[s.a] += dv;
+                    self.vel[s.b] -= dv;
+                }
+                if last {
+                    elastic += 0.5 * k * stretch * stretch;
+                }
+            }
+            if last {
+                self.elastic_energy_j = elastic;
             }
             for anchors in self.anchors.iter_mut() {
                 for a in anchors.iter_mut().flatten() {
@@ -737,28 +753,11 @@ impl SpongeState {
             {
                 *vel += f * (h / m);
             }
-            // Spring dashpots, integrated exactly spring by spring: the
-            // relative speed along a spring decays by exp(-c (1/ma + 1/mb) h),
-            // momentum is kept and no substep is too long for it.
-            if c > 0.0 {
-                for (s, u) in model.springs.iter().zip(&self.dir) {
-                    let rate = (self.vel[s.b] - self.vel[s.a]).dot(u);
-                    let impulse = rate * damp_fraction * m_half;
-                    self.vel[s.a] += u * (impulse * inv_m);
-                    self.vel[s.b] -= u * (impulse * inv_m);
-                }
-            }
             for (p, vel) in self.pos.iter_mut().zip(&self.vel) {
                 *p += vel * h;
             }
-            if sub + 1 == substeps {
-                self.elastic_energy_j = model
-                    .springs
-                    .iter()
-                    .map(|s| 0.5 * k * ((self.pos[s.b] - self.pos[s.a]).norm() - s.rest_m).powi(2))
-                    .sum();
-            }
         }
+        self.near = near;
     }
 
     /// True if any node position or velocity is not finite.

@@ -34,7 +34,44 @@ pub struct Recorder {
     times_s: Vec<f64>,
     steps: Vec<i64>,
     series: Vec<(String, Vec<f64>)>,
+    poses: PoseBuffer,
     finished: bool,
+}
+
+/// Handle of a pose (Transform3D) series registered with [`Recorder::pose_series`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PoseId(usize);
+
+/// What a batched pose-rate series holds per row.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BatchKind {
+    /// Points3D positions.
+    Points,
+    /// LineStrips3D of two-point strips.
+    Segments,
+    /// Arrows3D (origins, vectors).
+    Arrows,
+}
+
+/// Handle of a batched series registered with [`Recorder::batch_series`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BatchId(usize);
+
+struct Batch {
+    path: String,
+    kind: BatchKind,
+    a: Vec<[f32; 3]>,
+    b: Vec<[f32; 3]>,
+    lengths: Vec<usize>,
+}
+
+/// Rows buffered at the pose rate: poses (translation, quaternion xyzw) and
+/// variable-length batches, written with one `send_columns` per series.
+struct PoseBuffer {
+    times_s: Vec<f64>,
+    steps: Vec<i64>,
+    series: Vec<(String, Vec<[f32; 3]>, Vec<[f32; 4]>)>,
+    batches: Vec<Batch>,
 }
 
 /// Handle of a scalar time series registered with [`Recorder::series`].
@@ -68,6 +105,12 @@ impl Recorder {
             times_s: Vec::with_capacity(SCALAR_BATCH_STEPS),
             steps: Vec::with_capacity(SCALAR_BATCH_STEPS),
             series: Vec::new(),
+            poses: PoseBuffer {
+                times_s: Vec::new(),
+                steps: Vec::new(),
+                series: Vec::new(),
+                batches: Vec::new(),
+            },
             finished: false,
         })
     }
@@ -110,6 +153,124 @@ impl Recorder {
         v.push(value);
     }
 
+    /// Registers a pose series (a Transform3D over time) at entity `path`.
+    pub fn pose_series(&mut self, path: impl Into<String>) -> PoseId {
+        self.poses
+            .series
+            .push((path.into(), Vec::new(), Vec::new()));
+        PoseId(self.poses.series.len() - 1)
+    }
+
+    /// Starts a row of poses at (step, time); follow with [`Recorder::pose`]
+    /// for every pose series.
+    pub fn begin_poses(&mut self, step: u64, time_s: f64) -> Result<(), RecordError> {
+        if self.poses.times_s.len() >= SCALAR_BATCH_STEPS / 10 {
+            self.flush_poses()?;
+        }
+        self.poses.times_s.push(time_s);
+        self.poses.steps.push(step as i64);
+        Ok(())
+    }
+
+    /// The pose of series `id` in the current pose row.
+    pub fn pose(&mut self, id: PoseId, world_from_frame: &nalgebra::Isometry3<f64>) {
+        let t = world_from_frame.translation.vector;
+        let q = world_from_frame.rotation;
+        let (_, tr, rot) = &mut self.poses.series[id.0];
+        tr.push([t.x as f32, t.y as f32, t.z as f32]);
+        rot.push([q.i as f32, q.j as f32, q.k as f32, q.w as f32]);
+    }
+
+    /// Registers a batched series (points, segments or arrows per pose row).
+    pub fn batch_series(&mut self, path: impl Into<String>, kind: BatchKind) -> BatchId {
+        self.poses.batches.push(Batch {
+            path: path.into(),
+            kind,
+            a: Vec::new(),
+            b: Vec::new(),
+            lengths: Vec::new(),
+        });
+        BatchId(self.poses.batches.len() - 1)
+    }
+
+    /// The row of batch `id`: points (`b` empty), segments (`a` start, `b`
+    /// end) or arrows (`a` origin, `b` vector).
+    pub fn batch(
+        &mut self,
+        id: BatchId,
+        a: impl IntoIterator<Item = [f32; 3]>,
+        b: impl IntoIterator<Item = [f32; 3]>,
+    ) {
+        let batch = &mut self.poses.batches[id.0];
+        let before = batch.a.len();
+        batch.a.extend(a);
+        batch.b.extend(b);
+        batch.lengths.push(batch.a.len() - before);
+    }
+
+    /// Writes the buffered poses and batches, one `send_columns` per series.
+    pub fn flush_poses(&mut self) -> Result<(), RecordError> {
+        if self.poses.times_s.is_empty() {
+            return Ok(());
+        }
+        let stream = self.stream.as_ref().expect("recorder used after finish");
+        let n = self.poses.times_s.len();
+        for (path, tr, rot) in self.poses.series.iter_mut() {
+            if tr.len() != n {
+                continue; // a series without a value in every row is not written
+            }
+            let times = [
+                TimeColumn::new_duration_secs("sim_time", self.poses.times_s.iter().copied()),
+                TimeColumn::new_sequence("step", self.poses.steps.iter().copied()),
+            ];
+            let cols = rerun::Transform3D::update_fields()
+                .with_many_translation(tr.iter().copied())
+                .with_many_quaternion(rot.iter().map(|q| rerun::Quaternion::from_xyzw(*q)))
+                .columns_of_unit_batches()
+                .map_err(|e| sdk_err(&self.final_path, e))?;
+            stream
+                .send_columns(path.as_str(), times, cols)
+                .map_err(|e| sdk_err(&self.final_path, e))?;
+            tr.clear();
+            rot.clear();
+        }
+        for batch in self.poses.batches.iter_mut() {
+            if batch.lengths.len() != n {
+                continue;
+            }
+            let times = [
+                TimeColumn::new_duration_secs("sim_time", self.poses.times_s.iter().copied()),
+                TimeColumn::new_sequence("step", self.poses.steps.iter().copied()),
+            ];
+            let lengths = batch.lengths.clone();
+            let cols: Vec<_> = match batch.kind {
+                BatchKind::Points => rerun::Points3D::update_fields()
+                    .with_positions(batch.a.iter().copied())
+                    .columns(lengths)
+                    .map(|c| c.collect()),
+                BatchKind::Segments => rerun::LineStrips3D::update_fields()
+                    .with_strips(batch.a.iter().zip(&batch.b).map(|(p, q)| [*p, *q]))
+                    .columns(lengths)
+                    .map(|c| c.collect()),
+                BatchKind::Arrows => rerun::Arrows3D::update_fields()
+                    .with_origins(batch.a.iter().copied())
+                    .with_vectors(batch.b.iter().copied())
+                    .columns(lengths)
+                    .map(|c| c.collect()),
+            }
+            .map_err(|e| sdk_err(&self.final_path, e))?;
+            stream
+                .send_columns(batch.path.as_str(), times, cols)
+                .map_err(|e| sdk_err(&self.final_path, e))?;
+            batch.a.clear();
+            batch.b.clear();
+            batch.lengths.clear();
+        }
+        self.poses.times_s.clear();
+        self.poses.steps.clear();
+        Ok(())
+    }
+
     /// Writes the buffered scalars, one `send_columns` per series.
     pub fn flush_scalars(&mut self) -> Result<(), RecordError> {
         if self.times_s.is_empty() {
@@ -150,7 +311,7 @@ impl Recorder {
             return Ok(self.final_path.clone());
         }
         self.finished = true;
-        let flushed = self.flush_scalars();
+        let flushed = self.flush_scalars().and(self.flush_poses());
         if let Some(stream) = self.stream.take() {
             stream
                 .flush_blocking()

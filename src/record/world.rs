@@ -102,21 +102,6 @@ pub fn log_robot_geometry(
     Ok(())
 }
 
-/// A link frame's pose at the current time.
-pub fn log_link_pose(
-    rec: &Recorder,
-    robot: &str,
-    link: &str,
-    world_from_link: &Isometry3<f64>,
-) -> Result<(), RecordError> {
-    rec.stream()
-        .log(
-            layout::link(robot, link).as_str(),
-            &transform(world_from_link),
-        )
-        .map_err(|e| err(rec, e))
-}
-
 /// A free box: static shape, pose over time.
 pub fn log_object_shape(
     rec: &Recorder,
@@ -136,72 +121,38 @@ pub fn log_object_shape(
         .map_err(|e| err(rec, e))
 }
 
-/// A free box's pose at the current time.
-pub fn log_object_pose(
-    rec: &Recorder,
-    name: &str,
-    pose: &Isometry3<f64>,
-) -> Result<(), RecordError> {
-    rec.stream()
-        .log(layout::object(name).as_str(), &transform(pose))
-        .map_err(|e| err(rec, e))
-}
-
-/// Sponge nodes and springs at the current time.
-pub fn log_sponge(
-    rec: &Recorder,
-    pos: &[Vector3<f64>],
-    springs: &[(usize, usize)],
-    radius: f64,
-) -> Result<(), RecordError> {
+/// Static styling of the sponge nodes, springs and contact arrows (their
+/// positions are batched at the pose rate by the runner).
+pub fn log_sponge_style(rec: &Recorder, node_radius_m: f64) -> Result<(), RecordError> {
     let s = rec.stream();
-    let pts: Vec<[f32; 3]> = pos
-        .iter()
-        .map(|p| [p.x as f32, p.y as f32, p.z as f32])
-        .collect();
-    s.log(
+    s.log_static(
         layout::SPONGE_NODES,
-        &rerun::Points3D::new(pts.iter().copied())
-            .with_radii([radius as f32])
+        &rerun::Points3D::update_fields()
+            .with_radii([node_radius_m as f32])
             .with_colors([rerun::Color::from_rgb(240, 220, 80)]),
     )
     .map_err(|e| err(rec, e))?;
-    let strips: Vec<[[f32; 3]; 2]> = springs.iter().map(|&(a, b)| [pts[a], pts[b]]).collect();
-    s.log(
+    s.log_static(
         layout::SPONGE_SPRINGS,
-        &rerun::LineStrips3D::new(strips)
+        &rerun::LineStrips3D::update_fields()
             .with_radii([0.0008f32])
             .with_colors([rerun::Color::from_rgb(200, 180, 60)]),
     )
     .map_err(|e| err(rec, e))
 }
 
-/// Contact-force arrows on a robot's pad (N, drawn at 1 cm per N).
-pub fn log_contact_arrows(
-    rec: &Recorder,
-    robot: &str,
-    points: &[Vector3<f64>],
-    force: &Vector3<f64>,
-) -> Result<(), RecordError> {
-    let scale = 0.01f32;
-    let origin = points.last().copied().unwrap_or_default();
-    let arrows = if force.norm() > 0.0 && !points.is_empty() {
-        rerun::Arrows3D::from_vectors([[
-            force.x as f32 * scale,
-            force.y as f32 * scale,
-            force.z as f32 * scale,
-        ]])
-        .with_origins([[origin.x as f32, origin.y as f32, origin.z as f32]])
-    } else {
-        rerun::Arrows3D::from_vectors(Vec::<[f32; 3]>::new())
-    };
+/// Static styling of a robot's contact arrows.
+pub fn log_arrow_style(rec: &Recorder, robot: &str) -> Result<(), RecordError> {
     rec.stream()
-        .log(
+        .log_static(
             layout::contact_arrows(robot).as_str(),
-            &arrows.with_colors([rerun::Color::from_rgb(230, 60, 60)]),
+            &rerun::Arrows3D::update_fields().with_colors([rerun::Color::from_rgb(230, 60, 60)]),
         )
         .map_err(|e| err(rec, e))
 }
+
+/// Contact arrows are drawn at this length per newton, m/N.
+pub const ARROW_M_PER_N: f64 = 0.01;
 
 /// A ground plane tile.
 pub fn log_ground(rec: &Recorder) -> Result<(), RecordError> {
