@@ -9,7 +9,7 @@ use crate::plant::robot::RobotBuild;
 use crate::plant::sponge::{SpongeModel, SpongeParams};
 use crate::plant::{Plant, PlantConfig, PlantError};
 use crate::record::{BatchId, BatchKind, PoseId, RecordError, Recorder, SeriesId, layout, world};
-use crate::scene::{ControlKind, LoadedScene, Role, SceneError};
+use crate::scene::{ControlKind, LoadedScene, Role, SceneError, TargetSpace};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -279,8 +279,33 @@ impl Simulation {
                 _ => (Waypoints::hold(&x0), k),
             };
             let target = match sc.control.targets.get(name) {
-                Some(t) => Waypoints::new(&t.waypoints, dim)
-                    .map_err(|m| verr(&format!("control.targets.{name}.waypoints"), m))?,
+                Some(t) => {
+                    let (wanted, kind) = match sc.control.kind {
+                        ControlKind::JointPd => (TargetSpace::Joint, "joint_pd"),
+                        ControlKind::TaskPd => (TargetSpace::Task, "task_pd"),
+                        ControlKind::None => (t.space, "none"),
+                    };
+                    let word = |s: TargetSpace| {
+                        if s == TargetSpace::Joint {
+                            "joint"
+                        } else {
+                            "task"
+                        }
+                    };
+                    if t.space != wanted {
+                        return Err(verr(
+                            &format!("control.targets.{name}.space"),
+                            format!(
+                                "is \"{}\" but control.kind = \"{kind}\" follows \"{}\" targets; give {} waypoints or change control.kind",
+                                word(t.space),
+                                word(wanted),
+                                word(wanted)
+                            ),
+                        ));
+                    }
+                    Waypoints::new(&t.waypoints, dim)
+                        .map_err(|m| verr(&format!("control.targets.{name}.waypoints"), m))?
+                }
                 None => target,
             };
             robots.push(SimRobot {

@@ -37,7 +37,7 @@ fn scene_with(name: &str, edit: impl Fn(String) -> String) -> std::path::PathBuf
 #[test]
 fn unknown_key_names_file_line_column_and_field() {
     let p = scene_with("unknown", |t| {
-        t.replace("substeps = 4", "substeps = 4\nsubstepz = 3")
+        t.replace("substeps = 2", "substeps = 2\nsubstepz = 3")
     });
     let (code, _, err) = run(&p, &[]);
     assert_eq!(code, Some(2), "{err}");
@@ -97,6 +97,7 @@ fn out_of_range_values_name_the_field() {
         ("robots.slave1.q0=[0.1]", "robots.slave1.q0"),
         ("robots.slave1.task_axes=\"xyz\"", "robots.slave1.task_axes"),
         ("record.pose_rate_hz=0", "record.pose_rate_hz"),
+        ("control.kind=\"joint_pd\"", "control.targets.slave1.space"),
     ] {
         let (code, _, err) = run(&crate_path("scenes/grasp_lift.toml"), &["--set", set]);
         assert_eq!(code, Some(2), "--set {set}: {err}");

@@ -262,12 +262,23 @@ impl Default for TaskPdSpec {
     }
 }
 
-/// `[control.targets.<robot>]`: waypoints `[t_s, v1, v2, ...]` with one value
-/// per task axis (task_pd) or per joint (joint_pd), joined by smooth (C1)
-/// segments and held after the last one.
+/// The space a target's values live in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TargetSpace {
+    /// One value per task axis of the robot (m, or rad for rx ry rz).
+    Task,
+    /// One value per joint (rad or m).
+    Joint,
+}
+
+/// `[control.targets.<robot>]`: waypoints `[t_s, v1, v2, ...]` joined by
+/// smooth (C1) segments and held after the last one.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct TargetSpec {
+    /// `task` (for task_pd) or `joint` (for joint_pd).
+    pub space: TargetSpace,
     /// Waypoints, time-ordered.
     pub waypoints: Vec<Vec<f64>>,
 }
