@@ -601,11 +601,11 @@ impl SpongeState {
         let m_half = 0.5 * m_node; // reduced mass of two equal nodes
         let damp_fraction = 1.0 - (-c * 2.0 * inv_m * h).exp();
         let r = model.node_radius_m;
-        let (kc, cc, mu) = (
-            model.contact_k_n_per_m,
-            model.contact_c_n_s_per_m,
-            model.params.friction,
-        );
+        let contact = ContactLaw {
+            k: model.contact_k_n_per_m,
+            c: model.contact_c_n_s_per_m,
+            mu: model.params.friction,
+        };
         self.max_penetration_m = 0.0;
         self.ground_force_n = Vector3::zeros();
         // Sponge bounding box for a cheap obstacle pre-filter.
@@ -687,22 +687,16 @@ impl SpongeState {
                     if depth <= 0.0 {
                         continue;
                     }
-                    let v_surface = o.point_velocity(&pose, &surface);
-                    let v_rel = self.vel[v] - v_surface;
-                    let fnrm = (kc * depth - cc * v_rel.dot(&normal)).max(0.0);
-                    let ft = friction(
+                    let v_rel = self.vel[v] - o.point_velocity(&pose, &surface);
+                    let f = contact.force(
                         &mut self.anchors[v],
                         oi,
                         &pose,
                         &surface,
                         &normal,
                         &v_rel,
-                        fnrm,
-                        kc,
-                        cc,
-                        mu,
+                        depth,
                     );
-                    let f = normal * fnrm + ft;
                     self.force[v] += f;
                     wrenches[oi].add(-f * w_avg, &surface);
                     self.max_penetration_m = self.max_penetration_m.max(depth);
@@ -716,23 +710,16 @@ impl SpongeState {
                     if depth <= 0.0 {
                         continue;
                     }
-                    let normal = Vector3::z();
                     let surface = Vector3::new(x.x, x.y, z0);
-                    let v_rel = self.vel[v];
-                    let fnrm = (kc * depth - cc * v_rel.dot(&normal)).max(0.0);
-                    let ft = friction(
+                    let f = contact.force(
                         &mut self.anchors[v],
                         GROUND_ID,
                         &identity,
                         &surface,
-                        &normal,
-                        &v_rel,
-                        fnrm,
-                        kc,
-                        cc,
-                        mu,
+                        &Vector3::z(),
+                        &self.vel[v],
+                        depth,
                     );
-                    let f = normal * fnrm + ft;
                     self.force[v] += f;
                     self.ground_force_n += f * w_avg;
                     self.max_penetration_m = self.max_penetration_m.max(depth);
@@ -766,6 +753,35 @@ impl SpongeState {
             .iter()
             .chain(&self.vel)
             .any(|v| !v.iter().all(|x| x.is_finite()))
+    }
+}
+
+/// The contact law of a node: penalty normal force plus stick-slip friction.
+struct ContactLaw {
+    k: f64,
+    c: f64,
+    mu: f64,
+}
+
+impl ContactLaw {
+    /// Force on a node at `depth` inside a surface with outward `normal`,
+    /// moving at `v_rel` relative to it.
+    #[allow(clippy::too_many_arguments)]
+    fn force(
+        &self,
+        anchors: &mut [Option<Anchor>; MAX_CONTACTS_PER_NODE],
+        obstacle: usize,
+        pose: &Isometry3<f64>,
+        surface: &Vector3<f64>,
+        normal: &Vector3<f64>,
+        v_rel: &Vector3<f64>,
+        depth: f64,
+    ) -> Vector3<f64> {
+        let fnrm = (self.k * depth - self.c * v_rel.dot(normal)).max(0.0);
+        let ft = friction(
+            anchors, obstacle, pose, surface, normal, v_rel, fnrm, self.k, self.c, self.mu,
+        );
+        normal * fnrm + ft
     }
 }
 
