@@ -4,18 +4,19 @@
 
 mod common;
 
-use common::{crate_path, read_rrd, temp_dir};
+use common::{RrdChunk, crate_path, read_rrd, temp_dir};
 use std::process::Command;
 
 fn coteleop() -> Command {
     Command::new(env!("CARGO_BIN_EXE_coteleop"))
 }
 
-fn rows(chunks: &[(String, usize, bool)], entity: &str) -> usize {
+/// Rows of an entity on the timelines (static data and the blueprint left out).
+fn rows(chunks: &[RrdChunk], entity: &str) -> usize {
     chunks
         .iter()
-        .filter(|c| c.0 == entity && !c.2)
-        .map(|c| c.1)
+        .filter(|c| c.entity == entity && !c.blueprint && !c.is_static)
+        .map(|c| c.rows)
         .sum()
 }
 
@@ -47,10 +48,15 @@ fn normal_run_records_the_documented_entities() {
     assert_eq!(rows(&chunks, "/world/sponge/springs"), 150);
     assert_eq!(rows(&chunks, "/world/contacts/slave1"), 150);
     assert!(
-        rows(&chunks, "/world/robots/slave1/tip/shape_0") >= 1,
+        chunks
+            .iter()
+            .any(|c| c.entity == "/world/robots/slave1/tip/shape_0" && c.is_static),
         "static pad geometry"
     );
-    assert!(chunks.iter().any(|c| c.2), "no blueprint in the file");
+    assert!(
+        chunks.iter().any(|c| c.blueprint),
+        "no blueprint in the file"
+    );
 }
 
 #[test]

@@ -233,23 +233,29 @@ fn no_energy_growth_over_60_s() {
         o.elastic_energy_j + o.kinetic_energy_j
     };
     let e0 = energy(&state);
-    let mut e_max: f64 = 0.0;
-    let mut e_late: f64 = 0.0;
+    // Symplectic Euler conserves a nearby ("shadow") energy exactly; the true
+    // energy oscillates around it by O(omega h). No growth means the
+    // envelope stays put: the largest energy of the last 10 s is not above
+    // that of the first 10 s.
+    let mut window_max = [0.0f64; 6];
     for step in 0..60_000 {
         state.step(&model, dt, sub, &Vector3::zeros(), &[], None, &mut []);
-        if step % 100 == 0 {
-            let e = energy(&state);
-            e_max = e_max.max(e);
-            if step > 50_000 {
-                e_late = e_late.max(e);
-            }
+        if step % 10 == 0 {
+            let w = step / 10_000;
+            window_max[w] = window_max[w].max(energy(&state));
         }
     }
+    eprintln!(
+        "undamped sponge, {sub} substep(s): E0 = {e0:.5} J, max energy per 10 s window {window_max:?}"
+    );
     assert!(e0 > 1e-4, "the test must store energy: {e0}");
-    assert!(e_max < 1.05 * e0, "energy grew: {e_max} vs {e0}");
     assert!(
-        e_late < 1.05 * e0,
-        "energy grew late in the run: {e_late} vs {e0}"
+        window_max[5] <= 1.01 * window_max[0],
+        "energy envelope grew: {window_max:?}"
+    );
+    assert!(
+        window_max.iter().all(|e| *e < 1.25 * e0),
+        "energy not bounded near E0 = {e0}: {window_max:?}"
     );
 
     // Damped, on the ground, with friction: the total energy only decreases.

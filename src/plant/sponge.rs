@@ -294,10 +294,14 @@ impl SpongeModel {
         let m_min = node_mass_kg.iter().cloned().fold(f64::INFINITY, f64::min);
         // Critical damping ratio 0.5 for a node on a contact.
         let contact_c = 2.0 * 0.5 * (contact_k * m_min).sqrt();
-        // Stability of symplectic Euler, from Gershgorin bounds on M^-1 K and
-        // M^-1 C (each at most twice a node's summed stiffness or damping over
-        // its mass): omega dt < 2 and (c/m) dt < 2 with margins, for the
-        // stiffest, most damped neighbourhood of any node (contact included).
+        // Stability of symplectic Euler needs omega dt < 2 and (c/m) dt < 2.
+        // Gershgorin bounds omega^2 by 2 k_tot / m, k_tot a node's summed
+        // spring stiffness plus its contact stiffness (normal and tangential
+        // contact springs act along orthogonal directions, so one k_c), so
+        // dt = 0.9 sqrt(m / k_tot) keeps omega dt <= 1.27 (and the energy
+        // error of the explicit scheme, of order (omega dt)^2, small). The contact dashpot
+        // (to a rigid surface, c/m per node) is bounded the same way; spring
+        // dashpots are integrated exactly (see `step`) and set no limit.
         let mut k_node = vec![0.0; rest_local.len()];
         for s in &springs {
             k_node[s.a] += spring_k;
@@ -305,13 +309,10 @@ impl SpongeModel {
         }
         let mut max_dt = f64::INFINITY;
         for (v, &m) in node_mass_kg.iter().enumerate() {
-            let k_tot = k_node[v] + 2.0 * contact_k; // normal + tangential
-            // Spring dashpots are integrated exactly (see `step`): only the
-            // contact damping limits the substep.
-            let c_tot = 2.0 * contact_c;
+            let k_tot = k_node[v] + contact_k;
             max_dt = max_dt.min(0.9 * (m / k_tot).sqrt());
-            if c_tot > 0.0 {
-                max_dt = max_dt.min(0.8 * m / c_tot);
+            if contact_c > 0.0 {
+                max_dt = max_dt.min(m / contact_c);
             }
         }
         let rest_thickness_m = span[axis];

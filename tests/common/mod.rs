@@ -190,8 +190,21 @@ pub fn rel_err(a: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
     (a - b).amax() / scale
 }
 
-/// Every chunk of a recording: (entity path, rows, is blueprint store).
-pub fn read_rrd(path: &std::path::Path) -> Result<Vec<(String, usize, bool)>, String> {
+/// One chunk of a recording.
+#[derive(Debug, Clone)]
+pub struct RrdChunk {
+    /// Entity path.
+    pub entity: String,
+    /// Rows.
+    pub rows: usize,
+    /// In the blueprint store.
+    pub blueprint: bool,
+    /// Static (no timeline).
+    pub is_static: bool,
+}
+
+/// Every chunk of a recording, decoded with Rerun's own decoder.
+pub fn read_rrd(path: &std::path::Path) -> Result<Vec<RrdChunk>, String> {
     use re_log_encoding::DecoderApp;
     use re_log_types::{LogMsg, StoreKind};
     let file = std::fs::File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
@@ -200,11 +213,12 @@ pub fn read_rrd(path: &std::path::Path) -> Result<Vec<(String, usize, bool)>, St
         let msg = msg.map_err(|e| format!("{}: decode: {e}", path.display()))?;
         if let LogMsg::ArrowMsg(store, arrow) = &msg {
             let chunk = re_chunk::Chunk::from_arrow_msg(arrow).map_err(|e| e.to_string())?;
-            out.push((
-                chunk.entity_path().to_string(),
-                chunk.num_rows(),
-                store.kind() == StoreKind::Blueprint,
-            ));
+            out.push(RrdChunk {
+                entity: chunk.entity_path().to_string(),
+                rows: chunk.num_rows(),
+                blueprint: store.kind() == StoreKind::Blueprint,
+                is_static: chunk.is_static(),
+            });
         }
     }
     Ok(out)
