@@ -8,10 +8,11 @@
 //! The modules follow the data: [`model`] (URDF -> controller-side rigid-body
 //! model) and [`plant`] (the rapier3d world built from the same URDF);
 //! [`scene`] (TOML scenes) and [`runner`] (the step loop) tie them together
-//! with [`control`]; [`metrics`] and [`record`] (Rerun) observe the run;
+//! with [`control`] and [`channel`] (delay lines); [`metrics`] and [`record`] (Rerun) observe the run;
 //! [`inspect`] backs `coteleop inspect`.
 #![warn(missing_docs)]
 
+pub mod channel;
 pub mod control;
 pub mod inspect;
 pub mod metrics;
