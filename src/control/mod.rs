@@ -1,5 +1,7 @@
-//! Controllers. This release: joint PD and task PD with gravity
-//! compensation, driven by waypoint targets.
+//! Controllers: joint PD and task PD with gravity compensation driven by
+//! waypoint targets, and the passive decomposition of the slaves' dynamics
+//! the paper's controllers are built on.
 
+pub mod decomposition;
 pub mod pd;
 pub mod trajectory;
