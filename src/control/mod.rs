@@ -3,5 +3,6 @@
 //! the paper's controllers are built on.
 
 pub mod decomposition;
+pub mod differentiator;
 pub mod pd;
 pub mod trajectory;
