@@ -45,9 +45,11 @@ fn first_and_second_order_track_a_sine() {
     assert!(e1[1] < 1e-2, "order 1, f' error {:e}", e1[1]);
     let e2 = errors(2, 2.0, 1e-3, 0.0, sine, 3.0, 20.0);
     assert!(e2[1] < 1e-3 && e2[2] < 2e-2, "order 2 errors {e2:?}");
-    let e3 = errors(3, 2.0, 1e-3, 0.0, sine, 3.0, 20.0);
+    // Order 3 starts with all derivative estimates at 0 and needs longer to
+    // converge (about 10 s at L = 2); then every estimate is accurate.
+    let e3 = errors(3, 2.0, 1e-3, 0.0, sine, 10.0, 20.0);
     assert!(
-        e3[1] < 1e-3 && e3[2] < 1e-2 && e3[3] < 1e-1,
+        e3[1] < 1e-3 && e3[2] < 2e-3 && e3[3] < 2e-2,
         "order 3 errors {e3:?}"
     );
 }
