@@ -4,5 +4,6 @@
 
 pub mod decomposition;
 pub mod differentiator;
+pub mod master;
 pub mod pd;
 pub mod trajectory;
