@@ -4,6 +4,7 @@
 
 pub mod decomposition;
 pub mod differentiator;
+pub mod hosmc;
 pub mod master;
 pub mod pd;
 pub mod trajectory;
