@@ -1,7 +1,7 @@
 //! Obstacles the sponge touches (robot colliders, test plates) and the
 //! wrenches it returns to them.
 
-use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use parry3d_f64::shape::SharedShape;
 
 use super::convert::{iso_to_pose, vec_from_glam, vec_to_glam};
@@ -139,9 +139,4 @@ impl ObstacleWrench {
     pub fn clear(&mut self) {
         *self = Self::default();
     }
-}
-
-/// A point as nalgebra from a world position.
-pub fn point(v: &Vector3<f64>) -> Point3<f64> {
-    Point3::from(*v)
 }

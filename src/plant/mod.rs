@@ -13,7 +13,7 @@ use convert::{iso_from_pose, iso_to_pose, vec_from_glam, vec_to_glam};
 use nalgebra::{Isometry3, Vector3};
 use rapier3d_f64::prelude::*;
 use robot::PlantRobot;
-use sponge::{SpongeModel, SpongeObservation, SpongeState};
+use sponge::{SpongeModel, SpongeState};
 
 /// Why the plant could not be built or stepped.
 #[derive(Debug, thiserror::Error)]
@@ -421,18 +421,8 @@ impl Plant {
         &self.pads[i]
     }
 
-    /// What the sponge observes of itself, if there is one.
-    pub fn sponge_observation(&self) -> Option<SpongeObservation> {
-        self.sponge.as_ref().map(|s| s.state.observe(&s.model))
-    }
-
     /// World pose of a rapier body.
     pub fn body_pose(&self, h: RigidBodyHandle) -> Isometry3<f64> {
         iso_from_pose(self.world.bodies[h].position())
-    }
-
-    /// Steps taken.
-    pub fn steps(&self) -> u64 {
-        self.step_count
     }
 }

@@ -7,7 +7,7 @@ use super::convert::{iso_to_pose, rot_from_glam, vec_from_glam, vec_to_glam};
 use super::mesh::load_vertices;
 use crate::model::{JointKind, RobotModel, ShapeKind};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
-use rapier3d_f64::math::{Pose, Vector};
+use rapier3d_f64::math::Vector;
 use rapier3d_f64::prelude::*;
 
 /// The lightest body the plant simulates, kg: massless URDF links get this
@@ -398,11 +398,6 @@ impl PlantRobot {
             rb.reset_forces(false);
             rb.reset_torques(false);
         }
-    }
-
-    /// World pose of a body.
-    pub fn body_pose(world: &PhysicsWorld, h: RigidBodyHandle) -> Pose {
-        *world.bodies[h].position()
     }
 }
 
