@@ -10,6 +10,23 @@
 //! [`scene`] (TOML scenes) and [`runner`] (the step loop) tie them together
 //! with [`control`] and [`channel`] (delay lines); [`metrics`] and [`record`] (Rerun) observe the run;
 //! [`inspect`] backs `coteleop inspect`.
+//!
+//! ```
+//! use coteleop::model::{RobotModel, dynamics};
+//!
+//! // A one-link pendulum: 1 kg at 0.5 m from a joint about y.
+//! let urdf = r#"<robot name="p"><link name="base"/>
+//!   <joint name="j" type="continuous"><parent link="base"/><child link="arm"/><axis xyz="0 1 0"/></joint>
+//!   <link name="arm"><inertial><origin xyz="0.5 0 0"/><mass value="1"/>
+//!     <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link></robot>"#;
+//! let model = RobotModel::from_urdf_str(urdf, "pendulum.urdf", None).unwrap();
+//! let mut data = model.make_data();
+//! dynamics::compute_all(&model, &mut data, &[0.0], &[0.0]).unwrap();
+//! // M = m l^2; a positive turn about y lowers the horizontal arm, so the
+//! // potential is -m g0 l sin q and g = dV/dq = -m g0 l at q = 0.
+//! assert!((data.mass_matrix[(0, 0)] - 0.25).abs() < 1e-12);
+//! assert!((data.gravity[0] + 0.5 * 9.81).abs() < 1e-12);
+//! ```
 #![warn(missing_docs)]
 
 pub mod channel;
