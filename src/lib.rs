@@ -34,6 +34,7 @@ pub mod control;
 pub mod inspect;
 pub mod metrics;
 pub mod model;
+pub mod operator;
 pub mod plant;
 pub mod record;
 pub mod runner;
