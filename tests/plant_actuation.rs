@@ -183,3 +183,33 @@ fn free_motion_under_gravity_follows_rk4() {
     assert!(errors[2] < errors[0], "more substeps must help:\n{table}");
     assert!(errors[4] < errors[1], "smaller dt must help:\n{table}");
 }
+
+#[test]
+fn end_effector_force_acts_as_jacobian_transpose() {
+    // A force F at the end effector equals joint torques J^T F.
+    let dt = 1e-5;
+    for model in robots() {
+        let q = random_q(&model, 3);
+        let f = Vector3::new(0.7, -0.4, 0.9);
+        let mut plant = plant_with(&model, &q, dt, 1);
+        let ee = &model.links[model.ee_link];
+        plant.set_external_force(0, ee, Vector3::zeros(), Some(f));
+        let mut taus = vec![vec![0.0; model.dof()]];
+        plant.step(&mut taus).unwrap();
+        let (mut q1, mut qd1) = (vec![0.0; model.dof()], vec![0.0; model.dof()]);
+        plant.read_state(0, &mut q1, &mut qd1);
+        let a_plant = DVector::from_iterator(model.dof(), qd1.iter().map(|v| v / dt));
+        let mut d = model.make_data();
+        coteleop::model::kinematics::jacobian(&model, &mut d, &q).unwrap();
+        let jt_f: Vec<f64> = (0..model.dof())
+            .map(|k| (0..3).map(|r| d.jacobian[(r, k)] * f[r]).sum())
+            .collect();
+        let a_model = forward_dynamics(&model, &q, &vec![0.0; model.dof()], &jt_f);
+        let rel = (&a_plant - &a_model).norm() / a_model.norm().max(1e-6);
+        assert!(
+            rel < 1e-3,
+            "{}: {a_plant} vs {a_model} ({rel:e})",
+            model.name
+        );
+    }
+}

@@ -119,6 +119,8 @@ pub struct Plant {
     /// Settings.
     pub config: PlantConfig,
     obstacles: Vec<ObstacleRef>,
+    /// Per robot: an external force on a body at a world point this step.
+    external: Vec<Option<(RigidBodyHandle, Vector3<f64>, Vector3<f64>)>>,
     obstacle_buf: Vec<Obstacle>,
     wrenches: Vec<ObstacleWrench>,
     pads: Vec<PadContact>,
@@ -167,6 +169,7 @@ impl Plant {
             objects: Vec::new(),
             config,
             obstacles: Vec::new(),
+            external: Vec::new(),
             obstacle_buf: Vec::new(),
             wrenches: Vec::new(),
             pads: Vec::new(),
@@ -196,6 +199,7 @@ impl Plant {
         self.wrenches = vec![ObstacleWrench::default(); self.obstacles.len()];
         self.robots.push(robot);
         self.pads.push(PadContact::default());
+        self.external.push(None);
         Ok(index)
     }
 
@@ -271,6 +275,26 @@ impl Plant {
         Ok(self.objects.len() - 1)
     }
 
+    /// An external force (N, world) on robot `i`'s link `link` (index into
+    /// its model's links) at its point `link_point` (link frame), applied
+    /// during every following step until changed or cleared with `None`:
+    /// the operator's hand on the master's end effector.
+    pub fn set_external_force(
+        &mut self,
+        i: usize,
+        link: &crate::model::Link,
+        link_point: Vector3<f64>,
+        force_n: Option<Vector3<f64>>,
+    ) {
+        let r = &self.robots[i];
+        let body = link.body.map(|k| r.bodies[k]).unwrap_or(r.base);
+        self.external[i] = force_n.map(|f| {
+            let world_point = (self.body_pose(body) * link.body_from_link)
+                .transform_point(&nalgebra::Point3::from(link_point));
+            (body, f, world_point.coords)
+        });
+    }
+
     /// Sets the joint velocities of robot `i` (initial conditions, tests).
     pub fn set_joint_velocities(&mut self, i: usize, qd: &[f64]) {
         self.robots[i].set_velocities(&mut self.world, qd);
@@ -286,9 +310,15 @@ impl Plant {
     /// robots' colliders at their start-of-step motion and its reactions act
     /// on them; then rapier steps.
     pub fn step(&mut self, tau: &mut [Vec<f64>]) -> Result<(), PlantError> {
-        for (robot, t) in self.robots.iter_mut().zip(tau.iter_mut()) {
+        for (i, (robot, t)) in self.robots.iter_mut().zip(tau.iter_mut()).enumerate() {
             robot.reset_forces(&mut self.world);
             robot.apply_torques(&mut self.world, t);
+            if let Some((body, force, point)) = self.external[i] {
+                let rb = &mut self.world.bodies[body];
+                let com = vec_from_glam(rb.center_of_mass());
+                rb.add_force(vec_to_glam(&force), false);
+                rb.add_torque(vec_to_glam(&(point - com).cross(&force)), false);
+            }
         }
         for w in &mut self.wrenches {
             w.clear();

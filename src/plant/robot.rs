@@ -288,6 +288,19 @@ impl PlantRobot {
                 });
             }
         }
+        // Rapier merges the additional mass properties only when a step
+        // processes the bodies; do it now so the centre of mass is right
+        // from the first step (forces at points are applied about it).
+        for &h in std::iter::once(&base).chain(&bodies) {
+            world.bodies[h].recompute_mass_properties_from_colliders(&world.colliders);
+        }
+        if let Some(&first) = joints.first() {
+            let (mb, _) = world
+                .multibody_joints
+                .get_mut(first)
+                .expect("joint just inserted");
+            mb.update_rigid_bodies(&mut world.bodies, true);
+        }
         Ok(Self {
             name: b.name.to_string(),
             base,
