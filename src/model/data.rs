@@ -46,6 +46,10 @@ pub struct RobotData {
     pub(crate) composite_inertia_dot: Vec<InertiaMatrix>,
     /// Sum over the subtree of I_b v_b (Coriolis matrix).
     pub(crate) composite_momentum: Vec<SpatialVec>,
+    /// Per column of C: Ic_j Sdot_j + Bc_j S_j.
+    pub(crate) coriolis_f: Vec<SpatialVec>,
+    /// Per row of C below the diagonal: (Ic_j S_j, Bc_j^T S_j).
+    pub(crate) coriolis_g: Vec<(SpatialVec, SpatialVec)>,
 }
 
 impl RobotData {
@@ -71,6 +75,8 @@ impl RobotData {
             force: vec![SpatialVec::zeros(); n],
             composite_inertia_dot: vec![InertiaMatrix::zero(); n],
             composite_momentum: vec![SpatialVec::zeros(); n],
+            coriolis_f: vec![SpatialVec::zeros(); n],
+            coriolis_g: vec![(SpatialVec::zeros(), SpatialVec::zeros()); n],
         }
     }
 }

@@ -183,23 +183,29 @@ fn fill_coriolis(model: &RobotModel, data: &mut RobotData) {
         data.composite_inertia_dot[k] = idot;
         data.composite_momentum[k] = p;
     }
+    // Per column j: F_j = Ic_j Sdot_j + Bc_j S_j, and for the rows below the
+    // diagonal (Ic_j S_j, Bc_j^T S_j); then C is written column by column.
+    for j in 0..n {
+        let s_j = &data.motion_subspace[j];
+        let ic = &data.composite_inertia[j];
+        let idot_s = data.composite_inertia_dot[j].mul_motion(s_j);
+        let s_x_p = cross_force(s_j, &data.composite_momentum[j]);
+        data.coriolis_f[j] = ic.mul_motion(&data.motion_subspace_dot[j]) + (idot_s + s_x_p) * 0.5;
+        data.coriolis_g[j] = (ic.mul_motion(s_j), (idot_s - s_x_p) * 0.5);
+    }
     let s = &data.motion_subspace;
     let sd = &data.motion_subspace_dot;
-    let c = data.coriolis.as_mut_slice(); // column-major n x n
-    for j in 0..n {
-        let ic = &data.composite_inertia[j];
-        let idot_s = data.composite_inertia_dot[j].mul_motion(&s[j]);
-        let s_x_p = cross_force(&s[j], &data.composite_momentum[j]);
-        // Column j, rows i <= j: S_i . (Ic_j Sdot_j + Bc_j S_j).
-        let f = ic.mul_motion(&sd[j]) + (idot_s + s_x_p) * 0.5;
-        for (out, s_i) in c[j * n..=j * n + j].iter_mut().zip(s) {
-            *out = s_i.dot(&f);
-        }
-        // Row j, columns i < j: (Ic_j S_j) . Sdot_i + (Bc_j^T S_j) . S_i.
-        let f_ic = ic.mul_motion(&s[j]);
-        let f_bt = (idot_s - s_x_p) * 0.5;
-        for i in 0..j {
-            c[i * n + j] = f_ic.dot(&sd[i]) + f_bt.dot(&s[i]);
+    let (f, g) = (&data.coriolis_f, &data.coriolis_g);
+    for (col, column) in data.coriolis.as_mut_slice().chunks_exact_mut(n).enumerate() {
+        let (f_col, s_col, sd_col) = (&f[col], &s[col], &sd[col]);
+        for (row, out) in column.iter_mut().enumerate() {
+            // Rows i <= j: S_i . F_j. Rows j > i: (Ic_j S_j) . Sdot_i + (Bc_j^T S_j) . S_i.
+            *out = if row <= col {
+                s[row].dot(f_col)
+            } else {
+                let (ic_s, bt_s) = &g[row];
+                ic_s.dot(sd_col) + bt_s.dot(s_col)
+            };
         }
     }
 }

@@ -160,9 +160,9 @@ impl InertiaMatrix {
     pub fn from_body(body: &SpatialInertia, a_from_b: &Isometry3<f64>) -> Self {
         let r = a_from_b.rotation.to_rotation_matrix();
         let r = r.matrix();
-        let c = a_from_b
-            .transform_point(&nalgebra::Point3::from(body.com))
-            .coords;
+        // The rotation matrix is needed below anyway: use it for the centre
+        // of mass too rather than rotating by the quaternion again.
+        let c = r * body.com + a_from_b.translation.vector;
         let m = body.mass;
         // R Ic R^T + m (|c|^2 1 - c c^T), filling the upper triangle only.
         let ri = r * body.inertia_com;
