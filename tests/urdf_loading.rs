@@ -223,3 +223,18 @@ fn missing_mesh_is_a_warning_and_search_path_env_is_used() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+#[test]
+fn a_robot_without_joints_has_empty_dynamics() {
+    let m = RobotModel::from_urdf_str(
+        r#"<robot name="rock"><link name="a"/></robot>"#,
+        "rock.urdf",
+        None,
+    )
+    .unwrap();
+    assert_eq!(m.dof(), 0);
+    let mut d = m.make_data();
+    dynamics::compute_all(&m, &mut d, &[], &[]).unwrap();
+    assert_eq!(d.mass_matrix.shape(), (0, 0));
+    assert_eq!(d.jacobian.shape(), (6, 0));
+}

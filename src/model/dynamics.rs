@@ -173,6 +173,9 @@ pub fn coriolis_matrix(
 /// Bc_k^T S = (Idot_c,k S - S x* p_k) / 2. No 6 x 6 products are needed.
 fn fill_coriolis(model: &RobotModel, data: &mut RobotData) {
     let n = model.dof();
+    if n == 0 {
+        return;
+    }
     let mut idot = InertiaMatrix::zero();
     let mut p = SpatialVec::zeros();
     for k in (0..n).rev() {
