@@ -12,7 +12,9 @@ use nalgebra::{DMatrix, DVector, Isometry3};
 pub struct RobotData {
     /// Pose of every body in the world (forward kinematics).
     pub world_from_body: Vec<Isometry3<f64>>,
-    /// Pose of the end-effector link frame in the world.
+    /// Pose of the end-effector link frame in the world (set by
+    /// `forward_kinematics`, `jacobian`, `jacobian_dot` and `compute_all`;
+    /// the other dynamics kernels leave it as it was).
     pub world_from_ee: Isometry3<f64>,
     /// Joint motion subspace S_k (world axes, world origin), `[ang; lin]`.
     pub motion_subspace: Vec<SpatialVec>,

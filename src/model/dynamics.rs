@@ -6,7 +6,9 @@
 //! needs no frame changes: S_k, v_k and the body inertias I_k all live in one
 //! frame and subtree sums are plain sums.
 
-use super::kinematics::{fill_jacobian, fill_jacobian_dot, forward_kinematics, forward_velocity};
+use super::kinematics::{
+    body_kinematics, fill_jacobian, fill_jacobian_dot, forward_velocity, world_from_link,
+};
 use super::spatial::{InertiaMatrix, SpatialVec, cross_force, cross_motion, spatial};
 use super::{KernelError, RobotData, RobotModel};
 use nalgebra::Vector3;
@@ -26,7 +28,7 @@ fn prepare(
     q: &[f64],
     qd: Option<&[f64]>,
 ) -> Result<(), KernelError> {
-    forward_kinematics(model, data, q)?;
+    body_kinematics(model, data, q)?;
     update_world_inertias(model, data);
     if let Some(qd) = qd {
         model.check_len("qdot", qd.len())?;
@@ -80,7 +82,7 @@ pub fn rnea(
     qd: &[f64],
     qdd: &[f64],
 ) -> Result<(), KernelError> {
-    forward_kinematics(model, data, q)?;
+    body_kinematics(model, data, q)?;
     model.check_len("qdot", qd.len())?;
     model.check_len("qddot", qdd.len())?;
     update_world_inertias(model, data);
@@ -134,7 +136,7 @@ pub fn bias(
     q: &[f64],
     qd: &[f64],
 ) -> Result<(), KernelError> {
-    forward_kinematics(model, data, q)?;
+    body_kinematics(model, data, q)?;
     model.check_len("qdot", qd.len())?;
     update_world_inertias(model, data);
     rnea_passes(model, data, qd, None);
@@ -222,6 +224,7 @@ pub fn compute_all(
     qd: &[f64],
 ) -> Result<(), KernelError> {
     prepare(model, data, q, Some(qd))?;
+    data.world_from_ee = world_from_link(model, data, model.ee_link);
     fill_jacobian(model, data);
     fill_jacobian_dot(model, data, qd);
     fill_mass_matrix(model, data);

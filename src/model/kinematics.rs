@@ -2,11 +2,23 @@
 
 use super::spatial::{SpatialVec, ang, cross_motion, lin, spatial};
 use super::{JointKind, KernelError, RobotData, RobotModel};
-use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 
 /// Forward kinematics: fills `world_from_body`, `world_from_ee` and
 /// `motion_subspace`.
 pub fn forward_kinematics(
+    model: &RobotModel,
+    data: &mut RobotData,
+    q: &[f64],
+) -> Result<(), KernelError> {
+    body_kinematics(model, data, q)?;
+    data.world_from_ee = world_from_link(model, data, model.ee_link);
+    Ok(())
+}
+
+/// Body poses and motion subspaces only (the dynamics kernels do not need
+/// the end-effector pose).
+pub(crate) fn body_kinematics(
     model: &RobotModel,
     data: &mut RobotData,
     q: &[f64],
@@ -19,19 +31,23 @@ pub fn forward_kinematics(
         let pj = &joint.parent_from_joint;
         let (world_from_body, s) = match joint.kind {
             JointKind::Revolute => {
-                let rot = UnitQuaternion::from_axis_angle(&Unit::new_unchecked(joint.axis), q[k]);
+                // R_pj (cos(q/2) + sin(q/2) (0, axis)), by linearity of the
+                // quaternion product in its second factor.
+                let (s, c) = (0.5 * q[k]).sin_cos();
+                let rot = UnitQuaternion::new_unchecked(Quaternion::from(
+                    pj.rotation.coords * c + joint.parent_rot_axis.coords * s,
+                ));
                 let world_from_body =
-                    world_from_parent * Isometry3::from_parts(pj.translation, pj.rotation * rot);
+                    world_from_parent * Isometry3::from_parts(pj.translation, rot);
                 // A rotation about the axis leaves the axis and the origin fixed.
-                let z = world_from_body.rotation * joint.axis;
+                let z = world_from_parent.rotation * joint.axis_in_parent;
                 let p = world_from_body.translation.vector;
                 (world_from_body, spatial(z, p.cross(&z)))
             }
             JointKind::Prismatic => {
-                let axis_in_parent = pj.rotation * joint.axis;
-                let t = Translation3::from(pj.translation.vector + axis_in_parent * q[k]);
+                let t = Translation3::from(pj.translation.vector + joint.axis_in_parent * q[k]);
                 let world_from_body = world_from_parent * Isometry3::from_parts(t, pj.rotation);
-                let z = world_from_parent.rotation * axis_in_parent;
+                let z = world_from_parent.rotation * joint.axis_in_parent;
                 (world_from_body, spatial(Vector3::zeros(), z))
             }
         };
@@ -39,7 +55,6 @@ pub fn forward_kinematics(
         data.world_from_body[k] = world_from_body;
         world_from_parent = world_from_body;
     }
-    data.world_from_ee = world_from_link(model, data, model.ee_link);
     Ok(())
 }
 

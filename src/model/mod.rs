@@ -76,6 +76,11 @@ pub struct Joint {
     pub damping: f64,
     /// Coulomb friction from `<dynamics>`, N m or N (0 if absent).
     pub friction: f64,
+    /// The axis in the previous body's frame (constant).
+    pub(crate) axis_in_parent: Vector3<f64>,
+    /// parent_from_joint's rotation times the pure quaternion (0, axis): the
+    /// rotation of the body is then cos(q/2) R_pj + sin(q/2) this (FK).
+    pub(crate) parent_rot_axis: nalgebra::Quaternion<f64>,
 }
 
 /// One URDF link: its own inertia and where it sits on the chain.

@@ -449,6 +449,9 @@ fn make_joint(
         },
         damping,
         friction,
+        axis_in_parent: parent_from_joint.rotation * axis,
+        parent_rot_axis: parent_from_joint.rotation.quaternion()
+            * nalgebra::Quaternion::new(0.0, axis.x, axis.y, axis.z),
     })
 }
 
