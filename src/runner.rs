@@ -129,6 +129,8 @@ pub struct Simulation {
     pub total_steps: u64,
     metrics: GraspMetrics,
     taus: Vec<Vec<f64>>,
+    /// The sponge's shape after the last step (metrics and recording share it).
+    last_shape: Option<crate::plant::sponge::SpongeShape>,
     /// Whether the last run was stopped by the interrupt flag.
     pub interrupted: bool,
 }
@@ -402,6 +404,7 @@ impl Simulation {
             total_steps,
             metrics,
             taus,
+            last_shape: None,
             interrupted: false,
         })
     }
@@ -590,6 +593,7 @@ impl Simulation {
             .map(|s| s.state.ground_force_n)
             .unwrap_or_default();
         self.metrics.update(t, &pads, &ee, &obs, &ground);
+        self.last_shape = Some(obs);
     }
 
     /// The summary after `steps` steps and `wall_s` seconds.
@@ -732,8 +736,8 @@ impl Simulation {
                 rec.scalar(g, self.plant.pad_contact(i).sponge_force_n.norm());
             }
         }
-        if let (Some(sim), Some(sp)) = (&self.plant.sponge, &ids.sponge) {
-            let o = sim.state.observe_shape(&sim.model);
+        // The sponge's shape after this step, computed once by the metrics.
+        if let (Some(o), Some(sp)) = (&self.last_shape, &ids.sponge) {
             rec.scalar(sp[0], o.compression_m);
             rec.scalar(sp[1], o.elastic_energy_j);
             for a in 0..3 {
