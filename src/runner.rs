@@ -566,10 +566,8 @@ impl Simulation {
     /// End-effector position of robot `i` in the plant now (from its body pose).
     fn ee_position(&self, i: usize) -> Vector3<f64> {
         let r = &self.robots[i];
-        let link = &r.model.links[r.model.ee_link];
-        let pr = &self.plant.robots[i];
-        let body = link.body.map(|k| pr.bodies[k]).unwrap_or(pr.base);
-        (self.plant.body_pose(body) * link.body_from_link)
+        self.plant
+            .link_pose(i, &r.model.links[r.model.ee_link])
             .translation
             .vector
     }
@@ -750,10 +748,8 @@ impl Simulation {
         rec.set_time(step, t);
         rec.begin_poses(step, t)?;
         for (i, (r, s)) in self.robots.iter().zip(&ids.robots).enumerate() {
-            let pr = &self.plant.robots[i];
             for (link, &id) in r.model.links.iter().zip(&s.links) {
-                let body = link.body.map(|k| pr.bodies[k]).unwrap_or(pr.base);
-                rec.pose(id, &(self.plant.body_pose(body) * link.body_from_link));
+                rec.pose(id, &self.plant.link_pose(i, link));
             }
             if let Some(id) = s.arrows {
                 let pad = self.plant.pad_contact(i);

@@ -119,6 +119,8 @@ pub struct Plant {
     /// Settings.
     pub config: PlantConfig,
     obstacles: Vec<ObstacleRef>,
+    /// Per robot and collider: its index in `obstacles`, if the sponge touches it.
+    obstacle_of: Vec<Vec<Option<usize>>>,
     /// Per robot: an external force on a body at a world point this step.
     external: Vec<Option<(RigidBodyHandle, Vector3<f64>, Vector3<f64>)>>,
     obstacle_buf: Vec<Obstacle>,
@@ -169,6 +171,7 @@ impl Plant {
             objects: Vec::new(),
             config,
             obstacles: Vec::new(),
+            obstacle_of: Vec::new(),
             external: Vec::new(),
             obstacle_buf: Vec::new(),
             wrenches: Vec::new(),
@@ -183,8 +186,10 @@ impl Plant {
         let touches = build.touches_world;
         let robot = PlantRobot::build(&mut self.world, build, &mut self.warnings)?;
         let index = self.robots.len();
+        let mut obstacle_of = vec![None; robot.colliders.len()];
         if touches {
             for (ci, c) in robot.colliders.iter().enumerate() {
+                obstacle_of[ci] = Some(self.obstacles.len());
                 let col = &self.world.colliders[c.handle];
                 let shape = col.shared_shape().clone();
                 let radius = shape.compute_local_bounding_sphere().radius;
@@ -198,6 +203,7 @@ impl Plant {
         }
         self.wrenches = vec![ObstacleWrench::default(); self.obstacles.len()];
         self.robots.push(robot);
+        self.obstacle_of.push(obstacle_of);
         self.pads.push(PadContact::default());
         self.external.push(None);
         Ok(index)
@@ -286,13 +292,11 @@ impl Plant {
         link_point: Vector3<f64>,
         force_n: Option<Vector3<f64>>,
     ) {
-        let r = &self.robots[i];
-        let body = link.body.map(|k| r.bodies[k]).unwrap_or(r.base);
-        self.external[i] = force_n.map(|f| {
-            let world_point = (self.body_pose(body) * link.body_from_link)
-                .transform_point(&nalgebra::Point3::from(link_point));
-            (body, f, world_point.coords)
-        });
+        let body = self.robots[i].body_of(link);
+        let world_point = self
+            .link_pose(i, link)
+            .transform_point(&nalgebra::Point3::from(link_point));
+        self.external[i] = force_n.map(|f| (body, f, world_point.coords));
     }
 
     /// Sets the joint velocities of robot `i` (initial conditions, tests).
@@ -424,11 +428,7 @@ impl Plant {
                         }
                     }
                 }
-                if let Some(oi) = self
-                    .obstacles
-                    .iter()
-                    .position(|o| o.robot == ri && o.collider == ci)
-                {
+                if let Some(oi) = self.obstacle_of[ri][ci] {
                     let w = &self.wrenches[oi];
                     pad.sponge_force_n += w.force_n;
                     if let Some(p) = w.mean_point() {
@@ -449,6 +449,11 @@ impl Plant {
     /// Pad contact of robot `i` during the last step.
     pub fn pad_contact(&self, i: usize) -> &PadContact {
         &self.pads[i]
+    }
+
+    /// World pose of robot `i`'s URDF link `link` now.
+    pub fn link_pose(&self, i: usize, link: &crate::model::Link) -> Isometry3<f64> {
+        self.body_pose(self.robots[i].body_of(link)) * link.body_from_link
     }
 
     /// World pose of a rapier body.

@@ -314,6 +314,11 @@ impl PlantRobot {
         })
     }
 
+    /// The rapier body that carries a URDF link of this robot.
+    pub fn body_of(&self, link: &crate::model::Link) -> RigidBodyHandle {
+        link.body.map(|k| self.bodies[k]).unwrap_or(self.base)
+    }
+
     /// Degrees of freedom.
     pub fn dof(&self) -> usize {
         self.joints.len()

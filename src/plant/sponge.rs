@@ -472,14 +472,13 @@ pub struct SpongeObservation {
     pub centroid_m: Vector3<f64>,
     /// Best-fit rotation of the rest shape onto the current one (Kabsch).
     pub orientation: UnitQuaternion<f64>,
-    /// Rest thickness minus current thickness along the grasp axis, m
-    /// (positive when squeezed).
+    /// As [`SpongeShape::compression_m`].
     pub compression_m: f64,
-    /// Spring potential energy, J.
+    /// Spring potential energy of the current positions, J.
     pub elastic_energy_j: f64,
     /// Kinetic energy, J.
     pub kinetic_energy_j: f64,
-    /// Grasp axis in the world (current orientation), unit.
+    /// As [`SpongeShape::grasp_axis_world`].
     pub grasp_axis_world: Vector3<f64>,
 }
 
@@ -523,20 +522,23 @@ impl SpongeState {
 
     /// Centroid, orientation, compression and energies.
     pub fn observe(&self, model: &SpongeModel) -> SpongeObservation {
+        let shape = self.observe_shape(model);
+        let c = shape.centroid_m;
         let m_tot = model.params.mass_kg;
-        let mut c = Vector3::zeros();
-        let mut ke = 0.0;
-        for ((p, v), m) in self.pos.iter().zip(&self.vel).zip(&model.node_mass_kg) {
-            c += p * *m;
-            ke += 0.5 * m * v.norm_squared();
-        }
-        c /= m_tot;
+        let ke: f64 = self
+            .vel
+            .iter()
+            .zip(&model.node_mass_kg)
+            .map(|(v, m)| 0.5 * m * v.norm_squared())
+            .sum();
         // Kabsch: H = sum m (r_i - r_c)(x_i - c)^T, R = V U^T from H = U S V^T.
-        let mut rc = Vector3::zeros();
-        for (r, m) in model.rest_local.iter().zip(&model.node_mass_kg) {
-            rc += r * *m;
-        }
-        rc /= m_tot;
+        let rc = model
+            .rest_local
+            .iter()
+            .zip(&model.node_mass_kg)
+            .map(|(r, m)| r * *m)
+            .sum::<Vector3<f64>>()
+            / m_tot;
         let mut h = Matrix3::zeros();
         for ((p, r), m) in self
             .pos
@@ -555,25 +557,24 @@ impl SpongeState {
         if (vt.transpose() * u.transpose()).determinant() < 0.0 {
             d[(2, 2)] = -1.0;
         }
-        let rot = vt.transpose() * d * u.transpose();
-        let orientation = UnitQuaternion::from_matrix(&rot);
-        let axis_world = orientation * Vector3::ith(model.params.grasp_axis, 1.0);
-        let mean = |face: &[usize]| {
-            face.iter().map(|&v| self.pos[v]).sum::<Vector3<f64>>() / face.len() as f64
-        };
-        let thickness = (mean(&model.face_plus) - mean(&model.face_minus)).dot(&axis_world);
-        let mut ee = 0.0;
-        for s in &model.springs {
-            let l = (self.pos[s.b] - self.pos[s.a]).norm();
-            ee += 0.5 * model.spring_k_n_per_m * (l - s.rest_m).powi(2);
-        }
+        let orientation = UnitQuaternion::from_matrix(&(vt.transpose() * d * u.transpose()));
+        // Elastic energy of the current positions (the shape's value is the
+        // one stored at the start of the last substep).
+        let elastic_energy_j = model
+            .springs
+            .iter()
+            .map(|s| {
+                0.5 * model.spring_k_n_per_m
+                    * ((self.pos[s.b] - self.pos[s.a]).norm() - s.rest_m).powi(2)
+            })
+            .sum();
         SpongeObservation {
             centroid_m: c,
             orientation,
-            compression_m: model.rest_thickness_m - thickness,
-            elastic_energy_j: ee,
+            compression_m: shape.compression_m,
+            elastic_energy_j,
             kinetic_energy_j: ke,
-            grasp_axis_world: axis_world,
+            grasp_axis_world: shape.grasp_axis_world,
         }
     }
 
