@@ -4,13 +4,9 @@
 
 mod common;
 
-use common::pseudo_random;
+use common::{pseudo_random, random_dvector};
 use coteleop::control::hosmc::{HosmcGains, HosmcInput, hosmc_rate};
-use nalgebra::{DMatrix, DVector};
-
-fn v(n: usize, seed: u64, s: f64) -> DVector<f64> {
-    DVector::from_column_slice(&pseudo_random(n, seed, s))
-}
+use nalgebra::DMatrix;
 
 #[test]
 fn closed_loop_is_eq_34() {
@@ -20,19 +16,25 @@ fn closed_loop_is_eq_34() {
         let m = &a * a.transpose() + DMatrix::identity(n, n) * 0.5;
         let c = DMatrix::from_column_slice(n, n, &pseudo_random(n * n, seed + 1, 1.0));
         let c_dot = DMatrix::from_column_slice(n, n, &pseudo_random(n * n, seed + 2, 1.0));
-        let (g_dot, f_dot) = (v(n, seed + 3, 1.0), v(n, seed + 4, 1.0));
-        let (xd, xdd) = (v(n, seed + 5, 1.0), v(n, seed + 6, 1.0));
-        let (d_vel, d_acc, d_jerk) = (
-            v(n, seed + 7, 1.0),
-            v(n, seed + 8, 1.0),
-            v(n, seed + 9, 1.0),
+        let (g_dot, f_dot) = (
+            random_dvector(n, seed + 3, 1.0),
+            random_dvector(n, seed + 4, 1.0),
         );
-        let e = v(n, seed + 10, 0.1);
+        let (xd, xdd) = (
+            random_dvector(n, seed + 5, 1.0),
+            random_dvector(n, seed + 6, 1.0),
+        );
+        let (d_vel, d_acc, d_jerk) = (
+            random_dvector(n, seed + 7, 1.0),
+            random_dvector(n, seed + 8, 1.0),
+            random_dvector(n, seed + 9, 1.0),
+        );
+        let e = random_dvector(n, seed + 10, 0.1);
         let e1 = &xd - &d_vel;
         let e2 = &xdd - &d_acc;
         let gains = HosmcGains {
-            lambda: v(n, seed + 11, 5.0).map(|x| 1.0 + x.abs()),
-            k: v(n, seed + 12, 5.0).map(|x| 1.0 + x.abs()),
+            lambda: random_dvector(n, seed + 11, 5.0).map(|x| 1.0 + x.abs()),
+            k: random_dvector(n, seed + 12, 5.0).map(|x| 1.0 + x.abs()),
         };
         let (t_dot, s) = hosmc_rate(
             &gains,

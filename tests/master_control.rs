@@ -4,13 +4,9 @@
 
 mod common;
 
-use common::pseudo_random;
+use common::{pseudo_random, random_dvector};
 use coteleop::control::master::{MasterGains, MasterInput, master_force};
-use nalgebra::{DMatrix, DVector};
-
-fn v(n: usize, seed: u64, s: f64) -> DVector<f64> {
-    DVector::from_column_slice(&pseudo_random(n, seed, s))
-}
+use nalgebra::DMatrix;
 
 #[test]
 fn closed_loop_is_eq_23() {
@@ -19,17 +15,17 @@ fn closed_loop_is_eq_23() {
         let a = DMatrix::from_column_slice(n, n, &pseudo_random(n * n, seed, 1.0));
         let m = &a * a.transpose() + DMatrix::identity(n, n) * 0.5; // SPD
         let c = DMatrix::from_column_slice(n, n, &pseudo_random(n * n, seed + 1, 1.0));
-        let g = v(n, seed + 2, 3.0);
+        let g = random_dvector(n, seed + 2, 3.0);
         let (x_m, xd_m, x_l, xd_l) = (
-            v(n, seed + 3, 0.5),
-            v(n, seed + 4, 0.5),
-            v(n, seed + 5, 0.5),
-            v(n, seed + 6, 0.5),
+            random_dvector(n, seed + 3, 0.5),
+            random_dvector(n, seed + 4, 0.5),
+            random_dvector(n, seed + 5, 0.5),
+            random_dvector(n, seed + 6, 0.5),
         );
-        let f_h = v(n, seed + 7, 2.0);
+        let f_h = random_dvector(n, seed + 7, 2.0);
         let gains = MasterGains {
-            lambda: v(n, seed + 8, 1.0).map(|x| 1.0 + x.abs()),
-            k_m: v(n, seed + 9, 1.0).map(|x| 2.0 + x.abs()),
+            lambda: random_dvector(n, seed + 8, 1.0).map(|x| 1.0 + x.abs()),
+            k_m: random_dvector(n, seed + 9, 1.0).map(|x| 2.0 + x.abs()),
         };
         let tbar = 0.1;
         let tdot = 0.07 * pseudo_random(1, seed + 10, 1.0)[0]; // |Tdot| <= Tbar

@@ -5,31 +5,19 @@
 
 mod common;
 
-use common::{crate_path, pseudo_random};
+use common::{crate_path, one_robot_plant, pseudo_random};
 use coteleop::model::{RobotModel, dynamics};
-use coteleop::plant::robot::RobotBuild;
 use coteleop::plant::{Plant, PlantConfig};
 use nalgebra::{DVector, Isometry3, Vector3};
 
 fn plant_with(model: &RobotModel, q0: &[f64], dt: f64, substeps: usize) -> Plant {
-    let mut plant = Plant::new(PlantConfig {
+    let config = PlantConfig {
         dt_s: dt,
         substeps,
         gravity: model.gravity,
         ground: false,
-    })
-    .unwrap();
-    plant
-        .add_robot(RobotBuild {
-            name: "arm",
-            model,
-            q0,
-            touches_world: false,
-            extra_pad: None,
-            friction: 0.8,
-        })
-        .unwrap();
-    plant
+    };
+    one_robot_plant(model, q0, config, false)
 }
 
 fn forward_dynamics(model: &RobotModel, q: &[f64], qd: &[f64], tau: &[f64]) -> DVector<f64> {

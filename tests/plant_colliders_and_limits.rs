@@ -5,10 +5,9 @@
 
 mod common;
 
-use common::{crate_path, temp_dir};
+use common::{crate_path, one_robot_plant, temp_dir};
 use coteleop::model::RobotModel;
-use coteleop::plant::robot::RobotBuild;
-use coteleop::plant::{Plant, PlantConfig};
+use coteleop::plant::PlantConfig;
 use nalgebra::{Isometry3, Vector3};
 
 /// A one-joint arm whose single link carries a collision mesh: a 10 cm cube
@@ -59,23 +58,17 @@ fn cube_triangles() -> Vec<[[f32; 3]; 3]> {
 /// Drops a small box on the mesh link held by a strong joint PD; returns
 /// the box's resting height.
 fn box_rest_height(model: &RobotModel) -> f64 {
-    let mut plant = Plant::new(PlantConfig {
-        dt_s: 1e-3,
-        substeps: 4,
-        gravity: Vector3::new(0.0, 0.0, -9.81),
-        ground: false,
-    })
-    .unwrap();
-    plant
-        .add_robot(RobotBuild {
-            name: "arm",
-            model,
-            q0: &[0.0],
-            touches_world: true,
-            extra_pad: None,
-            friction: 0.8,
-        })
-        .unwrap();
+    let mut plant = one_robot_plant(
+        model,
+        &[0.0],
+        PlantConfig {
+            dt_s: 1e-3,
+            substeps: 4,
+            gravity: Vector3::new(0.0, 0.0, -9.81),
+            ground: false,
+        },
+        true,
+    );
     plant
         .add_box(
             "box",
@@ -131,23 +124,13 @@ fn stl_and_obj_meshes_are_convex_hull_colliders() {
 #[test]
 fn master_touches_nothing() {
     let model = RobotModel::from_urdf_file(crate_path("robots/two_link.urdf"), None).unwrap();
-    let mut plant = Plant::new(PlantConfig {
+    let config = PlantConfig {
         dt_s: 1e-3,
         substeps: 4,
         gravity: Vector3::new(0.0, 0.0, -9.81),
         ground: true,
-    })
-    .unwrap();
-    plant
-        .add_robot(RobotBuild {
-            name: "master",
-            model: &model,
-            q0: &[0.0, 0.0],
-            touches_world: false,
-            extra_pad: None,
-            friction: 0.8,
-        })
-        .unwrap();
+    };
+    let mut plant = one_robot_plant(&model, &[0.0, 0.0], config, false);
     // A box dropped onto the master's link 1 (at x = 0.4) falls through it to the ground.
     plant
         .add_box(
@@ -172,23 +155,13 @@ fn master_touches_nothing() {
 #[test]
 fn torques_beyond_the_effort_limit_are_clamped_and_counted() {
     let model = RobotModel::from_urdf_file(crate_path("robots/phantom_omni.urdf"), None).unwrap();
-    let mut plant = Plant::new(PlantConfig {
+    let config = PlantConfig {
         dt_s: 1e-3,
         substeps: 4,
         gravity: Vector3::zeros(),
         ground: false,
-    })
-    .unwrap();
-    plant
-        .add_robot(RobotBuild {
-            name: "omni",
-            model: &model,
-            q0: &[0.0, 0.3, 0.2],
-            touches_world: false,
-            extra_pad: None,
-            friction: 0.8,
-        })
-        .unwrap();
+    };
+    let mut plant = one_robot_plant(&model, &[0.0, 0.3, 0.2], config, false);
     let mut tau = vec![vec![5.0, -0.1, -9.0]];
     plant.step(&mut tau).unwrap();
     assert_eq!(

@@ -231,3 +231,29 @@ pub fn temp_dir(name: &str) -> PathBuf {
     std::fs::create_dir_all(&d).unwrap();
     d
 }
+
+/// A plant holding one robot (named "arm") and nothing else.
+pub fn one_robot_plant(
+    model: &RobotModel,
+    q0: &[f64],
+    config: coteleop::plant::PlantConfig,
+    touches_world: bool,
+) -> coteleop::plant::Plant {
+    let mut plant = coteleop::plant::Plant::new(config).unwrap();
+    plant
+        .add_robot(coteleop::plant::robot::RobotBuild {
+            name: "arm",
+            model,
+            q0,
+            touches_world,
+            extra_pad: None,
+            friction: 0.8,
+        })
+        .unwrap();
+    plant
+}
+
+/// [`pseudo_random`] as a DVector.
+pub fn random_dvector(n: usize, seed: u64, scale: f64) -> DVector<f64> {
+    DVector::from_column_slice(&pseudo_random(n, seed, scale))
+}
