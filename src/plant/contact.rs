@@ -83,21 +83,6 @@ impl Obstacle {
             vec_from_glam(aabb.maxs) + grow,
         )
     }
-
-    /// Whether the shape's bounding sphere, swept over `dt_s`, can reach the box.
-    pub fn bounding_sphere_overlaps(
-        &self,
-        lo: &Vector3<f64>,
-        hi: &Vector3<f64>,
-        dt_s: f64,
-    ) -> bool {
-        let c = self.world_from_shape.translation.vector;
-        let sweep = (self.linear_velocity.norm()
-            + self.angular_velocity.norm() * (c - self.center_m).norm())
-            * dt_s;
-        let closest = c.sup(lo).inf(hi);
-        (closest - c).norm() <= self.bounding_radius_m + sweep
-    }
 }
 
 /// Force and torque (about the world origin) accumulated on one obstacle.

@@ -619,18 +619,20 @@ impl SpongeState {
             lo = lo.inf(p);
             hi = hi.sup(p);
         }
-        let margin = r + 0.05;
-        // Per obstacle: None if it cannot reach the sponge this step, else its
-        // swept AABB grown by the node radius (a per-node pre-filter).
+        // Per obstacle: its swept AABB grown by the node radius (a per-node
+        // pre-filter), or None if it cannot reach any node this step (nodes
+        // move at most max |v| dt from where they are).
+        let node_travel = self.vel.iter().map(|v| v.norm()).fold(0.0, f64::max) * dt_s;
+        let (lo, hi) = (
+            lo - Vector3::repeat(node_travel),
+            hi + Vector3::repeat(node_travel),
+        );
         let mut near = std::mem::take(&mut self.near);
         near.clear();
         near.extend(obstacles.iter().map(|o| {
-            o.bounding_sphere_overlaps(
-                &(lo - Vector3::repeat(margin)),
-                &(hi + Vector3::repeat(margin)),
-                dt_s,
-            )
-            .then(|| o.swept_aabb(dt_s, r))
+            let (box_lo, box_hi) = o.swept_aabb(dt_s, r);
+            let overlaps = (0..3).all(|a| box_lo[a] <= hi[a] && box_hi[a] >= lo[a]);
+            overlaps.then_some((box_lo, box_hi))
         }));
         for sub in 0..substeps {
             let t = sub as f64 * h;
