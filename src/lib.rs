@@ -8,7 +8,7 @@
 //! The modules follow the data: [`model`] (URDF -> controller-side rigid-body
 //! model) and [`plant`] (the rapier3d world built from the same URDF);
 //! [`scene`] (TOML scenes) and [`runner`] (the step loop) tie them together
-//! with [`control`] and [`channel`] (delay lines); [`metrics`] and [`record`] (Rerun) observe the run;
+//! with [`control`], [`channel`] (delay lines) and [`teleop`] (the paper's loop, Fig. 2); [`metrics`] and [`record`] (Rerun) observe the run;
 //! [`inspect`] backs `coteleop inspect`.
 //!
 //! ```
@@ -39,3 +39,4 @@ pub mod plant;
 pub mod record;
 pub mod runner;
 pub mod scene;
+pub mod teleop;

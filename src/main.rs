@@ -121,6 +121,32 @@ fn print_summary(s: &Summary) {
         "sponge centroid    ({:.4}, {:.4}, {:.4}) m at the end",
         c[0], c[1], c[2]
     );
+    if let (Some(l), Some(lmax), Some(sh), Some(shf), Some(me)) = (
+        s.locked_error_rms_m,
+        s.locked_error_max_m,
+        s.shape_error_rms_m,
+        s.shape_error_final_m,
+        s.master_error_rms_m,
+    ) {
+        println!("controller         {}", s.controller);
+        println!(
+            "locked error       rms {:.3} mm, max {:.3} mm (after settle)",
+            l * 1e3,
+            lmax * 1e3
+        );
+        println!(
+            "shape error        rms {:.3} mm, final {:.3} mm",
+            sh * 1e3,
+            shf * 1e3
+        );
+        println!("master error       rms {:.3} mm", me * 1e3);
+        if let Some(c) = s.torque_chatter_index {
+            println!("torque chatter     {c:.2} 1/s");
+        }
+        for (robot, e) in &s.control_effort_rms {
+            println!("control effort     {robot}: {e:.3} N m (rms)");
+        }
+    }
     for (robot, n) in &s.clamped_steps {
         if *n > 0 {
             println!("effort clamped     robot '{robot}': {n} steps");

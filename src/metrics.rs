@@ -163,8 +163,151 @@ pub struct Summary {
     pub sponge_substeps: usize,
     /// Steps in which each robot had a joint command clamped, by robot.
     pub clamped_steps: std::collections::BTreeMap<String, u64>,
+    /// Controller (`control.kind`).
+    pub controller: String,
+    /// RMS of |X_L - X_d| after `metrics.settle_s`, X_d = X_m(t - T_f) as
+    /// received (plus the workspace offset), m; teleoperation runs only.
+    pub locked_error_rms_m: Option<f64>,
+    /// Max of |X_L - X_d| after settle, m.
+    pub locked_error_max_m: Option<f64>,
+    /// RMS of |X_S - X_S^d| after settle, m.
+    pub shape_error_rms_m: Option<f64>,
+    /// |X_S - X_S^d| at the end, m.
+    pub shape_error_final_m: Option<f64>,
+    /// RMS of |X_m - X_L(t - T_b)| (minus the offset) after settle, m.
+    pub master_error_rms_m: Option<f64>,
+    /// Mean over the controlled joints of (total variation of the joint
+    /// torque per second) / (its RMS), after settle, 1/s.
+    pub torque_chatter_index: Option<f64>,
+    /// RMS over the run of |tau| (the joint-torque vector), by robot, N m.
+    pub control_effort_rms: std::collections::BTreeMap<String, f64>,
     /// The recording written, if any.
     pub rrd: Option<String>,
     /// Non-fatal findings (missing meshes, ...).
     pub warnings: Vec<String>,
+}
+
+/// Running tracking, chattering and effort metrics of a teleoperation run.
+#[derive(Debug, Clone)]
+pub struct TeleopMetrics {
+    settle_s: f64,
+    locked: ErrorStats,
+    shape: ErrorStats,
+    master: ErrorStats,
+    shape_final_m: f64,
+    /// Per robot, per joint: previous torque, total variation, sum of squares.
+    joints: Vec<Vec<JointStats>>,
+    effort_sq: Vec<f64>,
+    effort_steps: u64,
+    chatter_steps: u64,
+}
+
+#[derive(Debug, Clone, Default)]
+struct ErrorStats {
+    sum_sq: f64,
+    max: f64,
+    count: u64,
+}
+
+impl ErrorStats {
+    fn add(&mut self, e: f64) {
+        self.sum_sq += e * e;
+        self.max = self.max.max(e);
+        self.count += 1;
+    }
+    fn rms(&self) -> Option<f64> {
+        (self.count > 0).then(|| (self.sum_sq / self.count as f64).sqrt())
+    }
+}
+
+#[derive(Debug, Clone, Default)]
+struct JointStats {
+    previous: Option<f64>,
+    variation: f64,
+    sum_sq: f64,
+}
+
+/// The errors of one teleoperation step, m.
+#[derive(Debug, Clone, Copy)]
+pub struct TeleopErrors {
+    /// |X_L - X_d|.
+    pub locked_m: f64,
+    /// |X_S - X_S^d|.
+    pub shape_m: f64,
+    /// |X_m - X_L(t - T_b)| (offset removed).
+    pub master_m: f64,
+}
+
+impl TeleopMetrics {
+    /// For robots with these joint counts; errors and chattering count
+    /// from `settle_s` on.
+    pub fn new(settle_s: f64, dofs: &[usize]) -> Self {
+        Self {
+            settle_s,
+            locked: ErrorStats::default(),
+            shape: ErrorStats::default(),
+            master: ErrorStats::default(),
+            shape_final_m: 0.0,
+            joints: dofs
+                .iter()
+                .map(|&n| vec![JointStats::default(); n])
+                .collect(),
+            effort_sq: vec![0.0; dofs.len()],
+            effort_steps: 0,
+            chatter_steps: 0,
+        }
+    }
+
+    /// After the controllers ran at time `t_s`: the errors and every
+    /// robot's commanded (clamped) torques.
+    pub fn update(&mut self, t_s: f64, errors: &TeleopErrors, torques: &[Vec<f64>]) {
+        self.effort_steps += 1;
+        for (sq, tau) in self.effort_sq.iter_mut().zip(torques) {
+            *sq += tau.iter().map(|x| x * x).sum::<f64>();
+        }
+        self.shape_final_m = errors.shape_m;
+        if t_s < self.settle_s {
+            return;
+        }
+        self.locked.add(errors.locked_m);
+        self.shape.add(errors.shape_m);
+        self.master.add(errors.master_m);
+        self.chatter_steps += 1;
+        for (stats, tau) in self.joints.iter_mut().zip(torques) {
+            for (j, &x) in stats.iter_mut().zip(tau) {
+                if let Some(p) = j.previous {
+                    j.variation += (x - p).abs();
+                }
+                j.previous = Some(x);
+                j.sum_sq += x * x;
+            }
+        }
+    }
+
+    /// Fills the teleoperation part of a summary; `robots` names the
+    /// robots in the order of `dofs`, `dt_s` is the step.
+    pub fn write(&self, s: &mut Summary, robots: &[String], dt_s: f64) {
+        s.locked_error_rms_m = self.locked.rms();
+        s.locked_error_max_m = (self.locked.count > 0).then_some(self.locked.max);
+        s.shape_error_rms_m = self.shape.rms();
+        s.shape_error_final_m = (self.effort_steps > 0).then_some(self.shape_final_m);
+        s.master_error_rms_m = self.master.rms();
+        let duration = self.chatter_steps as f64 * dt_s;
+        let mut indices = Vec::new();
+        for stats in &self.joints {
+            for j in stats {
+                let rms = (j.sum_sq / self.chatter_steps.max(1) as f64).sqrt();
+                // Joints that carry no torque have no chattering to measure.
+                if self.chatter_steps > 1 && rms > 1e-9 {
+                    indices.push(j.variation / duration / rms);
+                }
+            }
+        }
+        s.torque_chatter_index =
+            (!indices.is_empty()).then(|| indices.iter().sum::<f64>() / indices.len() as f64);
+        for (name, sq) in robots.iter().zip(&self.effort_sq) {
+            s.control_effort_rms
+                .insert(name.clone(), (sq / self.effort_steps.max(1) as f64).sqrt());
+        }
+    }
 }

@@ -4,12 +4,14 @@
 use crate::control::pd;
 use crate::control::trajectory::Waypoints;
 use crate::metrics::{GraspMetrics, Summary};
+use crate::model::MassPerturbation;
 use crate::model::{RobotData, RobotModel, TaskAxes, TaskSpace, dynamics};
 use crate::plant::robot::RobotBuild;
 use crate::plant::sponge::{SpongeModel, SpongeParams};
 use crate::plant::{Plant, PlantConfig, PlantError};
 use crate::record::{BatchId, BatchKind, PoseId, RecordError, Recorder, SeriesId, layout, world};
-use crate::scene::{ControlKind, LoadedScene, Role, SceneError, TargetSpace};
+use crate::scene::{ControlKind, LoadedScene, Role, SceneError, TargetSpace, UncertaintyKind};
+use crate::teleop::{RobotView, Teleop};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -43,16 +45,34 @@ pub enum RunError {
     /// The recording failed.
     #[error(transparent)]
     Record(#[from] RecordError),
-    /// The simulation diverged; the summary and recording cover the run up
-    /// to the last good step.
+    /// The simulation diverged (or a controller met a state it cannot
+    /// handle); the summary and recording cover the run up to the last good
+    /// step.
     #[error("{source}; the recording up to that point is {}", rrd.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "not written (--no-record)".into()))]
     Diverged {
         /// What diverged, when.
-        source: PlantError,
+        source: StepError,
         /// Summary of the run up to the divergence.
         summary: Box<Summary>,
         /// The recording, if any.
         rrd: Option<PathBuf>,
+    },
+}
+
+/// Why a step could not be completed.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum StepError {
+    /// The physics diverged.
+    #[error(transparent)]
+    Plant(#[from] PlantError),
+    /// A controller cannot go on (a singular configuration, for example).
+    #[error("controller failed at t = {time_s:.4} s: {message}")]
+    Control {
+        /// Simulation time, s.
+        time_s: f64,
+        /// What failed, naming the robot.
+        message: String,
     },
 }
 
@@ -109,8 +129,28 @@ struct RobotSeries {
     arrows: Option<BatchId>,
 }
 
+/// Series of the teleoperation loop (the paper's figures).
+struct TeleopSeries {
+    f_h: Vec<SeriesId>,
+    x_m: Vec<SeriesId>,
+    x_l: Vec<SeriesId>,
+    x_d: Vec<SeriesId>,
+    x_l_received: Vec<SeriesId>,
+    x_s: Vec<SeriesId>,
+    x_s_desired: Vec<SeriesId>,
+    e_l: Vec<SeriesId>,
+    e_s: Vec<SeriesId>,
+    e_m: Vec<SeriesId>,
+    s_l: Vec<SeriesId>,
+    s_s: Vec<SeriesId>,
+    delays: [SeriesId; 2],
+}
+
+const AXIS_NAMES: [&str; 6] = ["x", "y", "z", "rx", "ry", "rz"];
+
 /// Every scalar series of a run, registered once.
 struct Series {
+    teleop: Option<TeleopSeries>,
     robots: Vec<RobotSeries>,
     objects: Vec<PoseId>,
     sponge: Option<[SeriesId; 5]>,
@@ -133,6 +173,72 @@ pub struct Simulation {
     last_shape: Option<crate::plant::sponge::SpongeShape>,
     /// Whether the last run was stopped by the interrupt flag.
     pub interrupted: bool,
+    /// The teleoperation loop (control.kind hosmc, smc or pd).
+    pub teleop: Option<Teleop>,
+    /// Measured task-space environment force per robot (scratch).
+    forces: Vec<Vec<f64>>,
+}
+
+/// FNV-1a of a robot name: a stable per-robot salt for seeded draws.
+fn name_salt(name: &str) -> u64 {
+    name.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
+    })
+}
+
+/// The model the controllers of robot `name` use: the URDF's, or with
+/// perturbed masses when `[uncertainty]` selects the robot (default: every
+/// slave).
+fn controller_model(
+    loaded: &LoadedScene,
+    name: &str,
+    role: Role,
+    model: &RobotModel,
+) -> Result<RobotModel, RunError> {
+    let Some(u) = &loaded.scene.uncertainty else {
+        return Ok(model.clone());
+    };
+    let selected = match &u.robots {
+        Some(list) => list.iter().any(|r| r == name),
+        None => role == Role::Slave,
+    };
+    if !selected {
+        return Ok(model.clone());
+    }
+    let verr = |field: &str, msg: String| RunError::Scene(loaded.value_error(field, msg));
+    let perturbation = match u.kind {
+        UncertaintyKind::Scale => MassPerturbation::Scale {
+            factor: u.factor.ok_or_else(|| {
+                verr(
+                    "uncertainty.factor",
+                    "kind = \"scale\" needs a factor (e.g. 1.5)".into(),
+                )
+            })?,
+            links: Vec::new(),
+        },
+        UncertaintyKind::Random => MassPerturbation::Random {
+            fraction: u.fraction.ok_or_else(|| {
+                verr(
+                    "uncertainty.fraction",
+                    "kind = \"random\" needs a fraction (e.g. 0.5 for +-50 %)".into(),
+                )
+            })?,
+            seed: loaded.scene.sim.seed ^ name_salt(name),
+            links: Vec::new(),
+        },
+    };
+    let field = match u.kind {
+        UncertaintyKind::Scale => "uncertainty.factor",
+        UncertaintyKind::Random => "uncertainty.fraction",
+    };
+    model.perturbed(&perturbation).map(|(m, _)| m).map_err(|e| {
+        let msg = e.to_string();
+        let msg = msg
+            .split_once(": ")
+            .map(|(_, m)| m.to_string())
+            .unwrap_or(msg);
+        verr(field, msg)
+    })
 }
 
 fn iso(xyz: &[f64; 3], rpy: &[f64; 3]) -> Isometry3<f64> {
@@ -269,7 +375,7 @@ impl Simulation {
                     .warnings
                     .push(format!("robot '{name}' ({}): {w}", urdf.display()));
             }
-            let ctrl_model = model.clone();
+            let ctrl_model = controller_model(&loaded, name, spec.role, &model)?;
             let mut data = ctrl_model.make_data();
             dynamics::compute_all(&ctrl_model, &mut data, &q0, &vec![0.0; n])
                 .map_err(|e| robot_err(e.to_string()))?;
@@ -281,11 +387,21 @@ impl Simulation {
                 _ => (Waypoints::hold(&x0), k),
             };
             let target = match sc.control.targets.get(name) {
+                Some(_) if sc.control.kind.is_teleoperation() => {
+                    return Err(verr(
+                        &format!("control.targets.{name}"),
+                        format!(
+                            "control.kind = \"{}\" moves the slaves after the master, not after targets; remove the target or use task_pd/joint_pd",
+                            sc.control.kind.name()
+                        ),
+                    ));
+                }
                 Some(t) => {
                     let (wanted, kind) = match sc.control.kind {
                         ControlKind::JointPd => (TargetSpace::Joint, "joint_pd"),
                         ControlKind::TaskPd => (TargetSpace::Task, "task_pd"),
                         ControlKind::None => (t.space, "none"),
+                        _ => unreachable!("teleoperation kinds refuse targets above"),
                     };
                     let word = |s: TargetSpace| {
                         if s == TargetSpace::Joint {
@@ -394,6 +510,26 @@ impl Simulation {
                     source,
                 })?;
         }
+        if let Some(u) = &sc.uncertainty {
+            for name in u.robots.iter().flatten() {
+                if !sc.robots.contains_key(name) {
+                    return Err(verr(
+                        "uncertainty.robots",
+                        format!("no robot named '{name}'"),
+                    ));
+                }
+            }
+        }
+        let teleop = if sc.control.kind.is_teleoperation() {
+            let names: Vec<String> = robots.iter().map(|r| r.name.clone()).collect();
+            let roles: Vec<Role> = robots.iter().map(|r| r.role).collect();
+            let dims: Vec<usize> = robots.iter().map(|r| r.task.axes.len()).collect();
+            let x0: Vec<Vec<f64>> = robots.iter().map(|r| r.x.clone()).collect();
+            let dofs: Vec<usize> = robots.iter().map(|r| r.q.len()).collect();
+            Some(Teleop::build(&loaded, &names, &roles, &dims, &x0, &dofs)?)
+        } else {
+            None
+        };
         let total_steps = (sc.sim.duration_s / sc.sim.dt_s).round() as u64;
         let metrics = GraspMetrics::new(sc.metrics.grasp_settle_s, weight);
         let taus = robots.iter().map(|r| r.tau.clone()).collect();
@@ -406,6 +542,8 @@ impl Simulation {
             taus,
             last_shape: None,
             interrupted: false,
+            teleop,
+            forces: Vec::new(),
         })
     }
 
@@ -480,16 +618,20 @@ impl Simulation {
     /// control, actuate, step the plant, update the metrics. After it, each
     /// robot's `q`, `qd`, `x`, `xd` are the state the torques `tau` (as
     /// clamped by the plant) were computed from.
-    pub fn advance(&mut self, step: u64) -> Result<(), PlantError> {
+    pub fn advance(&mut self, step: u64) -> Result<(), StepError> {
         let dt = self.plant.config.dt_s;
         let t = step as f64 * dt;
-        self.observe_and_control(t);
+        self.observe_and_control(t)
+            .map_err(|message| StepError::Control { time_s: t, message })?;
         for (tau, r) in self.taus.iter_mut().zip(&self.robots) {
             tau.copy_from_slice(&r.tau);
         }
         self.plant.step(&mut self.taus)?;
         for (tau, r) in self.taus.iter().zip(self.robots.iter_mut()) {
             r.tau.copy_from_slice(tau);
+        }
+        if let Some(tp) = self.teleop.as_mut() {
+            tp.update_metrics(t, &self.taus);
         }
         self.update_metrics(t + dt);
         Ok(())
@@ -512,7 +654,10 @@ impl Simulation {
     }
 
     /// Reads the plant, updates every controller model and computes torques.
-    fn observe_and_control(&mut self, t: f64) {
+    fn observe_and_control(&mut self, t: f64) -> Result<(), String> {
+        if self.teleop.is_some() {
+            return self.teleoperate(t);
+        }
         let control = &self.loaded.scene.control;
         for (i, r) in self.robots.iter_mut().enumerate() {
             self.plant.read_state(i, &mut r.q, &mut r.qd);
@@ -553,8 +698,72 @@ impl Simulation {
                     &mut r.scratch,
                     &mut r.tau,
                 ),
+                _ => unreachable!("teleoperation kinds run in teleoperate()"),
             }
         }
+        Ok(())
+    }
+
+    /// The teleoperation loop: every robot's controller model and task
+    /// space, the measured pad forces, then [`Teleop::control`]; the
+    /// operator's force goes on the master's end effector.
+    fn teleoperate(&mut self, t: f64) -> Result<(), String> {
+        let dt = self.plant.config.dt_s;
+        self.forces.resize(self.robots.len(), Vec::new());
+        for (i, r) in self.robots.iter_mut().enumerate() {
+            self.plant.read_state(i, &mut r.q, &mut r.qd);
+            dynamics::compute_all(&r.ctrl_model, &mut r.data, &r.q, &r.qd)
+                .and_then(|()| r.task.compute(&r.data))
+                .map_err(|e| format!("robot '{}': {e}", r.name))?;
+            task_position(&r.data, &r.task.axes, &mut r.x);
+            for (o, &row) in r.xd.iter_mut().zip(r.task.axes.rows()) {
+                *o = (0..r.qd.len())
+                    .map(|k| r.data.jacobian[(row, k)] * r.qd[k])
+                    .sum();
+            }
+            // Pad forces act on the end effector's position axes only.
+            let f = self.plant.pad_contact(i).force_n;
+            let out = &mut self.forces[i];
+            out.clear();
+            out.extend(
+                r.task
+                    .axes
+                    .rows()
+                    .iter()
+                    .map(|&row| if row < 3 { f[row] } else { 0.0 }),
+            );
+        }
+        let Some(tp) = self.teleop.as_mut() else {
+            return Ok(());
+        };
+        let views: Vec<RobotView<'_>> = self
+            .robots
+            .iter()
+            .zip(&self.forces)
+            .map(|(r, f)| RobotView {
+                task: &r.task,
+                x: &r.x,
+                xd: &r.xd,
+                qd: &r.qd,
+                force: f,
+            })
+            .collect();
+        let master = tp.master;
+        let f_h = tp.control(t, dt, &views, &mut self.taus)?;
+        let r = &self.robots[master];
+        let mut world = Vector3::zeros();
+        for (&row, &f) in r.task.axes.rows().iter().zip(f_h) {
+            if row < 3 {
+                world[row] = f;
+            }
+        }
+        for (tau, r) in self.taus.iter().zip(self.robots.iter_mut()) {
+            r.tau.copy_from_slice(tau);
+        }
+        let link = &self.robots[master].model.links[self.robots[master].model.ee_link];
+        self.plant
+            .set_external_force(master, link, Vector3::zeros(), Some(world));
+        Ok(())
     }
 
     fn slave_indices(&self) -> Vec<usize> {
@@ -612,6 +821,11 @@ impl Simulation {
             ..Default::default()
         };
         self.metrics.write(&mut s);
+        s.controller = self.loaded.scene.control.kind.name().to_string();
+        if let Some(tp) = &self.teleop {
+            let names: Vec<String> = self.robots.iter().map(|r| r.name.clone()).collect();
+            tp.metrics.write(&mut s, &names, self.plant.config.dt_s);
+        }
         if let Some(sim) = &self.plant.sponge {
             let obs = sim.state.observe(&sim.model);
             s.sponge_centroid_final_m = [obs.centroid_m.x, obs.centroid_m.y, obs.centroid_m.z];
@@ -650,7 +864,18 @@ impl Simulation {
         for r in self.robots.iter().filter(|r| r.role == Role::Slave) {
             world::log_arrow_style(&rec, &r.name)?;
         }
-        world::send_blueprint(&rec, Vec::new())?;
+        let figures = match &self.teleop {
+            Some(tp) => {
+                let slaves: Vec<String> = tp
+                    .slaves
+                    .iter()
+                    .map(|&i| self.robots[i].name.clone())
+                    .collect();
+                world::figure_views(&self.robots[tp.master].name, &slaves)
+            }
+            None => Vec::new(),
+        };
+        world::send_blueprint(&rec, figures)?;
         Ok(rec)
     }
 
@@ -704,7 +929,62 @@ impl Simulation {
                 rec.batch_series(layout::SPONGE_SPRINGS, BatchKind::Segments),
             )
         });
+        let teleop = self.teleop.as_ref().map(|tp| {
+            let axes: Vec<&str> = self.robots[tp.master]
+                .task
+                .axes
+                .rows()
+                .iter()
+                .map(|&r| AXIS_NAMES[r])
+                .collect();
+            let mut per_axis = |group: &str, name: &str| {
+                axes.iter()
+                    .map(|a| rec.series(layout::teleop(group, name, a)))
+                    .collect::<Vec<_>>()
+            };
+            let f_h = per_axis("operator", "force_n");
+            let x_m = per_axis("master", "x_m");
+            let x_l = per_axis("locked", "x_l");
+            let x_d = per_axis("locked", "x_d");
+            let x_l_received = per_axis("master", "x_l_received");
+            let e_l = per_axis("errors", "locked");
+            let e_m = per_axis("errors", "master");
+            let s_l = per_axis("control", "s_locked");
+            let pairs: Vec<String> = tp
+                .slaves
+                .windows(2)
+                .flat_map(|w| {
+                    let pair = format!("{}-{}", self.robots[w[0]].name, self.robots[w[1]].name);
+                    axes.iter().map(move |a| format!("{pair}/{a}"))
+                })
+                .collect();
+            let mut per_pair = |group: &str, name: &str| {
+                pairs
+                    .iter()
+                    .map(|p| rec.series(format!("{}/{group}/{name}/{p}", layout::SIGNALS)))
+                    .collect::<Vec<_>>()
+            };
+            TeleopSeries {
+                f_h,
+                x_m,
+                x_l,
+                x_d,
+                x_l_received,
+                x_s: per_pair("shape", "x_s"),
+                x_s_desired: per_pair("shape", "x_s_desired"),
+                e_l,
+                e_s: per_pair("errors", "shape"),
+                e_m,
+                s_l,
+                s_s: per_pair("control", "s_shape"),
+                delays: [
+                    rec.series(layout::DELAY_FORWARD),
+                    rec.series(layout::DELAY_BACKWARD),
+                ],
+            }
+        });
         Series {
+            teleop,
             robots,
             objects,
             sponge,
@@ -733,6 +1013,29 @@ impl Simulation {
             if let Some(g) = s.grasp {
                 rec.scalar(g, self.plant.pad_contact(i).sponge_force_n.norm());
             }
+        }
+        if let (Some(tp), Some(ts)) = (&self.teleop, &ids.teleop) {
+            let c = &tp.cooperative.signals;
+            let sig = &tp.signals;
+            let (s_l, s_s) = tp.cooperative.surfaces();
+            let mut put = |ids: &[SeriesId], values: &[f64]| {
+                for (&id, &v) in ids.iter().zip(values) {
+                    rec.scalar(id, v);
+                }
+            };
+            put(&ts.f_h, &sig.f_h);
+            put(&ts.x_m, &sig.x_m);
+            put(&ts.x_l, c.x_l.as_slice());
+            put(&ts.x_d, c.x_d.as_slice());
+            put(&ts.x_l_received, &sig.x_l_received);
+            put(&ts.x_s, c.x_s.as_slice());
+            put(&ts.x_s_desired, c.x_s_desired.as_slice());
+            put(&ts.e_l, c.e_l.as_slice());
+            put(&ts.e_s, c.e_s.as_slice());
+            put(&ts.e_m, &sig.e_m);
+            put(&ts.s_l, s_l.as_slice());
+            put(&ts.s_s, s_s.as_slice());
+            put(&ts.delays, &[sig.delay_forward_s, sig.delay_backward_s]);
         }
         // The sponge's shape after this step, computed once by the metrics.
         if let (Some(o), Some(sp)) = (&self.last_shape, &ids.sponge) {

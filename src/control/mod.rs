@@ -1,10 +1,14 @@
 //! Controllers: joint PD and task PD with gravity compensation driven by
-//! waypoint targets, and the passive decomposition of the slaves' dynamics
-//! the paper's controllers are built on.
+//! waypoint targets; the paper's framework: the passive decomposition of the
+//! slaves' dynamics, the laws of the locked and shape systems (HOSMC and the
+//! SMC and PD baselines), the master's synchronization control, and the
+//! differentiators they need.
 
+pub mod cooperative;
 pub mod decomposition;
 pub mod differentiator;
 pub mod hosmc;
 pub mod master;
 pub mod pd;
+pub mod subsystem;
 pub mod trajectory;

@@ -49,6 +49,21 @@ impl Waypoints {
 
     /// Position and velocity at `t` into `pos`, `vel`.
     pub fn sample(&self, t: f64, pos: &mut [f64], vel: &mut [f64]) {
+        self.sample_with_acceleration(t, pos, vel, None);
+    }
+
+    /// Position, velocity and (if asked) acceleration at `t`; the
+    /// acceleration of a smoothstep segment jumps at the waypoints.
+    pub fn sample_with_acceleration(
+        &self,
+        t: f64,
+        pos: &mut [f64],
+        vel: &mut [f64],
+        mut acc: Option<&mut [f64]>,
+    ) {
+        if let Some(a) = acc.as_deref_mut() {
+            a.iter_mut().for_each(|x| *x = 0.0);
+        }
         let n = self.times_s.len();
         let k = self.times_s.partition_point(|&ti| ti <= t);
         if k == 0 || k == n {
@@ -65,10 +80,14 @@ impl Waypoints {
         let u = (t - t0) / (t1 - t0);
         let s = u * u * (3.0 - 2.0 * u);
         let ds = 6.0 * u * (1.0 - u) / (t1 - t0);
+        let dds = 6.0 * (1.0 - 2.0 * u) / ((t1 - t0) * (t1 - t0));
         for i in 0..pos.len() {
             let (a, b) = (self.values[k - 1][i], self.values[k][i]);
             pos[i] = a + (b - a) * s;
             vel[i] = (b - a) * ds;
+            if let Some(acc) = acc.as_deref_mut() {
+                acc[i] = (b - a) * dds;
+            }
         }
     }
 }

@@ -61,3 +61,15 @@ pub fn sponge_centroid(axis: &str) -> String {
 }
 /// Sponge elastic energy, J.
 pub const SPONGE_ELASTIC_ENERGY: &str = "signals/sponge/elastic_energy_j";
+
+/// A teleoperation signal: `signals/<group>/<name>/<axis>` (operator force,
+/// master and locked positions, shape and its set point, errors, delays,
+/// sliding variables); see the README's table.
+pub fn teleop(group: &str, name: &str, axis: &str) -> String {
+    format!("{SIGNALS}/{group}/{name}/{axis}")
+}
+
+/// Forward delay T_f(t), s.
+pub const DELAY_FORWARD: &str = "signals/channel/forward_delay_s";
+/// Backward delay T_b(t), s.
+pub const DELAY_BACKWARD: &str = "signals/channel/backward_delay_s";

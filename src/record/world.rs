@@ -4,7 +4,7 @@
 use super::{RecordError, Recorder, layout};
 use crate::model::{RobotModel, ShapeKind};
 use nalgebra::{Isometry3, Vector3};
-use rerun::blueprint::{Blueprint, Horizontal, Spatial3DView, TimeSeriesView, Vertical};
+use rerun::blueprint::{Blueprint, Horizontal, Spatial3DView, Tabs, TimeSeriesView, Vertical};
 
 fn err(rec: &Recorder, e: impl std::fmt::Display) -> RecordError {
     RecordError::Sdk {
@@ -170,8 +170,8 @@ pub fn log_ground(rec: &Recorder) -> Result<(), RecordError> {
 
 /// The embedded layout: the 3D scene beside time series of torques, joint
 /// and end-effector positions, and grasp forces.
-pub fn send_blueprint(rec: &Recorder, extra: Vec<TimeSeriesView>) -> Result<(), RecordError> {
-    let mut series = vec![
+pub fn send_blueprint(rec: &Recorder, figures: Vec<TimeSeriesView>) -> Result<(), RecordError> {
+    let series = vec![
         TimeSeriesView::new("Joint torques")
             .with_origin("/signals/robots")
             .with_contents(["/signals/robots/*/tau/**"]),
@@ -184,12 +184,51 @@ pub fn send_blueprint(rec: &Recorder, extra: Vec<TimeSeriesView>) -> Result<(), 
         TimeSeriesView::new("Grasp forces").with_origin("/signals/grasp"),
         TimeSeriesView::new("Sponge").with_origin("/signals/sponge"),
     ];
-    series.extend(extra);
+    let right: rerun::blueprint::ContainerLike = if figures.is_empty() {
+        Vertical::new(series.into_iter().map(Into::into)).into()
+    } else {
+        // The paper's figures in one tab strip, the generic views in another.
+        Vertical::new([
+            Tabs::new(figures.into_iter().map(Into::into)).into(),
+            Tabs::new(series.into_iter().map(Into::into)).into(),
+        ])
+        .into()
+    };
     let blueprint = Blueprint::new(Horizontal::new([
         Spatial3DView::new("Scene").with_origin("/world").into(),
-        Vertical::new(series.into_iter().map(Into::into)).into(),
+        right,
     ]));
     blueprint
         .send(rec.stream(), Default::default())
         .map_err(|e| err(rec, e))
+}
+
+/// Views of the paper's figures (section 6) for a teleoperation run:
+/// `slaves` and `master` name the robots.
+pub fn figure_views(master: &str, slaves: &[String]) -> Vec<TimeSeriesView> {
+    let mut v = vec![
+        TimeSeriesView::new("Fig. 4 operator force").with_origin("/signals/operator"),
+        TimeSeriesView::new("Fig. 5 master and locked positions")
+            .with_origin("/signals")
+            .with_contents([
+                "/signals/master/x_m/**",
+                "/signals/locked/x_l/**",
+                "/signals/locked/x_d/**",
+            ]),
+        TimeSeriesView::new("Fig. 6 shape and set point").with_origin("/signals/shape"),
+        TimeSeriesView::new("Fig. 7 locked error").with_origin("/signals/errors/locked"),
+        TimeSeriesView::new("Fig. 8 shape error").with_origin("/signals/errors/shape"),
+        TimeSeriesView::new("Fig. 9 master torques")
+            .with_origin(format!("/signals/robots/{master}/tau")),
+    ];
+    for (i, s) in slaves.iter().enumerate() {
+        v.push(
+            TimeSeriesView::new(format!("Fig. {} {s} torques", 10 + i))
+                .with_origin(format!("/signals/robots/{s}/tau")),
+        );
+    }
+    v.push(TimeSeriesView::new("Master error").with_origin("/signals/errors/master"));
+    v.push(TimeSeriesView::new("Delays").with_origin("/signals/channel"));
+    v.push(TimeSeriesView::new("Sliding variables").with_origin("/signals/control"));
+    v
 }

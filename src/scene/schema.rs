@@ -28,6 +28,90 @@ pub struct Scene {
     /// Metric settings.
     #[serde(default)]
     pub metrics: MetricsSpec,
+    /// The master-slave channel (default: no delay).
+    #[serde(default)]
+    pub channel: ChannelSpec,
+    /// The operator's hand on the master (default: no force).
+    #[serde(default)]
+    pub operator: Option<OperatorSpec>,
+    /// Model uncertainty of the controllers (default: exact models).
+    #[serde(default)]
+    pub uncertainty: Option<UncertaintySpec>,
+}
+
+/// `[channel]`: one delay model per direction.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ChannelSpec {
+    /// Master -> slaves, T_f(t) (carries X_m).
+    #[serde(default = "zero_delay")]
+    pub forward: crate::channel::DelaySpec,
+    /// Slaves -> master, T_b(t) (carries X_L and Xdot_L).
+    #[serde(default = "zero_delay")]
+    pub backward: crate::channel::DelaySpec,
+}
+
+fn zero_delay() -> crate::channel::DelaySpec {
+    crate::channel::DelaySpec::Constant { delay_s: 0.0 }
+}
+
+impl Default for ChannelSpec {
+    fn default() -> Self {
+        Self {
+            forward: zero_delay(),
+            backward: zero_delay(),
+        }
+    }
+}
+
+/// `[operator]`: F_h = F_h* - Z_h (Xdot_m, X_m - X_m(0)) on the master's end
+/// effector, one entry per master task axis.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct OperatorSpec {
+    /// F_h*: a list of terms per task axis (summed), e.g.
+    /// `force = [[{ kind = "sine", amplitude_n = 1.0, omega_rad_s = 0.5 }], []]`.
+    #[serde(default)]
+    pub force: Option<Vec<Vec<crate::operator::ForceTerm>>>,
+    /// F_h* from a CSV trace `time_s, f_1, ..., f_m` instead of `force`.
+    #[serde(default)]
+    pub trace: Option<PathBuf>,
+    /// Hand damping (Z_h), N s/m per axis (default zeros).
+    #[serde(default)]
+    pub damping_n_s_per_m: Option<Vec<f64>>,
+    /// Hand stiffness about the master's initial position (Z_h), N/m per
+    /// axis (default zeros).
+    #[serde(default)]
+    pub stiffness_n_per_m: Option<Vec<f64>>,
+}
+
+/// How the controllers' masses are wrong.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum UncertaintyKind {
+    /// Every selected link's mass and inertia times `factor`.
+    Scale,
+    /// Every selected link's mass and inertia times 1 + u, u uniform in
+    /// [-fraction, fraction], seeded by `sim.seed` (and the robot's name).
+    Random,
+}
+
+/// `[uncertainty]`: the paper's eq. 60 (masses known to +-50 %).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct UncertaintySpec {
+    /// scale or random.
+    pub kind: UncertaintyKind,
+    /// For `scale`: the factor (> 0).
+    #[serde(default)]
+    pub factor: Option<f64>,
+    /// For `random`: the bound on the relative error, in [0, 1).
+    #[serde(default)]
+    pub fraction: Option<f64>,
+    /// Robots whose controller model is perturbed (default: every slave;
+    /// the master's own model is its haptic device's, known).
+    #[serde(default)]
+    pub robots: Option<Vec<String>>,
 }
 
 fn default_dt() -> f64 {
@@ -187,10 +271,44 @@ pub enum ControlKind {
     /// Task-space PD, tau = J^T F + g(q), on the targets.
     #[default]
     TaskPd,
+    /// The paper: master synchronization (eq. 16-22), passive decomposition
+    /// (eq. 6-15, 26) and higher-order sliding mode on the locked and shape
+    /// systems (eq. 29-40).
+    Hosmc,
+    /// First-order sliding mode on s = e' + lambda e (eq. 24), the sign on
+    /// the force itself; same decomposition and master.
+    Smc,
+    /// PD on the shape and PID on the locked system with the model's
+    /// gravity (the passive-decomposition controllers of the paper's
+    /// refs. 7, 10-12); same decomposition and master.
+    Pd,
+}
+
+impl ControlKind {
+    /// Whether this is one of the teleoperation controllers (master,
+    /// channel, decomposition).
+    pub fn is_teleoperation(self) -> bool {
+        matches!(
+            self,
+            ControlKind::Hosmc | ControlKind::Smc | ControlKind::Pd
+        )
+    }
+
+    /// The scene spelling.
+    pub fn name(self) -> &'static str {
+        match self {
+            ControlKind::None => "none",
+            ControlKind::JointPd => "joint_pd",
+            ControlKind::TaskPd => "task_pd",
+            ControlKind::Hosmc => "hosmc",
+            ControlKind::Smc => "smc",
+            ControlKind::Pd => "pd",
+        }
+    }
 }
 
 /// `[control]`.
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, Default)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ControlSpec {
     /// Controller (default task_pd).
@@ -205,6 +323,234 @@ pub struct ControlSpec {
     /// Targets by robot name; robots without one hold their initial pose.
     #[serde(default)]
     pub targets: BTreeMap<String, TargetSpec>,
+    /// Shared settings of the teleoperation controllers.
+    #[serde(default)]
+    pub cooperative: CooperativeSpec,
+    /// The master's synchronization controller (eq. 16-22).
+    #[serde(default)]
+    pub master: MasterSpec,
+    /// Gains of `kind = "hosmc"`.
+    #[serde(default)]
+    pub hosmc: SlidingSpec,
+    /// Gains of `kind = "smc"`.
+    #[serde(default = "default_smc")]
+    pub smc: SlidingSpec,
+    /// Gains of `kind = "pd"`.
+    #[serde(default)]
+    pub pd: CoopPdSpec,
+    /// Levant differentiators (accelerations of the slaves, derivatives of
+    /// the received master position).
+    #[serde(default)]
+    pub differentiator: DifferentiatorSpec,
+}
+
+impl Default for ControlSpec {
+    fn default() -> Self {
+        Self {
+            kind: ControlKind::default(),
+            joint_pd: JointPdSpec::default(),
+            task_pd: TaskPdSpec::default(),
+            targets: BTreeMap::new(),
+            cooperative: CooperativeSpec::default(),
+            master: MasterSpec::default(),
+            hosmc: SlidingSpec::default(),
+            smc: default_smc(),
+            pd: CoopPdSpec::default(),
+            differentiator: DifferentiatorSpec::default(),
+        }
+    }
+}
+
+fn default_smc() -> SlidingSpec {
+    SlidingSpec {
+        k_l: vec![5.0],
+        k_s: vec![5.0],
+    }
+}
+
+/// `[control.cooperative]`: what every teleoperation controller shares.
+/// Vectors have one value per task axis (a single value is used for all).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct CooperativeSpec {
+    /// lambda_L of the locked sliding surface (eq. 29), 1/s.
+    #[serde(default = "default_lambda_l", deserialize_with = "one_or_many")]
+    pub lambda_l: Vec<f64>,
+    /// lambda_S of the shape sliding surface (eq. 35), 1/s.
+    #[serde(default = "default_lambda_s", deserialize_with = "one_or_many")]
+    pub lambda_s: Vec<f64>,
+    /// Constant X_S^d (eq. 61): X_1 - X_2, X_2 - X_3, ... stacked, m.
+    /// Default: the initial shape.
+    #[serde(default)]
+    pub x_s_desired: Option<Vec<f64>>,
+    /// A time profile of X_S^d instead: rows `[t_s, values...]` joined
+    /// smoothly (C1) and held after the last.
+    #[serde(default)]
+    pub x_s_waypoints: Option<Vec<Vec<f64>>>,
+    /// Workspace offset: the locked system follows X_m(t - T_f) + offset
+    /// and the master follows X_L(t - T_b) - offset, m (default zeros).
+    #[serde(default)]
+    pub workspace_offset_m: Option<Vec<f64>>,
+    /// Joint damping in the null space of redundant arms, N m s/rad.
+    #[serde(default = "default_null_damping")]
+    pub null_space_damping: f64,
+}
+
+fn default_lambda_l() -> Vec<f64> {
+    vec![15.0, 10.0]
+}
+fn default_lambda_s() -> Vec<f64> {
+    vec![20.0]
+}
+fn default_null_damping() -> f64 {
+    0.5
+}
+
+impl Default for CooperativeSpec {
+    fn default() -> Self {
+        Self {
+            lambda_l: default_lambda_l(),
+            lambda_s: default_lambda_s(),
+            x_s_desired: None,
+            x_s_waypoints: None,
+            workspace_offset_m: None,
+            null_space_damping: default_null_damping(),
+        }
+    }
+}
+
+/// `[control.master]` (eq. 17, 22).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct MasterSpec {
+    /// lambda, 1/s.
+    #[serde(default = "default_master_lambda", deserialize_with = "one_or_many")]
+    pub lambda: Vec<f64>,
+    /// K_m, N s/m.
+    #[serde(default = "default_k_m", deserialize_with = "one_or_many")]
+    pub k_m: Vec<f64>,
+    /// Tbar_b, the bound on |dT_b/dt| the master law uses (default: the
+    /// backward delay model's own bound).
+    #[serde(default)]
+    pub delay_rate_bound: Option<f64>,
+}
+
+fn default_master_lambda() -> Vec<f64> {
+    vec![1.0]
+}
+fn default_k_m() -> Vec<f64> {
+    vec![2.0]
+}
+
+impl Default for MasterSpec {
+    fn default() -> Self {
+        Self {
+            lambda: default_master_lambda(),
+            k_m: default_k_m(),
+            delay_rate_bound: None,
+        }
+    }
+}
+
+/// `[control.hosmc]` / `[control.smc]`: switching gains of the locked and
+/// shape systems (N/s for hosmc, whose sign acts on dT/dt; N for smc).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SlidingSpec {
+    /// k_L.
+    #[serde(default = "default_k_l", deserialize_with = "one_or_many")]
+    pub k_l: Vec<f64>,
+    /// k_S.
+    #[serde(default = "default_k_s", deserialize_with = "one_or_many")]
+    pub k_s: Vec<f64>,
+}
+
+fn default_k_l() -> Vec<f64> {
+    vec![600.0]
+}
+fn default_k_s() -> Vec<f64> {
+    vec![300.0]
+}
+
+impl Default for SlidingSpec {
+    fn default() -> Self {
+        Self {
+            k_l: default_k_l(),
+            k_s: default_k_s(),
+        }
+    }
+}
+
+/// `[control.pd]`: T_L = G_L - kp_l e_L - kd_l e_L' - ki_l int e_L,
+/// T_S = G_S - kp_s e_S - kd_s e_S'.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct CoopPdSpec {
+    /// N/m.
+    #[serde(default = "default_pd_kp", deserialize_with = "one_or_many")]
+    pub kp_l: Vec<f64>,
+    /// N s/m.
+    #[serde(default = "default_pd_kd", deserialize_with = "one_or_many")]
+    pub kd_l: Vec<f64>,
+    /// N/(m s).
+    #[serde(default, deserialize_with = "one_or_many")]
+    pub ki_l: Vec<f64>,
+    /// N/m.
+    #[serde(default = "default_pd_kp", deserialize_with = "one_or_many")]
+    pub kp_s: Vec<f64>,
+    /// N s/m.
+    #[serde(default = "default_pd_kd", deserialize_with = "one_or_many")]
+    pub kd_s: Vec<f64>,
+}
+
+fn default_pd_kp() -> Vec<f64> {
+    vec![400.0]
+}
+fn default_pd_kd() -> Vec<f64> {
+    vec![40.0]
+}
+
+impl Default for CoopPdSpec {
+    fn default() -> Self {
+        Self {
+            kp_l: default_pd_kp(),
+            kd_l: default_pd_kd(),
+            ki_l: Vec::new(),
+            kp_s: default_pd_kp(),
+            kd_s: default_pd_kd(),
+        }
+    }
+}
+
+/// `[control.differentiator]`: Lipschitz constants L of Levant's
+/// differentiators (bounds on the highest derivative of the signal).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct DifferentiatorSpec {
+    /// Order 2 on the received X_m(t - T_f): bound on its third
+    /// derivative, m/s^3.
+    #[serde(default = "default_desired_lipschitz")]
+    pub desired_lipschitz: f64,
+    /// Order 1 on the slaves' Xdot_L and Xdot_S: bound on their third
+    /// derivative, m/s^3.
+    #[serde(default = "default_slave_lipschitz")]
+    pub slave_lipschitz: f64,
+}
+
+fn default_desired_lipschitz() -> f64 {
+    10.0
+}
+fn default_slave_lipschitz() -> f64 {
+    10000.0
+}
+
+impl Default for DifferentiatorSpec {
+    fn default() -> Self {
+        Self {
+            desired_lipschitz: default_desired_lipschitz(),
+            slave_lipschitz: default_slave_lipschitz(),
+        }
+    }
 }
 
 fn default_joint_kp() -> f64 {
@@ -335,4 +681,18 @@ impl Default for MetricsSpec {
             grasp_settle_s: default_grasp_settle(),
         }
     }
+}
+
+/// A gain vector written as a list, or as one number for every axis.
+fn one_or_many<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum OneOrMany {
+        One(f64),
+        Many(Vec<f64>),
+    }
+    Ok(match OneOrMany::deserialize(d)? {
+        OneOrMany::One(x) => vec![x],
+        OneOrMany::Many(v) => v,
+    })
 }

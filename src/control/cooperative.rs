@@ -1,0 +1,273 @@
+//! The slaves' side of the paper's framework: passive decomposition of the
+//! group (eq. 6-15), a law on the locked and one on the shape system
+//! (eq. 27-40 for HOSMC, or the baselines of [`super::subsystem`]), the
+//! decoupling forces of eq. 26, and U = S^T [U_L; U_S] (eq. 12).
+//!
+//! Positions. X_S = (X_1 - X_2, ..., X_{N-1} - X_N) (eq. 6). The locked
+//! velocity Xdot_L = sum_i Psi_i Xdot_i (eq. 7) is in general not the
+//! derivative of any function of X (Psi depends on the configuration), so
+//! X_L is its integral (trapezoidal, every step) from the Psi-weighted mean
+//! sum_i Psi_i X_i at t = 0. While the shape is held, all Xdot_i are equal
+//! and X_L moves exactly with the grasp; it drifts from the plain mean only
+//! by the integral of (Psi_1 - 1/2) Xdot_S for two slaves.
+//!
+//! Derivatives. The received desired position X_d = X_m(t - T_f(t)) is
+//! differentiated on the receiving side by an order-2 Levant
+//! differentiator, so X_d' and X_d'' contain the delay rate exactly
+//! ((1 - Tdot_f) X_m'(t - T_f) ...) and the bound Tbar_f of eq. 33 is not
+//! needed; Xddot_L and Xddot_S come from order-1 differentiators of the
+//! measured Xdot_L and Xdot_S.
+
+use super::decomposition::{Decomposition, DecompositionError, SlaveTask};
+use super::differentiator::Differentiator;
+use super::subsystem::{SubsystemController, SubsystemInput, SubsystemLaw};
+use super::trajectory::Waypoints;
+use nalgebra::{DMatrix, DVector};
+
+/// One slave's task-space state, from the controller's model.
+#[derive(Debug, Clone, Copy)]
+pub struct SlaveState<'a> {
+    /// M_xi.
+    pub inertia: &'a DMatrix<f64>,
+    /// C_xi.
+    pub coriolis: &'a DMatrix<f64>,
+    /// G_xi.
+    pub gravity: &'a DVector<f64>,
+    /// X_i, m.
+    pub x: &'a [f64],
+    /// Xdot_i, m/s.
+    pub xd: &'a [f64],
+    /// F_i, the measured environment force on the end effector, N.
+    pub force: &'a [f64],
+}
+
+/// Settings of the slaves' controller.
+#[derive(Debug, Clone)]
+pub struct CooperativeParams {
+    /// Law of the locked system.
+    pub locked: SubsystemLaw,
+    /// Law of the shape system.
+    pub shape: SubsystemLaw,
+    /// X_S^d(t).
+    pub shape_target: Waypoints,
+    /// Lipschitz constant of the order-2 differentiator of X_d, m/s^3.
+    pub desired_lipschitz: f64,
+    /// Lipschitz constant of the order-1 differentiators of Xdot_L, Xdot_S.
+    pub slave_lipschitz: f64,
+}
+
+/// Signals of the last step (for metrics and recording).
+#[derive(Debug, Clone, Default)]
+pub struct CooperativeSignals {
+    /// X_L, m.
+    pub x_l: DVector<f64>,
+    /// Xdot_L, m/s.
+    pub xd_l: DVector<f64>,
+    /// X_S, m.
+    pub x_s: DVector<f64>,
+    /// X_S^d, m.
+    pub x_s_desired: DVector<f64>,
+    /// X_d, the locked system's desired position, m.
+    pub x_d: DVector<f64>,
+    /// e_L = X_L - X_d.
+    pub e_l: DVector<f64>,
+    /// e_S = X_S - X_S^d.
+    pub e_s: DVector<f64>,
+    /// U_L (eq. 26).
+    pub u_l: DVector<f64>,
+    /// U_S (eq. 26).
+    pub u_s: DVector<f64>,
+    /// F_L and F_S (eq. 12).
+    pub f_l: DVector<f64>,
+    /// F_S.
+    pub f_s: DVector<f64>,
+}
+
+/// The slaves' controller with its state.
+#[derive(Debug, Clone)]
+pub struct Cooperative {
+    params: CooperativeParams,
+    locked: SubsystemController,
+    shape: SubsystemController,
+    decomposition: Option<Decomposition>,
+    desired: Vec<Differentiator>,
+    locked_acc: Vec<Differentiator>,
+    shape_acc: Vec<Differentiator>,
+    started: bool,
+    /// Signals of the last step.
+    pub signals: CooperativeSignals,
+}
+
+impl Cooperative {
+    /// A controller for slaves with `m` task axes each (N = `slaves`).
+    pub fn new(params: CooperativeParams, m: usize, slaves: usize) -> Result<Self, String> {
+        let k = m * slaves.saturating_sub(1);
+        let diff = |order, l, count| {
+            (0..count)
+                .map(|_| Differentiator::new(order, l))
+                .collect::<Result<Vec<_>, _>>()
+        };
+        Ok(Self {
+            locked: SubsystemController::new(params.locked.clone()),
+            shape: SubsystemController::new(params.shape.clone()),
+            desired: diff(2, params.desired_lipschitz, m)?,
+            locked_acc: diff(1, params.slave_lipschitz, m)?,
+            shape_acc: diff(1, params.slave_lipschitz, k)?,
+            params,
+            decomposition: None,
+            started: false,
+            signals: CooperativeSignals {
+                x_l: DVector::zeros(m),
+                xd_l: DVector::zeros(m),
+                ..Default::default()
+            },
+        })
+    }
+
+    /// Decomposes the slaves' state at this step and advances X_L; returns
+    /// (X_L, Xdot_L), what the slaves send back to the master.
+    pub fn observe(
+        &mut self,
+        slaves: &[SlaveState<'_>],
+        dt_s: f64,
+    ) -> Result<(&DVector<f64>, &DVector<f64>), DecompositionError> {
+        let xd: Vec<DVector<f64>> = slaves
+            .iter()
+            .map(|s| DVector::from_column_slice(s.xd))
+            .collect();
+        let tasks: Vec<SlaveTask<'_>> = slaves
+            .iter()
+            .zip(&xd)
+            .map(|(s, v)| SlaveTask {
+                inertia: s.inertia,
+                coriolis: s.coriolis,
+                gravity: s.gravity,
+                velocity: v,
+            })
+            .collect();
+        let dec = Decomposition::new(&tasks)?;
+        let m = dec.m;
+        let sig = &mut self.signals;
+        if self.started {
+            sig.x_l += (&sig.xd_l + &dec.xd_l) * (0.5 * dt_s);
+        } else {
+            sig.x_l = DVector::zeros(m);
+            for (p, s) in dec.psi.iter().zip(slaves) {
+                sig.x_l += p * DVector::from_column_slice(s.x);
+            }
+        }
+        sig.xd_l = dec.xd_l.clone();
+        sig.x_s = DVector::from_iterator(
+            dec.s.nrows() - m,
+            slaves
+                .windows(2)
+                .flat_map(|w| (0..m).map(move |a| w[0].x[a] - w[1].x[a])),
+        );
+        let forces: Vec<DVector<f64>> = slaves
+            .iter()
+            .map(|s| DVector::from_column_slice(s.force))
+            .collect();
+        let (f_l, f_s) = dec.decompose_forces(&forces);
+        sig.f_l = f_l;
+        sig.f_s = f_s;
+        self.decomposition = Some(dec);
+        Ok((&self.signals.x_l, &self.signals.xd_l))
+    }
+
+    /// The slaves' task forces U_i at time `t_s`, given the locked system's
+    /// desired position X_d received now; advances the laws by `dt_s`.
+    /// Call after [`Cooperative::observe`] in the same step.
+    pub fn control(&mut self, t_s: f64, x_d: &[f64], dt_s: f64) -> Vec<DVector<f64>> {
+        let dec = self
+            .decomposition
+            .as_ref()
+            .expect("Cooperative::observe runs before control");
+        let m = dec.m;
+        let k = dec.xd_s.len();
+        let sig = &mut self.signals;
+        // X_d and its derivatives (order-2 differentiator per axis).
+        let mut d = [DVector::zeros(m), DVector::zeros(m), DVector::zeros(m)];
+        for (a, diff) in self.desired.iter_mut().enumerate() {
+            let z = diff.update(x_d[a], dt_s);
+            for (o, v) in d.iter_mut().zip(z) {
+                o[a] = *v;
+            }
+        }
+        // The measured position, not the differentiator's estimate.
+        d[0] = DVector::from_column_slice(x_d);
+        let xdd_l = DVector::from_iterator(
+            m,
+            self.locked_acc
+                .iter_mut()
+                .zip(dec.xd_l.iter())
+                .map(|(f, &v)| f.update(v, dt_s)[1]),
+        );
+        let xdd_s = DVector::from_iterator(
+            k,
+            self.shape_acc
+                .iter_mut()
+                .zip(dec.xd_s.iter())
+                .map(|(f, &v)| f.update(v, dt_s)[1]),
+        );
+        let (mut xs_d, mut xs_v, mut xs_a) = (vec![0.0; k], vec![0.0; k], vec![0.0; k]);
+        self.params.shape_target.sample_with_acceleration(
+            t_s,
+            &mut xs_d,
+            &mut xs_v,
+            Some(&mut xs_a),
+        );
+        let xs_d = DVector::from_vec(xs_d);
+        let xs_v = DVector::from_vec(xs_v);
+        let xs_a = DVector::from_vec(xs_a);
+
+        sig.x_d = d[0].clone();
+        sig.e_l = &sig.x_l - &d[0];
+        let e_l_dot = &dec.xd_l - &d[1];
+        sig.x_s_desired = xs_d.clone();
+        sig.e_s = &sig.x_s - &xs_d;
+        let e_s_dot = &dec.xd_s - &xs_v;
+
+        let t_l = self.locked.force(
+            &SubsystemInput {
+                inertia: &dec.m_l,
+                coriolis: &dec.c_l,
+                gravity: &dec.g_l,
+                force: &sig.f_l,
+                xd: &dec.xd_l,
+                xdd: &xdd_l,
+                e: &sig.e_l,
+                e_dot: &e_l_dot,
+                desired_vel: &d[1],
+                desired_acc: &d[2],
+            },
+            dt_s,
+        );
+        let t_s_force = self.shape.force(
+            &SubsystemInput {
+                inertia: &dec.m_s,
+                coriolis: &dec.c_s,
+                gravity: &dec.g_s,
+                force: &sig.f_s,
+                xd: &dec.xd_s,
+                xdd: &xdd_s,
+                e: &sig.e_s,
+                e_dot: &e_s_dot,
+                desired_vel: &xs_v,
+                desired_acc: &xs_a,
+            },
+            dt_s,
+        );
+        // Eq. 26: cancel the coupling of eq. 14-15 (it neither creates nor
+        // dissipates power, C_LS + C_SL^T = 0).
+        sig.u_l = &dec.c_ls * &dec.xd_s + t_l;
+        sig.u_s = &dec.c_sl * &dec.xd_l + t_s_force;
+        self.started = true;
+        dec.slave_forces(&sig.u_l, &sig.u_s)
+    }
+
+    /// The sliding variables (or PD errors) of the locked and shape laws
+    /// at the last step.
+    pub fn surfaces(&self) -> (&DVector<f64>, &DVector<f64>) {
+        (&self.locked.surface, &self.shape.surface)
+    }
+}

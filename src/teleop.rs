@@ -1,0 +1,540 @@
+//! One step of the paper's teleoperation loop (Fig. 2) on top of the
+//! robots' controller models: the master sends X_m forward with delay
+//! T_f(t); the slaves decompose their dynamics and send (X_L, Xdot_L) back
+//! with delay T_b(t); the master runs eq. 16-22 on what it receives, the
+//! slaves run their locked and shape laws on X_m(t - T_f); every task force
+//! reaches the joints as tau = J^T U (plus null-space damping on redundant
+//! arms); the operator's hand pushes on the master's end effector.
+
+use crate::channel::{DelayLine, DelayModel};
+use crate::control::cooperative::{Cooperative, CooperativeParams, SlaveState};
+use crate::control::master::{MasterGains, MasterInput, master_force};
+use crate::control::subsystem::SubsystemLaw;
+use crate::control::trajectory::Waypoints;
+use crate::metrics::{TeleopErrors, TeleopMetrics};
+use crate::model::TaskSpace;
+use crate::operator::{ForceProfile, Operator, read_force_trace};
+use crate::scene::{ControlKind, LoadedScene, Role, SceneError};
+use nalgebra::DVector;
+
+/// The minimal view of a robot the loop needs (filled by the runner).
+#[derive(Debug, Clone, Copy)]
+pub struct RobotView<'a> {
+    /// Task-space quantities of the controller's model, computed this step.
+    pub task: &'a TaskSpace,
+    /// Task position, m.
+    pub x: &'a [f64],
+    /// Task velocity, m/s.
+    pub xd: &'a [f64],
+    /// Joint velocities.
+    pub qd: &'a [f64],
+    /// Measured environment force on the end effector along the task axes, N.
+    pub force: &'a [f64],
+}
+
+/// Signals of the last step, for the recording.
+#[derive(Debug, Clone, Default)]
+pub struct TeleopSignals {
+    /// F_h on the master's task axes, N.
+    pub f_h: Vec<f64>,
+    /// X_m, m.
+    pub x_m: Vec<f64>,
+    /// X_L(t - T_b) as the master receives it, offset removed, m.
+    pub x_l_received: Vec<f64>,
+    /// e_m = X_m - X_L(t - T_b).
+    pub e_m: Vec<f64>,
+    /// T_f(t), s.
+    pub delay_forward_s: f64,
+    /// T_b(t), s.
+    pub delay_backward_s: f64,
+}
+
+/// The teleoperation controllers of a scene.
+pub struct Teleop {
+    /// Index of the master among the robots.
+    pub master: usize,
+    /// Indices of the slaves, in scene order (X_S = X_1 - X_2, ...).
+    pub slaves: Vec<usize>,
+    forward: DelayLine,
+    backward: DelayLine,
+    /// The slaves' controller.
+    pub cooperative: Cooperative,
+    master_gains: MasterGains,
+    master_rate_bound: f64,
+    operator: Option<Operator>,
+    offset: DVector<f64>,
+    null_space_damping: f64,
+    /// Signals of the last step.
+    pub signals: TeleopSignals,
+    /// Tracking, chattering and effort.
+    pub metrics: TeleopMetrics,
+    backward_buf: Vec<f64>,
+}
+
+/// A vector of `m` gains from a scene list: one value for every axis, or
+/// exactly `m`.
+fn gains(
+    loaded: &LoadedScene,
+    field: &str,
+    v: &[f64],
+    m: usize,
+    positive: bool,
+) -> Result<DVector<f64>, SceneError> {
+    let out = match v.len() {
+        1 => DVector::from_element(m, v[0]),
+        n if n == m => DVector::from_column_slice(v),
+        n => {
+            return Err(loaded.value_error(
+                field,
+                format!("has {n} values; give one (for every axis) or {m} (one per axis)"),
+            ));
+        }
+    };
+    if out
+        .iter()
+        .any(|x| !x.is_finite() || *x < 0.0 || (positive && *x == 0.0))
+    {
+        return Err(loaded.value_error(
+            field,
+            format!(
+                "must be {} numbers, got {v:?}",
+                if positive { "positive" } else { "non-negative" }
+            ),
+        ));
+    }
+    Ok(out)
+}
+
+/// tau = J^T U + (I - J^T Jbar^T)(-d qd): the task force through the
+/// Jacobian transpose, and damping of the self-motion of redundant arms
+/// that does not disturb the task (Jbar is the dynamically consistent
+/// inverse, so the null-space torque produces no task acceleration).
+pub fn task_to_joint(
+    task: &TaskSpace,
+    u: &DVector<f64>,
+    qd: &[f64],
+    damping: f64,
+    tau: &mut [f64],
+) {
+    let j = &task.jacobian;
+    let n = tau.len();
+    let jt_u = j.transpose() * u;
+    tau.copy_from_slice(jt_u.as_slice());
+    if n > j.nrows() && damping > 0.0 {
+        let d = DVector::from_iterator(n, qd.iter().map(|v| -damping * v));
+        // (I - J^T Jbar^T) d
+        let correction = j.transpose() * (task.jacobian_inverse.transpose() * &d);
+        for k in 0..n {
+            tau[k] += d[k] - correction[k];
+        }
+    }
+}
+
+impl Teleop {
+    /// Builds the channel, the controllers and the operator of a scene whose
+    /// `control.kind` is a teleoperation kind. `roles` and `dims` are the
+    /// robots' roles and task dimensions, `x0` their initial task positions,
+    /// `dofs` their joint counts.
+    pub fn build(
+        loaded: &LoadedScene,
+        names: &[String],
+        roles: &[Role],
+        dims: &[usize],
+        x0: &[Vec<f64>],
+        dofs: &[usize],
+    ) -> Result<Self, SceneError> {
+        let sc = &loaded.scene;
+        let control = &sc.control;
+        let kind = control.kind;
+        let masters: Vec<usize> = (0..roles.len())
+            .filter(|&i| roles[i] == Role::Master)
+            .collect();
+        let slaves: Vec<usize> = (0..roles.len())
+            .filter(|&i| roles[i] == Role::Slave)
+            .collect();
+        if masters.len() != 1 || slaves.len() < 2 {
+            return Err(loaded.value_error(
+                "control.kind",
+                format!(
+                    "\"{}\" needs exactly one master and at least two slaves; the scene has {} master(s) and {} slave(s)",
+                    kind.name(),
+                    masters.len(),
+                    slaves.len()
+                ),
+            ));
+        }
+        let master = masters[0];
+        let m = dims[master];
+        for &i in &slaves {
+            if dims[i] != m {
+                return Err(loaded.value_error(
+                    format!("robots.{}.task_axes", names[i]),
+                    format!(
+                        "has {} axes but the master '{}' has {m}; master and slaves must share the task axes",
+                        dims[i], names[master]
+                    ),
+                ));
+            }
+        }
+        let k = m * (slaves.len() - 1);
+        let coop = &control.cooperative;
+        let lambda_l = gains(
+            loaded,
+            "control.cooperative.lambda_l",
+            &coop.lambda_l,
+            m,
+            true,
+        )?;
+        let lambda_s = gains(
+            loaded,
+            "control.cooperative.lambda_s",
+            &coop.lambda_s,
+            k,
+            true,
+        )?;
+        let law = |field: &str, spec_l: &[f64], spec_s: &[f64]| -> Result<_, SceneError> {
+            let kl = gains(loaded, &format!("{field}.k_l"), spec_l, m, false)?;
+            let ks = gains(loaded, &format!("{field}.k_s"), spec_s, k, false)?;
+            Ok((kl, ks))
+        };
+        let (locked, shape) = match kind {
+            ControlKind::Hosmc => {
+                let (kl, ks) = law("control.hosmc", &control.hosmc.k_l, &control.hosmc.k_s)?;
+                (
+                    SubsystemLaw::Hosmc {
+                        lambda: lambda_l,
+                        k: kl,
+                    },
+                    SubsystemLaw::Hosmc {
+                        lambda: lambda_s,
+                        k: ks,
+                    },
+                )
+            }
+            ControlKind::Smc => {
+                let (kl, ks) = law("control.smc", &control.smc.k_l, &control.smc.k_s)?;
+                (
+                    SubsystemLaw::Smc {
+                        lambda: lambda_l,
+                        k: kl,
+                    },
+                    SubsystemLaw::Smc {
+                        lambda: lambda_s,
+                        k: ks,
+                    },
+                )
+            }
+            ControlKind::Pd => {
+                let pd = &control.pd;
+                let ki = if pd.ki_l.is_empty() {
+                    vec![0.0]
+                } else {
+                    pd.ki_l.clone()
+                };
+                (
+                    SubsystemLaw::Pd {
+                        kp: gains(loaded, "control.pd.kp_l", &pd.kp_l, m, false)?,
+                        kd: gains(loaded, "control.pd.kd_l", &pd.kd_l, m, false)?,
+                        ki: gains(loaded, "control.pd.ki_l", &ki, m, false)?,
+                    },
+                    SubsystemLaw::Pd {
+                        kp: gains(loaded, "control.pd.kp_s", &pd.kp_s, k, false)?,
+                        kd: gains(loaded, "control.pd.kd_s", &pd.kd_s, k, false)?,
+                        ki: DVector::zeros(k),
+                    },
+                )
+            }
+            _ => unreachable!("Teleop::build is called for teleoperation kinds only"),
+        };
+        let initial_shape: Vec<f64> = slaves
+            .windows(2)
+            .flat_map(|w| (0..m).map(move |a| x0[w[0]][a] - x0[w[1]][a]))
+            .collect();
+        let shape_target = match (&coop.x_s_desired, &coop.x_s_waypoints) {
+            (Some(_), Some(_)) => {
+                return Err(loaded.value_error(
+                    "control.cooperative.x_s_waypoints",
+                    "give x_s_desired or x_s_waypoints, not both",
+                ));
+            }
+            (Some(v), None) => {
+                if v.len() != k || v.iter().any(|x| !x.is_finite()) {
+                    return Err(loaded.value_error(
+                        "control.cooperative.x_s_desired",
+                        format!(
+                            "needs {k} finite values (X_1 - X_2, ... stacked, {m} per pair of slaves), got {}",
+                            v.len()
+                        ),
+                    ));
+                }
+                Waypoints::hold(v)
+            }
+            (None, Some(rows)) => Waypoints::new(rows, k)
+                .map_err(|e| loaded.value_error("control.cooperative.x_s_waypoints", e))?,
+            (None, None) => Waypoints::hold(&initial_shape),
+        };
+        let offset = match &coop.workspace_offset_m {
+            None => DVector::zeros(m),
+            Some(v) if v.len() == m && v.iter().all(|x| x.is_finite()) => {
+                DVector::from_column_slice(v)
+            }
+            Some(v) => {
+                return Err(loaded.value_error(
+                    "control.cooperative.workspace_offset_m",
+                    format!(
+                        "needs {m} finite values (one per task axis), got {}",
+                        v.len()
+                    ),
+                ));
+            }
+        };
+        if !(coop.null_space_damping.is_finite() && coop.null_space_damping >= 0.0) {
+            return Err(
+                loaded.value_error("control.cooperative.null_space_damping", "must be >= 0")
+            );
+        }
+        let diff = &control.differentiator;
+        for (field, v) in [
+            (
+                "control.differentiator.desired_lipschitz",
+                diff.desired_lipschitz,
+            ),
+            (
+                "control.differentiator.slave_lipschitz",
+                diff.slave_lipschitz,
+            ),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(loaded.value_error(field, format!("must be > 0, got {v}")));
+            }
+        }
+        let cooperative = Cooperative::new(
+            CooperativeParams {
+                locked,
+                shape,
+                shape_target,
+                desired_lipschitz: diff.desired_lipschitz,
+                slave_lipschitz: diff.slave_lipschitz,
+            },
+            m,
+            slaves.len(),
+        )
+        .map_err(|e| loaded.value_error("control.differentiator", e))?;
+
+        let dt = sc.sim.dt_s;
+        let base = loaded.path.parent().unwrap_or(std::path::Path::new("."));
+        let model = |spec, field: &str, salt: u64| {
+            DelayModel::from_spec(
+                spec,
+                field,
+                base,
+                sc.sim.duration_s,
+                sc.sim.seed.wrapping_add(salt),
+            )
+            .map_err(|e| match e {
+                crate::channel::ChannelError::Invalid { field, message } => {
+                    loaded.value_error(field, message)
+                }
+                other => loaded.value_error(field, other.to_string()),
+            })
+        };
+        let fwd = model(&sc.channel.forward, "channel.forward", 1)?;
+        let bwd = model(&sc.channel.backward, "channel.backward", 2)?;
+        let master_rate_bound = match control.master.delay_rate_bound {
+            None => bwd.rate_bound(),
+            Some(b) if b.is_finite() && (0.0..1.0).contains(&b) => b,
+            Some(b) => {
+                return Err(loaded.value_error(
+                    "control.master.delay_rate_bound",
+                    format!("must be in [0, 1) (the theory needs |dT_b/dt| < 1), got {b}"),
+                ));
+            }
+        };
+        // The slaves hold the master's initial position until its first
+        // sample arrives; the master holds the slaves' initial X_L, which is
+        // replaced at the first step (see `control`).
+        let x_m0 = DVector::from_column_slice(&x0[master]);
+        let forward = DelayLine::new(fwd, (&x_m0 + &offset).as_slice().to_vec(), dt);
+        let backward = DelayLine::new(bwd, vec![0.0; 2 * m], dt);
+        let master_gains = MasterGains {
+            lambda: gains(
+                loaded,
+                "control.master.lambda",
+                &control.master.lambda,
+                m,
+                true,
+            )?,
+            k_m: gains(loaded, "control.master.k_m", &control.master.k_m, m, false)?,
+        };
+        let operator = match &sc.operator {
+            None => None,
+            Some(op) => {
+                let profile = match (&op.force, &op.trace) {
+                    (Some(_), Some(_)) => {
+                        return Err(loaded.value_error(
+                            "operator.trace",
+                            "give operator.force or operator.trace, not both",
+                        ));
+                    }
+                    (Some(terms), None) => ForceProfile::Terms(terms.clone()),
+                    (None, Some(p)) => {
+                        let path = loaded.resolve("operator.trace", p);
+                        read_force_trace(&path, m).map_err(|e| {
+                            loaded.value_error("operator.trace", format!("{}: {e}", path.display()))
+                        })?
+                    }
+                    (None, None) => ForceProfile::Terms(vec![Vec::new(); m]),
+                };
+                let zeros = || vec![0.0; m];
+                Some(
+                    Operator::new(
+                        profile,
+                        op.damping_n_s_per_m.clone().unwrap_or_else(zeros),
+                        op.stiffness_n_per_m.clone().unwrap_or_else(zeros),
+                        x0[master].clone(),
+                        "operator",
+                    )
+                    .map_err(|e| {
+                        let (field, msg) = e.split_once(": ").unwrap_or(("operator", &e));
+                        loaded.value_error(field.to_string(), msg.to_string())
+                    })?,
+                )
+            }
+        };
+        Ok(Self {
+            master,
+            slaves,
+            forward,
+            backward,
+            cooperative,
+            master_gains,
+            master_rate_bound,
+            operator,
+            offset,
+            null_space_damping: coop.null_space_damping,
+            signals: TeleopSignals {
+                f_h: vec![0.0; m],
+                x_m: vec![0.0; m],
+                x_l_received: vec![0.0; m],
+                e_m: vec![0.0; m],
+                ..Default::default()
+            },
+            metrics: TeleopMetrics::new(sc.metrics.settle_s, dofs),
+            backward_buf: vec![0.0; 2 * m],
+        })
+    }
+
+    /// Task dimension.
+    pub fn task_dim(&self) -> usize {
+        self.offset.len()
+    }
+
+    /// Runs the loop at time `t_s`: fills `taus` (one per robot, robots not
+    /// in the loop untouched) and returns F_h on the master's task axes.
+    pub fn control(
+        &mut self,
+        t_s: f64,
+        dt_s: f64,
+        robots: &[RobotView<'_>],
+        taus: &mut [Vec<f64>],
+    ) -> Result<&[f64], String> {
+        let m = self.task_dim();
+        let views: Vec<SlaveState<'_>> = self
+            .slaves
+            .iter()
+            .map(|&i| SlaveState {
+                inertia: &robots[i].task.inertia,
+                coriolis: &robots[i].task.coriolis,
+                gravity: &robots[i].task.gravity,
+                x: robots[i].x,
+                xd: robots[i].xd,
+                force: robots[i].force,
+            })
+            .collect();
+        let (x_l, xd_l) = self
+            .cooperative
+            .observe(&views, dt_s)
+            .map_err(|e| e.to_string())?;
+        // Before the first backward sample arrives the master holds the
+        // slaves' initial locked position (a real receiver's last known value).
+        for a in 0..m {
+            self.backward_buf[a] = x_l[a] - self.offset[a];
+            self.backward_buf[m + a] = xd_l[a];
+        }
+        if t_s == 0.0 {
+            self.backward = DelayLine::new(
+                self.backward.model().clone(),
+                self.backward_buf.clone(),
+                dt_s,
+            );
+        }
+        self.backward.send(t_s, &self.backward_buf);
+        let mv = &robots[self.master];
+        let x_m_plus_offset: Vec<f64> = (0..m).map(|a| mv.x[a] + self.offset[a]).collect();
+        self.forward.send(t_s, &x_m_plus_offset);
+
+        // Slaves: X_d = X_m(t - T_f) + offset.
+        let x_d = self.forward.receive(t_s).to_vec();
+        let u = self.cooperative.control(t_s, &x_d, dt_s);
+        for (&i, ui) in self.slaves.iter().zip(&u) {
+            task_to_joint(
+                robots[i].task,
+                ui,
+                robots[i].qd,
+                self.null_space_damping,
+                &mut taus[i],
+            );
+        }
+
+        // Master: eq. 21-22 on X_L(t - T_b), Xdot_L(t - T_b).
+        let received = self.backward.receive(t_s);
+        let x_l_delayed = DVector::from_column_slice(&received[..m]);
+        let xd_l_delayed = DVector::from_column_slice(&received[m..]);
+        let x_m = DVector::from_column_slice(mv.x);
+        let xd_m = DVector::from_column_slice(mv.xd);
+        let out = master_force(
+            &self.master_gains,
+            &MasterInput {
+                inertia: &mv.task.inertia,
+                coriolis: &mv.task.coriolis,
+                gravity: &mv.task.gravity,
+                x_m: &x_m,
+                xd_m: &xd_m,
+                x_l_delayed: &x_l_delayed,
+                xd_l_delayed: &xd_l_delayed,
+                rate_bound: self.master_rate_bound,
+            },
+        );
+        task_to_joint(
+            mv.task,
+            &out.force,
+            mv.qd,
+            self.null_space_damping,
+            &mut taus[self.master],
+        );
+
+        let sig = &mut self.signals;
+        match &self.operator {
+            Some(op) => op.force(t_s, mv.x, mv.xd, &mut sig.f_h),
+            None => sig.f_h.iter_mut().for_each(|f| *f = 0.0),
+        }
+        sig.x_m.copy_from_slice(mv.x);
+        sig.x_l_received.copy_from_slice(x_l_delayed.as_slice());
+        sig.e_m.copy_from_slice(out.error.as_slice());
+        sig.delay_forward_s = self.forward.model().delay_at(t_s);
+        sig.delay_backward_s = self.backward.model().delay_at(t_s);
+        Ok(&self.signals.f_h)
+    }
+
+    /// After the plant step: metrics of the step at `t_s` with the torques
+    /// as the plant applied them.
+    pub fn update_metrics(&mut self, t_s: f64, taus: &[Vec<f64>]) {
+        let c = &self.cooperative.signals;
+        let errors = TeleopErrors {
+            locked_m: c.e_l.norm(),
+            shape_m: c.e_s.norm(),
+            master_m: self.signals.e_m.iter().map(|x| x * x).sum::<f64>().sqrt(),
+        };
+        self.metrics.update(t_s, &errors, taus);
+    }
+}
