@@ -745,6 +745,7 @@ impl Simulation {
                 x: &r.x,
                 xd: &r.xd,
                 qd: &r.qd,
+                mass_matrix: &r.data.mass_matrix,
                 force: f,
             })
             .collect();

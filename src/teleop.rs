@@ -15,7 +15,7 @@ use crate::metrics::{TeleopErrors, TeleopMetrics};
 use crate::model::TaskSpace;
 use crate::operator::{ForceProfile, Operator, read_force_trace};
 use crate::scene::{ControlKind, LoadedScene, Role, SceneError};
-use nalgebra::DVector;
+use nalgebra::{DMatrix, DVector};
 
 /// The minimal view of a robot the loop needs (filled by the runner).
 #[derive(Debug, Clone, Copy)]
@@ -28,6 +28,8 @@ pub struct RobotView<'a> {
     pub xd: &'a [f64],
     /// Joint velocities.
     pub qd: &'a [f64],
+    /// Joint-space inertia of the controller's model.
+    pub mass_matrix: &'a DMatrix<f64>,
     /// Measured environment force on the end effector along the task axes, N.
     pub force: &'a [f64],
 }
@@ -69,6 +71,8 @@ pub struct Teleop {
     /// Tracking, chattering and effort.
     pub metrics: TeleopMetrics,
     backward_buf: Vec<f64>,
+    align_workspaces: bool,
+    started: bool,
 }
 
 /// A vector of `m` gains from a scene list: one value for every axis, or
@@ -105,23 +109,26 @@ fn gains(
     Ok(out)
 }
 
-/// tau = J^T U + (I - J^T Jbar^T)(-d qd): the task force through the
+/// tau = J^T U + (I - J^T Jbar^T)(-rate M qd): the task force through the
 /// Jacobian transpose, and damping of the self-motion of redundant arms
 /// that does not disturb the task (Jbar is the dynamically consistent
-/// inverse, so the null-space torque produces no task acceleration).
+/// inverse, so the null-space torque produces no task acceleration). The
+/// damping is scaled by the joint inertia M so `rate_per_s` is stable at
+/// the step on light and heavy joints alike.
 pub fn task_to_joint(
     task: &TaskSpace,
+    mass_matrix: &DMatrix<f64>,
     u: &DVector<f64>,
     qd: &[f64],
-    damping: f64,
+    rate_per_s: f64,
     tau: &mut [f64],
 ) {
     let j = &task.jacobian;
     let n = tau.len();
     let jt_u = j.transpose() * u;
     tau.copy_from_slice(jt_u.as_slice());
-    if n > j.nrows() && damping > 0.0 {
-        let d = DVector::from_iterator(n, qd.iter().map(|v| -damping * v));
+    if n > j.nrows() && rate_per_s > 0.0 {
+        let d = mass_matrix * DVector::from_column_slice(qd) * -rate_per_s;
         // (I - J^T Jbar^T) d
         let correction = j.transpose() * (task.jacobian_inverse.transpose() * &d);
         for k in 0..n {
@@ -273,6 +280,12 @@ impl Teleop {
                 .map_err(|e| loaded.value_error("control.cooperative.x_s_waypoints", e))?,
             (None, None) => Waypoints::hold(&initial_shape),
         };
+        if coop.align_workspaces && coop.workspace_offset_m.is_some() {
+            return Err(loaded.value_error(
+                "control.cooperative.align_workspaces",
+                "give workspace_offset_m or align_workspaces = true, not both",
+            ));
+        }
         let offset = match &coop.workspace_offset_m {
             None => DVector::zeros(m),
             Some(v) if v.len() == m && v.iter().all(|x| x.is_finite()) => {
@@ -288,10 +301,11 @@ impl Teleop {
                 ));
             }
         };
-        if !(coop.null_space_damping.is_finite() && coop.null_space_damping >= 0.0) {
-            return Err(
-                loaded.value_error("control.cooperative.null_space_damping", "must be >= 0")
-            );
+        if !(coop.null_space_damping_per_s.is_finite() && coop.null_space_damping_per_s >= 0.0) {
+            return Err(loaded.value_error(
+                "control.cooperative.null_space_damping_per_s",
+                "must be >= 0",
+            ));
         }
         let diff = &control.differentiator;
         for (field, v) in [
@@ -411,7 +425,7 @@ impl Teleop {
             master_rate_bound,
             operator,
             offset,
-            null_space_damping: coop.null_space_damping,
+            null_space_damping: coop.null_space_damping_per_s,
             signals: TeleopSignals {
                 f_h: vec![0.0; m],
                 x_m: vec![0.0; m],
@@ -421,6 +435,8 @@ impl Teleop {
             },
             metrics: TeleopMetrics::new(sc.metrics.settle_s, dofs),
             backward_buf: vec![0.0; 2 * m],
+            align_workspaces: coop.align_workspaces,
+            started: false,
         })
     }
 
@@ -455,22 +471,30 @@ impl Teleop {
             .cooperative
             .observe(&views, dt_s)
             .map_err(|e| e.to_string())?;
-        // Before the first backward sample arrives the master holds the
-        // slaves' initial locked position (a real receiver's last known value).
+        let mv = &robots[self.master];
+        if !self.started && self.align_workspaces {
+            for a in 0..m {
+                self.offset[a] = x_l[a] - mv.x[a];
+            }
+        }
         for a in 0..m {
             self.backward_buf[a] = x_l[a] - self.offset[a];
             self.backward_buf[m + a] = xd_l[a];
         }
-        if t_s == 0.0 {
+        let x_m_plus_offset: Vec<f64> = (0..m).map(|a| mv.x[a] + self.offset[a]).collect();
+        if !self.started {
+            // Before the first sample arrives each receiver holds the other
+            // side's initial value (a real receiver's last known value).
             self.backward = DelayLine::new(
                 self.backward.model().clone(),
                 self.backward_buf.clone(),
                 dt_s,
             );
+            self.forward =
+                DelayLine::new(self.forward.model().clone(), x_m_plus_offset.clone(), dt_s);
+            self.started = true;
         }
         self.backward.send(t_s, &self.backward_buf);
-        let mv = &robots[self.master];
-        let x_m_plus_offset: Vec<f64> = (0..m).map(|a| mv.x[a] + self.offset[a]).collect();
         self.forward.send(t_s, &x_m_plus_offset);
 
         // Slaves: X_d = X_m(t - T_f) + offset.
@@ -479,6 +503,7 @@ impl Teleop {
         for (&i, ui) in self.slaves.iter().zip(&u) {
             task_to_joint(
                 robots[i].task,
+                robots[i].mass_matrix,
                 ui,
                 robots[i].qd,
                 self.null_space_damping,
@@ -507,6 +532,7 @@ impl Teleop {
         );
         task_to_joint(
             mv.task,
+            mv.mass_matrix,
             &out.force,
             mv.qd,
             self.null_space_damping,

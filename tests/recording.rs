@@ -145,3 +145,44 @@ fn bad_scene_input_leaves_no_file() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("sponge.stiffness"));
     assert!(!rrd.exists() && !dir.join("never.rrd.partial").exists());
 }
+
+#[test]
+fn teleoperation_run_records_the_papers_figures() {
+    let dir = temp_dir("rec-teleop");
+    let rrd = dir.join("sim.rrd");
+    let out = coteleop()
+        .arg("run")
+        .arg(crate_path("scenes/paper_sim.toml"))
+        .args(["--duration", "0.5", "--rrd"])
+        .arg(&rrd)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let chunks = read_rrd(&rrd).unwrap();
+    for entity in [
+        "/signals/operator/force_n/x",
+        "/signals/operator/force_n/z",
+        "/signals/master/x_m/x",
+        "/signals/locked/x_l/z",
+        "/signals/locked/x_d/x",
+        "/signals/master/x_l_received/z",
+        "/signals/shape/x_s/slave1-slave2/z",
+        "/signals/shape/x_s_desired/slave1-slave2/z",
+        "/signals/errors/locked/x",
+        "/signals/errors/shape/slave1-slave2/x",
+        "/signals/errors/master/z",
+        "/signals/control/s_locked/x",
+        "/signals/control/s_shape/slave1-slave2/z",
+        "/signals/channel/forward_delay_s",
+        "/signals/channel/backward_delay_s",
+        "/signals/robots/master/tau/joint1",
+        "/signals/robots/slave2/tau/joint2",
+        "/signals/grasp/slave1/force_n",
+    ] {
+        assert_eq!(rows(&chunks, entity), 500, "{entity}: one row per step");
+    }
+}

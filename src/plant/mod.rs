@@ -99,9 +99,10 @@ pub struct SpongeSim {
     pub substeps: usize,
 }
 
+/// A rigid shape the sponge touches: a slave's collider or a free object.
 struct ObstacleRef {
-    robot: usize,
-    collider: usize,
+    body: RigidBodyHandle,
+    collider: ColliderHandle,
     shape: SharedShape,
     bounding_radius_m: f64,
 }
@@ -194,8 +195,8 @@ impl Plant {
                 let shape = col.shared_shape().clone();
                 let radius = shape.compute_local_bounding_sphere().radius;
                 self.obstacles.push(ObstacleRef {
-                    robot: index,
-                    collider: ci,
+                    body: c.body,
+                    collider: c.handle,
                     shape,
                     bounding_radius_m: radius,
                 });
@@ -272,6 +273,15 @@ impl Plant {
             self.world
                 .colliders
                 .insert_with_parent(collider, body, &mut self.world.bodies);
+        let shape = self.world.colliders[collider].shared_shape().clone();
+        let radius = shape.compute_local_bounding_sphere().radius;
+        self.obstacles.push(ObstacleRef {
+            body,
+            collider,
+            shape,
+            bounding_radius_m: radius,
+        });
+        self.wrenches = vec![ObstacleWrench::default(); self.obstacles.len()];
         self.objects.push(RigidObject {
             name: name.to_string(),
             body,
@@ -331,11 +341,10 @@ impl Plant {
             let mut obstacles = std::mem::take(&mut self.obstacle_buf);
             obstacles.clear();
             obstacles.extend(self.obstacles.iter().map(|o| {
-                let c = &self.robots[o.robot].colliders[o.collider];
-                let (lin, ang, com) = robot::body_twist(&self.world, c.body);
+                let (lin, ang, com) = robot::body_twist(&self.world, o.body);
                 Obstacle {
                     shape: o.shape.clone(),
-                    world_from_shape: iso_from_pose(self.world.colliders[c.handle].position()),
+                    world_from_shape: iso_from_pose(self.world.colliders[o.collider].position()),
                     center_m: com,
                     linear_velocity: lin,
                     angular_velocity: ang,
@@ -356,8 +365,7 @@ impl Plant {
                 if w.contacts == 0 {
                     continue;
                 }
-                let body = self.robots[o.robot].colliders[o.collider].body;
-                let rb = &mut self.world.bodies[body];
+                let rb = &mut self.world.bodies[o.body];
                 let com = vec_from_glam(rb.center_of_mass());
                 rb.add_force(vec_to_glam(&w.force_n), false);
                 rb.add_torque(vec_to_glam(&w.torque_about(&com)), false);

@@ -391,9 +391,16 @@ pub struct CooperativeSpec {
     /// and the master follows X_L(t - T_b) - offset, m (default zeros).
     #[serde(default)]
     pub workspace_offset_m: Option<Vec<f64>>,
-    /// Joint damping in the null space of redundant arms, N m s/rad.
+    /// Engage the master where the grasp is: the workspace offset is
+    /// X_L(0) - X_m(0), measured at the first step (instead of
+    /// `workspace_offset_m`).
+    #[serde(default)]
+    pub align_workspaces: bool,
+    /// Damping rate of the self-motion of redundant arms, 1/s: the torque
+    /// (I - J^T Jbar^T)(-rate M qd) (scaled by the joint inertia, so it is
+    /// stable at the step for light joints such as a tool roll).
     #[serde(default = "default_null_damping")]
-    pub null_space_damping: f64,
+    pub null_space_damping_per_s: f64,
 }
 
 fn default_lambda_l() -> Vec<f64> {
@@ -403,7 +410,7 @@ fn default_lambda_s() -> Vec<f64> {
     vec![20.0]
 }
 fn default_null_damping() -> f64 {
-    0.5
+    20.0
 }
 
 impl Default for CooperativeSpec {
@@ -414,7 +421,8 @@ impl Default for CooperativeSpec {
             x_s_desired: None,
             x_s_waypoints: None,
             workspace_offset_m: None,
-            null_space_damping: default_null_damping(),
+            align_workspaces: false,
+            null_space_damping_per_s: default_null_damping(),
         }
     }
 }

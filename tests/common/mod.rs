@@ -257,3 +257,12 @@ pub fn one_robot_plant(
 pub fn random_dvector(n: usize, seed: u64, scale: f64) -> DVector<f64> {
     DVector::from_column_slice(&pseudo_random(n, seed, scale))
 }
+
+/// Runs a shipped scene (path relative to the crate) with `--set`
+/// overrides, headless, and returns its summary.
+pub fn run_scene(scene: &str, sets: &[&str]) -> coteleop::metrics::Summary {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    let loaded = coteleop::scene::load(&crate_path(scene), &sets).unwrap();
+    let mut sim = coteleop::runner::Simulation::build(loaded).unwrap();
+    sim.run(&coteleop::runner::RunOptions::default()).unwrap()
+}

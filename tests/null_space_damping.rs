@@ -1,0 +1,52 @@
+//! The null-space damping of a redundant arm (the RRPR's roll for an xyz
+//! task) produces no task-space acceleration: J M^-1 (I - J^T Jbar^T) d = 0
+//! with the dynamically consistent inverse, and tau = J^T U otherwise.
+
+mod common;
+
+use common::{crate_path, pseudo_random, random_dvector};
+use coteleop::model::{RobotModel, TaskAxes, TaskSpace, dynamics};
+use coteleop::teleop::task_to_joint;
+
+#[test]
+fn null_space_torque_does_not_accelerate_the_task() {
+    for (file, ee, axes) in [
+        ("robots/rrpr.urdf", "tool_tip", "xyz"),
+        ("tests/fixtures/ur_like.urdf", "", "xyz"),
+        ("robots/two_link.urdf", "tip", "xy"),
+    ] {
+        let model =
+            RobotModel::from_urdf_file(&crate_path(file), (!ee.is_empty()).then_some(ee)).unwrap();
+        let n = model.dof();
+        let mut data = model.make_data();
+        let mut task = TaskSpace::new(&model, TaskAxes::parse(axes).unwrap()).unwrap();
+        let k = task.axes.len();
+        for seed in 0..10u64 {
+            let mut q = pseudo_random(n, seed, 0.8);
+            if file.contains("rrpr") {
+                q[2] = 0.05 + 0.05 * q[2].abs(); // insertion inside its range
+            }
+            let qd = pseudo_random(n, seed + 100, 1.0);
+            dynamics::compute_all(&model, &mut data, &q, &qd).unwrap();
+            if task.compute(&data).is_err() {
+                continue;
+            }
+            let u = random_dvector(k, seed + 200, 1.0);
+            let mut tau = vec![0.0; n];
+            task_to_joint(&task, &data.mass_matrix, &u, &qd, 20.0, &mut tau);
+            let jt_u = task.jacobian.transpose() * &u;
+            let null = nalgebra::DVector::from_column_slice(&tau) - &jt_u;
+            let minv = data.mass_matrix.clone().try_inverse().unwrap();
+            let task_acc = &task.jacobian * &minv * &null;
+            assert!(
+                task_acc.amax() < 1e-9 * (1.0 + null.amax()),
+                "{file} seed {seed}: null-space torque {null} accelerates the task by {task_acc}"
+            );
+            if n == k {
+                assert!(null.amax() < 1e-12, "{file}: no null space, tau = J^T U");
+            } else {
+                assert!(null.amax() > 1e-6, "{file}: the damping acts");
+            }
+        }
+    }
+}
