@@ -4,16 +4,17 @@
 //! Three laws share the errors e = X - X_d, e' and the model terms:
 //!
 //! - **HOSMC** (eq. 29-40, DESIGN.md section 4). With the second-order
-//!   surface s = e'' + 2 lambda e' + lambda^2 e and a_r = X_d'' - 2 lambda e'
-//!   - lambda^2 e (so s = Xddot - a_r), the rate law of [`super::hosmc`]
-//!   is an exact time derivative plus a remainder:
-//!   `Tdot = d/dt (M a_r + C Xdot + G - F) + C^T s - k sign(s)`
-//!   (use Mdot = C + C^T). So T = M a_r + C Xdot + G - F + I with
+//!   surface s = e'' + 2 lambda e' + lambda^2 e and the reference
+//!   acceleration a_r = X_d'' - 2 lambda e' - lambda^2 e (so s = Xddot -
+//!   a_r), the rate law of [`super::hosmc`] is an exact time derivative
+//!   plus a remainder, `Tdot = d/dt (M a_r + C Xdot + G - F) + C^T s - k
+//!   sign(s)` (use Mdot = C + C^T). So T = M a_r + C Xdot + G - F + I with
 //!   I' = C^T s - k sign(s): the same controller (the paper's eq. 64
-//!   integrates its M term by parts the same way), without X_d''', Cdot,
-//!   Gdot or Fdot. The sign acts on I', so T is continuous. I(0) makes T(0)
-//!   equal the model's gravity G (DESIGN.md: no jerk at the first step).
-//!   `tests/hosmc_runtime_form.rs` checks it against the integrated rate law.
+//!   integrates its M term by parts the same way), without the third
+//!   derivative of X_d, Cdot, Gdot or Fdot. The sign acts on I', so T is
+//!   continuous. I(0) makes T(0) equal the model's gravity G (DESIGN.md: no
+//!   jerk at the first step). `tests/hosmc_runtime_form.rs` checks it
+//!   against the integrated rate law.
 //! - **SMC**: first-order sliding mode on s = e' + lambda e (eq. 24 with
 //!   k = 2), T = M (X_d'' - lambda e') + C (X_d' - lambda e) + G - F - k sign(s):
 //!   closed loop M s' + C s + k sign(s) = 0, the sign on the force itself
