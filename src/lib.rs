@@ -9,7 +9,7 @@
 //! model) and [`plant`] (the rapier3d world built from the same URDF);
 //! [`scene`] (TOML scenes) and [`runner`] (the step loop) tie them together
 //! with [`control`], [`channel`] (delay lines) and [`teleop`] (the paper's loop, Fig. 2); [`metrics`] and [`record`] (Rerun) observe the run;
-//! [`inspect`] backs `coteleop inspect`.
+//! [`inspect`] backs `coteleop inspect` and [`check`] `coteleop check`.
 //!
 //! ```
 //! use coteleop::model::{RobotModel, dynamics};
@@ -30,6 +30,7 @@
 #![warn(missing_docs)]
 
 pub mod channel;
+pub mod check;
 pub mod control;
 pub mod inspect;
 pub mod metrics;

@@ -67,6 +67,23 @@ enum Command {
         #[arg(long)]
         no_record: bool,
     },
+    /// Run a scene headless (no recording) and compare its summary with a
+    /// golden file: exit 0 when every key holds, 1 when any fails, 2 on bad
+    /// input.
+    Check {
+        /// Scene file (TOML).
+        scene: PathBuf,
+        /// Golden file (JSON): expected summary values with tolerances.
+        #[arg(long, value_name = "GOLDEN.json")]
+        expect: PathBuf,
+        /// Override any scene value, TOML syntax.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Rewrite the golden file's expected values from this run (keeping
+        /// its keys and tolerances).
+        #[arg(long)]
+        update: bool,
+    },
 }
 
 /// How a failed command ends: 2 for bad input, 1 for a run that failed.
@@ -244,6 +261,64 @@ fn run_scene(
     Ok(())
 }
 
+fn run_check(
+    scene: PathBuf,
+    expect: PathBuf,
+    set: Vec<String>,
+    update: bool,
+) -> std::result::Result<(), Failure> {
+    use coteleop::check::{Golden, render};
+    let golden = Golden::read(&expect)?;
+    let loaded = coteleop::scene::load(&scene, &set)?;
+    let mut sim = Simulation::build(loaded)?;
+    let (summary, failure) = match sim.run(&RunOptions::default()) {
+        Ok(s) => (s, None),
+        Err(RunError::Diverged {
+            source, summary, ..
+        }) => (*summary, Some(source.to_string())),
+        Err(e) => {
+            return Err(Failure {
+                code: 1,
+                error: e.into(),
+            });
+        }
+    };
+    let value = serde_json::to_value(&summary).map_err(anyhow::Error::from)?;
+    if update {
+        if let Some(f) = failure {
+            return Err(Failure {
+                code: 1,
+                error: anyhow::anyhow!("{f}; the golden file was not updated"),
+            });
+        }
+        write_atomically(&expect, &golden.updated(&value)?)?;
+        println!("updated {}", expect.display());
+        return Ok(());
+    }
+    let rows = golden.compare(&value)?;
+    println!("scene  {}", scene.display());
+    println!("golden {}", expect.display());
+    print!("{}", render(&rows));
+    if let Some(f) = failure {
+        return Err(Failure {
+            code: 1,
+            error: anyhow::anyhow!("{f}"),
+        });
+    }
+    if rows.iter().any(|r| !r.pass) {
+        return Err(Failure {
+            code: 1,
+            error: anyhow::anyhow!(
+                "{}: {} of {} checks failed",
+                expect.display(),
+                rows.iter().filter(|r| !r.pass).count(),
+                rows.len()
+            ),
+        });
+    }
+    Ok(())
+}
+
 fn parse_list(s: &str, flag: &str) -> Result<Vec<f64>> {
     s.split(',')
         .map(|t| {
@@ -332,6 +407,12 @@ fn main() -> ExitCode {
             summary,
             no_record,
         } => run_scene(scene, rrd, duration, set, summary, no_record),
+        Command::Check {
+            scene,
+            expect,
+            set,
+            update,
+        } => run_check(scene, expect, set, update),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
