@@ -97,6 +97,8 @@ pub struct SimRobot {
     pub extra_pad: Option<(Vector3<f64>, Isometry3<f64>)>,
     /// Joint positions.
     pub q: Vec<f64>,
+    /// Initial joint positions (the posture redundant arms hold).
+    pub q0: Vec<f64>,
     /// Joint velocities.
     pub qd: Vec<f64>,
     /// Joint torques commanded (clamped by the plant).
@@ -435,7 +437,8 @@ impl Simulation {
                 task,
                 target,
                 extra_pad,
-                q: q0,
+                q: q0.clone(),
+                q0,
                 qd: vec![0.0; n],
                 tau: vec![0.0; n],
                 x: x0,
@@ -746,6 +749,9 @@ impl Simulation {
                 xd: &r.xd,
                 qd: &r.qd,
                 mass_matrix: &r.data.mass_matrix,
+                gravity: &r.data.gravity,
+                q: &r.q,
+                q0: &r.q0,
                 force: f,
             })
             .collect();

@@ -30,6 +30,12 @@ pub struct RobotView<'a> {
     pub qd: &'a [f64],
     /// Joint-space inertia of the controller's model.
     pub mass_matrix: &'a DMatrix<f64>,
+    /// Joint gravity torques of the controller's model.
+    pub gravity: &'a DVector<f64>,
+    /// Joint positions now and the posture the null space holds.
+    pub q: &'a [f64],
+    /// The initial joint positions.
+    pub q0: &'a [f64],
     /// Measured environment force on the end effector along the task axes, N.
     pub force: &'a [f64],
 }
@@ -65,7 +71,7 @@ pub struct Teleop {
     master_rate_bound: f64,
     operator: Option<Operator>,
     offset: DVector<f64>,
-    null_space_damping: f64,
+    null_space_rate: f64,
     /// Signals of the last step.
     pub signals: TeleopSignals,
     /// Tracking, chattering and effort.
@@ -109,30 +115,30 @@ fn gains(
     Ok(out)
 }
 
-/// tau = J^T U + (I - J^T Jbar^T)(-rate M qd): the task force through the
-/// Jacobian transpose, and damping of the self-motion of redundant arms
-/// that does not disturb the task (Jbar is the dynamically consistent
-/// inverse, so the null-space torque produces no task acceleration). The
-/// damping is scaled by the joint inertia M so `rate_per_s` is stable at
-/// the step on light and heavy joints alike.
-pub fn task_to_joint(
-    task: &TaskSpace,
-    mass_matrix: &DMatrix<f64>,
-    u: &DVector<f64>,
-    qd: &[f64],
-    rate_per_s: f64,
-    tau: &mut [f64],
-) {
-    let j = &task.jacobian;
+/// tau = J^T U + (I - J^T Jbar^T) tau_0 with
+/// tau_0 = g + M (-(r/2)^2 (q - q0) - r qd): the task force through the
+/// Jacobian transpose and, on redundant arms, a self-motion controller that
+/// does not disturb the task (Jbar is the dynamically consistent inverse,
+/// so the null-space torque produces no task acceleration). tau_0 carries
+/// the part of gravity the task force G_x = Jbar^T g leaves out and holds
+/// the posture q0 critically damped at rate r (1/s); scaling by M keeps it
+/// stable at the step on light and heavy joints alike.
+pub fn task_to_joint(robot: &RobotView<'_>, u: &DVector<f64>, rate_per_s: f64, tau: &mut [f64]) {
+    let j = &robot.task.jacobian;
     let n = tau.len();
     let jt_u = j.transpose() * u;
     tau.copy_from_slice(jt_u.as_slice());
-    if n > j.nrows() && rate_per_s > 0.0 {
-        let d = mass_matrix * DVector::from_column_slice(qd) * -rate_per_s;
-        // (I - J^T Jbar^T) d
-        let correction = j.transpose() * (task.jacobian_inverse.transpose() * &d);
-        for k in 0..n {
-            tau[k] += d[k] - correction[k];
+    if n > j.nrows() {
+        let k = 0.25 * rate_per_s * rate_per_s;
+        let acc = DVector::from_iterator(
+            n,
+            (0..n).map(|i| -k * (robot.q[i] - robot.q0[i]) - rate_per_s * robot.qd[i]),
+        );
+        let t0 = robot.mass_matrix * acc + robot.gravity;
+        // (I - J^T Jbar^T) tau_0
+        let correction = j.transpose() * (robot.task.jacobian_inverse.transpose() * &t0);
+        for i in 0..n {
+            tau[i] += t0[i] - correction[i];
         }
     }
 }
@@ -257,7 +263,10 @@ impl Teleop {
             .windows(2)
             .flat_map(|w| (0..m).map(move |a| x0[w[0]][a] - x0[w[1]][a]))
             .collect();
-        let shape_target = match (&coop.x_s_desired, &coop.x_s_waypoints) {
+        // An empty x_s_desired counts as absent, so `--set` can switch a
+        // scene from a constant set point to waypoints.
+        let x_s_desired = coop.x_s_desired.as_ref().filter(|v| !v.is_empty());
+        let shape_target = match (x_s_desired, &coop.x_s_waypoints) {
             (Some(_), Some(_)) => {
                 return Err(loaded.value_error(
                     "control.cooperative.x_s_waypoints",
@@ -301,11 +310,10 @@ impl Teleop {
                 ));
             }
         };
-        if !(coop.null_space_damping_per_s.is_finite() && coop.null_space_damping_per_s >= 0.0) {
-            return Err(loaded.value_error(
-                "control.cooperative.null_space_damping_per_s",
-                "must be >= 0",
-            ));
+        if !(coop.null_space_rate_per_s.is_finite() && coop.null_space_rate_per_s >= 0.0) {
+            return Err(
+                loaded.value_error("control.cooperative.null_space_rate_per_s", "must be >= 0")
+            );
         }
         let diff = &control.differentiator;
         for (field, v) in [
@@ -425,7 +433,7 @@ impl Teleop {
             master_rate_bound,
             operator,
             offset,
-            null_space_damping: coop.null_space_damping_per_s,
+            null_space_rate: coop.null_space_rate_per_s,
             signals: TeleopSignals {
                 f_h: vec![0.0; m],
                 x_m: vec![0.0; m],
@@ -501,14 +509,7 @@ impl Teleop {
         let x_d = self.forward.receive(t_s).to_vec();
         let u = self.cooperative.control(t_s, &x_d, dt_s);
         for (&i, ui) in self.slaves.iter().zip(&u) {
-            task_to_joint(
-                robots[i].task,
-                robots[i].mass_matrix,
-                ui,
-                robots[i].qd,
-                self.null_space_damping,
-                &mut taus[i],
-            );
+            task_to_joint(&robots[i], ui, self.null_space_rate, &mut taus[i]);
         }
 
         // Master: eq. 21-22 on X_L(t - T_b), Xdot_L(t - T_b).
@@ -530,14 +531,7 @@ impl Teleop {
                 rate_bound: self.master_rate_bound,
             },
         );
-        task_to_joint(
-            mv.task,
-            mv.mass_matrix,
-            &out.force,
-            mv.qd,
-            self.null_space_damping,
-            &mut taus[self.master],
-        );
+        task_to_joint(mv, &out.force, self.null_space_rate, &mut taus[self.master]);
 
         let sig = &mut self.signals;
         match &self.operator {

@@ -1,12 +1,14 @@
-//! The null-space damping of a redundant arm (the RRPR's roll for an xyz
-//! task) produces no task-space acceleration: J M^-1 (I - J^T Jbar^T) d = 0
-//! with the dynamically consistent inverse, and tau = J^T U otherwise.
+//! The null-space torque of a redundant arm (the RRPR's roll for an xyz
+//! task: posture holding, damping and the gravity the task force leaves
+//! out) produces no task-space acceleration, J M^-1 (I - J^T Jbar^T) t0 = 0
+//! with the dynamically consistent inverse; together with G_x = Jbar^T g
+//! in U it compensates gravity exactly; tau = J^T U on square arms.
 
 mod common;
 
 use common::{crate_path, pseudo_random, random_dvector};
 use coteleop::model::{RobotModel, TaskAxes, TaskSpace, dynamics};
-use coteleop::teleop::task_to_joint;
+use coteleop::teleop::{RobotView, task_to_joint};
 
 #[test]
 fn null_space_torque_does_not_accelerate_the_task() {
@@ -32,8 +34,38 @@ fn null_space_torque_does_not_accelerate_the_task() {
                 continue;
             }
             let u = random_dvector(k, seed + 200, 1.0);
+            let q0 = pseudo_random(n, seed + 300, 0.5);
+            let view = RobotView {
+                task: &task,
+                x: &[],
+                xd: &[],
+                qd: &qd,
+                mass_matrix: &data.mass_matrix,
+                gravity: &data.gravity,
+                q: &q,
+                q0: &q0,
+                force: &[],
+            };
             let mut tau = vec![0.0; n];
-            task_to_joint(&task, &data.mass_matrix, &u, &qd, 20.0, &mut tau);
+            task_to_joint(&view, &u, 20.0, &mut tau);
+            // With U = G_x and the arm at rest in its posture, tau = g.
+            let mut at_rest = vec![0.0; n];
+            let zeros = vec![0.0; n];
+            task_to_joint(
+                &RobotView {
+                    qd: &zeros,
+                    q0: &q,
+                    ..view
+                },
+                &task.gravity,
+                20.0,
+                &mut at_rest,
+            );
+            let g_err = (nalgebra::DVector::from_column_slice(&at_rest) - &data.gravity).amax();
+            assert!(
+                g_err < 1e-9 * (1.0 + data.gravity.amax()),
+                "{file} seed {seed}: gravity off by {g_err}"
+            );
             let jt_u = task.jacobian.transpose() * &u;
             let null = nalgebra::DVector::from_column_slice(&tau) - &jt_u;
             let minv = data.mass_matrix.clone().try_inverse().unwrap();

@@ -1,9 +1,9 @@
 //! The paper's simulation (section 6) and experiment (section 7) as shipped
 //! meet the targets of issue 4: shape error below 1 mm and locked error
 //! below 1 cm RMS after 2 s, the master follows the delayed locked system,
-//! the sponge is held throughout, HOSMC's torques are far smoother than the
-//! same loop with the sign on the force (SMC), and the experiment's grasp
-//! tracks the master in X, Y and Z.
+//! the sponge is held throughout, and the experiment's grasp tracks the
+//! master in X, Y and Z (the comparison with SMC and PD is in
+//! controller_comparison.rs).
 
 mod common;
 
@@ -44,26 +44,6 @@ fn paper_sim_meets_the_targets() {
         0,
         "no torque clamped"
     );
-}
-
-#[test]
-fn hosmc_torques_are_smoother_than_first_order_smc() {
-    let hosmc = run_scene("scenes/paper_sim.toml", &[]);
-    let smc = run_scene("scenes/paper_sim.toml", &["control.kind=\"smc\""]);
-    let (h, c) = (
-        hosmc.torque_chatter_index.unwrap(),
-        smc.torque_chatter_index.unwrap(),
-    );
-    let msg = format!(
-        "chatter index hosmc {h:.2} 1/s, smc {c:.2} 1/s (ratio {:.1}); errors hosmc locked {:.3} shape {:.3} mm, smc locked {:.3} shape {:.3} mm",
-        c / h,
-        hosmc.locked_error_rms_m.unwrap() * 1e3,
-        hosmc.shape_error_rms_m.unwrap() * 1e3,
-        smc.locked_error_rms_m.unwrap() * 1e3,
-        smc.shape_error_rms_m.unwrap() * 1e3,
-    );
-    assert!(c > 5.0 * h, "{msg}");
-    assert!(!smc.sponge_dropped, "SMC holds the grasp too: {msg}");
 }
 
 #[test]

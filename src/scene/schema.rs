@@ -380,7 +380,8 @@ pub struct CooperativeSpec {
     #[serde(default = "default_lambda_s", deserialize_with = "one_or_many")]
     pub lambda_s: Vec<f64>,
     /// Constant X_S^d (eq. 61): X_1 - X_2, X_2 - X_3, ... stacked, m.
-    /// Default: the initial shape.
+    /// Default: the initial shape. An empty list counts as absent (so
+    /// `--set` can switch a scene to `x_s_waypoints`).
     #[serde(default)]
     pub x_s_desired: Option<Vec<f64>>,
     /// A time profile of X_S^d instead: rows `[t_s, values...]` joined
@@ -396,11 +397,13 @@ pub struct CooperativeSpec {
     /// `workspace_offset_m`).
     #[serde(default)]
     pub align_workspaces: bool,
-    /// Damping rate of the self-motion of redundant arms, 1/s: the torque
-    /// (I - J^T Jbar^T)(-rate M qd) (scaled by the joint inertia, so it is
-    /// stable at the step for light joints such as a tool roll).
+    /// Rate of the self-motion control of redundant arms, 1/s: in the null
+    /// space the torque (I - J^T Jbar^T)(g + M (-(r/2)^2 (q - q0) - r qd))
+    /// holds the initial posture q0 critically damped (scaled by the joint
+    /// inertia, so it is stable at the step for light joints such as a tool
+    /// roll) and carries the gravity the task force leaves out.
     #[serde(default = "default_null_damping")]
-    pub null_space_damping_per_s: f64,
+    pub null_space_rate_per_s: f64,
 }
 
 fn default_lambda_l() -> Vec<f64> {
@@ -422,7 +425,7 @@ impl Default for CooperativeSpec {
             x_s_waypoints: None,
             workspace_offset_m: None,
             align_workspaces: false,
-            null_space_damping_per_s: default_null_damping(),
+            null_space_rate_per_s: default_null_damping(),
         }
     }
 }
