@@ -1,4 +1,4 @@
-//! Plant details: STL and OBJ collision meshes become convex hulls that
+//! Plant details: STL, OBJ and COLLADA collision meshes become convex hulls that
 //! objects rest on; the master arm touches nothing; commands beyond the URDF
 //! effort limit are clamped and counted; the joint PD with model gravity
 //! compensation holds its pose.
@@ -112,7 +112,31 @@ fn stl_and_obj_meshes_are_convex_hull_colliders() {
     }
     obj.push_str("f 1 2 4 3\nf 5 6 8 7\nf 1 2 6 5\nf 3 4 8 7\nf 1 3 7 5\nf 2 4 8 6\n");
     std::fs::write(dir.join("cube.obj"), obj).unwrap();
-    for mesh in ["cube.stl", "cube.obj"] {
+    // COLLADA in millimetres (<unit meter="0.001">), as public arm
+    // descriptions often are.
+    let mut coords = String::new();
+    for i in 0..8 {
+        for bit in [1, 2, 4] {
+            coords.push_str(if i & bit == 0 { "-50 " } else { "50 " });
+        }
+    }
+    let dae = format!(
+        r##"<?xml version="1.0" encoding="utf-8"?>
+<COLLADA xmlns="http://www.collada.org/2005/11/COLLADASchema" version="1.4.1">
+  <asset><unit name="millimeter" meter="0.001"/><up_axis>Z_UP</up_axis></asset>
+  <library_geometries><geometry id="cube" name="cube"><mesh>
+    <source id="cube-pos"><float_array id="cube-pos-array" count="24">{coords}</float_array>
+      <technique_common><accessor source="#cube-pos-array" count="8" stride="3">
+        <param name="X" type="float"/><param name="Y" type="float"/><param name="Z" type="float"/>
+      </accessor></technique_common></source>
+    <source id="cube-normals"><float_array id="cube-normals-array" count="3">0 0 99</float_array></source>
+    <vertices id="cube-vtx"><input semantic="POSITION" source="#cube-pos"/></vertices>
+    <triangles count="2"><input semantic="VERTEX" source="#cube-vtx" offset="0"/><p>0 1 2 1 3 2</p></triangles>
+  </mesh></geometry></library_geometries>
+</COLLADA>"##
+    );
+    std::fs::write(dir.join("cube.dae"), dae).unwrap();
+    for mesh in ["cube.stl", "cube.obj", "cube.dae"] {
         let model = mesh_arm(&dir, mesh);
         assert!(model.warnings.is_empty(), "{:?}", model.warnings);
         let z = box_rest_height(&model);

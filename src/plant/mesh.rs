@@ -1,4 +1,5 @@
-//! Mesh files (STL, OBJ) -> vertex lists, for convex-hull colliders.
+//! Mesh files (STL, OBJ, COLLADA .dae) -> vertex lists, for convex-hull
+//! colliders.
 
 use std::path::Path;
 
@@ -7,7 +8,7 @@ use std::path::Path;
 #[non_exhaustive]
 pub enum MeshError {
     /// Not a format this loader reads.
-    #[error("{path}: unsupported mesh format (use .stl or .obj)")]
+    #[error("{path}: unsupported mesh format (use .stl, .obj or .dae)")]
     Format {
         /// Mesh path.
         path: String,
@@ -28,7 +29,7 @@ pub enum MeshError {
     },
 }
 
-/// All vertices of an STL or OBJ file, scaled per axis.
+/// All vertices of an STL, OBJ or COLLADA file, scaled per axis.
 pub fn load_vertices(path: &Path, scale: [f64; 3]) -> Result<Vec<[f64; 3]>, MeshError> {
     let name = path.display().to_string();
     let ext = path
@@ -68,6 +69,10 @@ pub fn load_vertices(path: &Path, scale: [f64; 3]) -> Result<Vec<[f64; 3]>, Mesh
                 })
                 .collect()
         }
+        Some("dae") => {
+            let text = std::fs::read_to_string(path).map_err(|e| read_err(e.to_string()))?;
+            dae_positions(&text).map_err(read_err)?
+        }
         _ => return Err(MeshError::Format { path: name }),
     };
     if raw.is_empty() {
@@ -77,4 +82,79 @@ pub fn load_vertices(path: &Path, scale: [f64; 3]) -> Result<Vec<[f64; 3]>, Mesh
         .into_iter()
         .map(|p| [p[0] * scale[0], p[1] * scale[1], p[2] * scale[2]])
         .collect())
+}
+
+/// Every vertex position of a COLLADA document, in metres: the float arrays
+/// of the sources that `<vertices>` elements name as POSITION, times the
+/// document's `<unit meter>`. Node transforms of the visual scene are not
+/// applied (collision meshes of public arm descriptions are authored in
+/// the link frame); for a convex hull only the point set matters.
+fn dae_positions(text: &str) -> Result<Vec<[f64; 3]>, String> {
+    use quick_xml::events::Event;
+    use std::collections::HashMap;
+    let mut reader = quick_xml::Reader::from_str(text);
+    let mut arrays: HashMap<String, Vec<f64>> = HashMap::new();
+    let mut positions: Vec<String> = Vec::new();
+    let mut source: Option<String> = None;
+    let mut in_array = false;
+    let mut in_vertices = false;
+    let mut unit = 1.0;
+    let attr = |e: &quick_xml::events::BytesStart<'_>, key: &[u8]| {
+        e.attributes()
+            .flatten()
+            .find(|a| a.key.as_ref() == key)
+            .map(|a| String::from_utf8_lossy(&a.value).into_owned())
+    };
+    loop {
+        match reader.read_event() {
+            Err(e) => return Err(format!("not a COLLADA file: {e}")),
+            Ok(Event::Eof) => break,
+            Ok(Event::Start(e)) | Ok(Event::Empty(e)) => match e.name().as_ref() {
+                b"source" => source = attr(&e, b"id"),
+                b"float_array" => in_array = true,
+                b"vertices" => in_vertices = true,
+                b"input" if in_vertices => {
+                    if attr(&e, b"semantic").as_deref() == Some("POSITION") {
+                        if let Some(src) = attr(&e, b"source") {
+                            positions.push(src.trim_start_matches('#').to_string());
+                        }
+                    }
+                }
+                b"unit" => {
+                    if let Some(m) = attr(&e, b"meter").and_then(|m| m.trim().parse().ok()) {
+                        unit = m;
+                    }
+                }
+                _ => {}
+            },
+            Ok(Event::Text(t)) if in_array => {
+                if let Some(id) = &source {
+                    let nums = String::from_utf8_lossy(&t)
+                        .split_ascii_whitespace()
+                        .map(|v| v.parse::<f64>())
+                        .collect::<Result<Vec<_>, _>>()
+                        .map_err(|e| format!("source '{id}': {e}"))?;
+                    arrays.entry(id.clone()).or_default().extend(nums);
+                }
+            }
+            Ok(Event::End(e)) => match e.name().as_ref() {
+                b"float_array" => in_array = false,
+                b"vertices" => in_vertices = false,
+                b"source" => source = None,
+                _ => {}
+            },
+            Ok(_) => {}
+        }
+    }
+    let mut out = Vec::new();
+    for id in positions {
+        let a = arrays
+            .get(&id)
+            .ok_or_else(|| format!("POSITION source '{id}' has no float_array"))?;
+        out.extend(
+            a.chunks_exact(3)
+                .map(|p| [p[0] * unit, p[1] * unit, p[2] * unit]),
+        );
+    }
+    Ok(out)
 }
