@@ -29,6 +29,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod bench;
 pub mod channel;
 pub mod check;
 pub mod control;
@@ -41,3 +42,4 @@ pub mod record;
 pub mod runner;
 pub mod scene;
 pub mod teleop;
+pub mod timing;

@@ -67,6 +67,27 @@ enum Command {
         #[arg(long)]
         no_record: bool,
     },
+    /// Time the closed loop of scenes, with and without recording: median
+    /// microseconds per step, real-time factor, time per phase, and the
+    /// tracking errors of the run; `--scaling` adds the sponge-resolution
+    /// and slave-count tables.
+    Bench {
+        /// Scenes (default: scenes/paper_sim.toml and scenes/paper_experiment.toml).
+        scenes: Vec<PathBuf>,
+        /// Simulated seconds per run.
+        #[arg(long, default_value_t = 5.0)]
+        duration: f64,
+        /// Runs per configuration (the median is shown).
+        #[arg(long, default_value_t = 3)]
+        repeats: usize,
+        /// Override any scene value, TOML syntax.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Also run the scaling tables (sponge resolution on paper_sim,
+        /// slave count on four_slaves).
+        #[arg(long)]
+        scaling: bool,
+    },
     /// Run a scene headless (no recording) and compare its summary with a
     /// golden file: exit 0 when every key holds, 1 when any fails, 2 on bad
     /// input.
@@ -213,6 +234,7 @@ fn run_scene(
         rrd: rrd_path,
         progress: std::io::stdout().is_terminal(),
         interrupt: Some(interrupt.clone()),
+        profile: false,
     };
     let result = sim.run(&opts);
     let (summary_value, failure) = match result {
@@ -319,6 +341,44 @@ fn run_check(
     Ok(())
 }
 
+fn run_bench(
+    mut scenes: Vec<PathBuf>,
+    duration: f64,
+    repeats: usize,
+    set: Vec<String>,
+    scaling: bool,
+) -> std::result::Result<(), Failure> {
+    use coteleop::bench::{bench_scene, header, render_row};
+    let here = |p: &str| PathBuf::from(p);
+    if scenes.is_empty() {
+        scenes = vec![
+            here("scenes/paper_sim.toml"),
+            here("scenes/paper_experiment.toml"),
+        ];
+    }
+    let mut sets = set.clone();
+    sets.push(format!("sim.duration_s={duration}"));
+    println!(
+        "closed loop, {duration} s simulated per run, median of {repeats}; phases in us per step; errors in mm"
+    );
+    println!("{}", header());
+    for scene in &scenes {
+        let name = scene
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        for record in [false, true] {
+            let label = format!("{name}{}", if record { ", recorded" } else { "" });
+            let row = bench_scene(scene, &sets, record, repeats, &label)?;
+            println!("{}", render_row(&row));
+        }
+    }
+    if scaling {
+        coteleop::bench::scaling_tables(Path::new("scenes"), duration, repeats, &set)?;
+    }
+    Ok(())
+}
+
 fn parse_list(s: &str, flag: &str) -> Result<Vec<f64>> {
     s.split(',')
         .map(|t| {
@@ -413,6 +473,13 @@ fn main() -> ExitCode {
             set,
             update,
         } => run_check(scene, expect, set, update),
+        Command::Bench {
+            scenes,
+            duration,
+            repeats,
+            set,
+            scaling,
+        } => run_bench(scenes, duration, repeats, set, scaling),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

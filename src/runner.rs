@@ -12,6 +12,7 @@ use crate::plant::{Plant, PlantConfig, PlantError};
 use crate::record::{BatchId, BatchKind, PoseId, RecordError, Recorder, SeriesId, layout, world};
 use crate::scene::{ControlKind, LoadedScene, Role, SceneError, TargetSpace, UncertaintyKind};
 use crate::teleop::{RobotView, Teleop};
+use crate::timing::PhaseTimes;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -119,6 +120,9 @@ pub struct RunOptions {
     pub progress: bool,
     /// Set asynchronously (Ctrl-C) to stop the run early, cleanly.
     pub interrupt: Option<Arc<AtomicBool>>,
+    /// Measure the time of each phase of the step into
+    /// [`Simulation::timings`].
+    pub profile: bool,
 }
 
 /// Series of one robot in the recording.
@@ -179,6 +183,10 @@ pub struct Simulation {
     pub teleop: Option<Teleop>,
     /// Measured task-space environment force per robot (scratch).
     forces: Vec<Vec<f64>>,
+    /// Time per phase of the last profiled run.
+    pub timings: PhaseTimes,
+    profile: bool,
+    model_lap: crate::timing::Lap,
 }
 
 /// FNV-1a of a robot name: a stable per-robot salt for seeded draws.
@@ -547,6 +555,9 @@ impl Simulation {
             interrupted: false,
             teleop,
             forces: Vec::new(),
+            timings: PhaseTimes::default(),
+            profile: false,
+            model_lap: crate::timing::Lap::start(),
         })
     }
 
@@ -557,6 +568,15 @@ impl Simulation {
             None => None,
         };
         let series = recorder.as_mut().map(|rec| self.register_series(rec));
+        self.profile = opts.profile;
+        self.plant.profile = opts.profile;
+        self.plant.sponge_s = 0.0;
+        self.plant.rapier_s = 0.0;
+        self.timings = PhaseTimes::default();
+        if let Some(tp) = self.teleop.as_mut() {
+            tp.profile = opts.profile;
+            tp.channel_s = 0.0;
+        }
         let dt = self.plant.config.dt_s;
         let pose_every =
             ((1.0 / (self.loaded.scene.record.pose_rate_hz * dt)).round() as u64).max(1);
@@ -588,7 +608,11 @@ impl Simulation {
                 break;
             }
             if let (Some(rec), Some(ids)) = (recorder.as_mut(), series.as_ref()) {
+                let t0 = self.profile.then(std::time::Instant::now);
                 self.record_step(rec, ids, step, t, step % pose_every == 0)?;
+                if let Some(t0) = t0 {
+                    self.timings.record_s += t0.elapsed().as_secs_f64();
+                }
             }
             step += 1;
             if let Some(b) = &bar {
@@ -601,11 +625,21 @@ impl Simulation {
         if let Some(b) = bar {
             b.finish_and_clear();
         }
-        let wall_s = wall.elapsed().as_secs_f64();
+        let t_finish = std::time::Instant::now();
         let rrd = match recorder {
             Some(r) => Some(r.finish()?),
             None => None,
         };
+        let wall_s = wall.elapsed().as_secs_f64();
+        if self.profile {
+            // Finishing the file (the last batches, compression) is recording.
+            self.timings.record_s += t_finish.elapsed().as_secs_f64();
+            self.timings.sponge_s = self.plant.sponge_s;
+            self.timings.rapier_s = self.plant.rapier_s;
+            self.timings.channel_s = self.teleop.as_ref().map_or(0.0, |tp| tp.channel_s);
+            self.timings.control_s -= self.timings.channel_s;
+            self.timings.steps = step;
+        }
         let summary = self.summary(step, wall_s, rrd.as_ref());
         match failure {
             Some(source) => Err(RunError::Diverged {
@@ -624,8 +658,12 @@ impl Simulation {
     pub fn advance(&mut self, step: u64) -> Result<(), StepError> {
         let dt = self.plant.config.dt_s;
         let t = step as f64 * dt;
+        let mut lap = crate::timing::Lap::start();
         self.observe_and_control(t)
             .map_err(|message| StepError::Control { time_s: t, message })?;
+        if self.profile {
+            self.timings.control_s += lap.lap();
+        }
         for (tau, r) in self.taus.iter_mut().zip(&self.robots) {
             tau.copy_from_slice(&r.tau);
         }
@@ -633,10 +671,16 @@ impl Simulation {
         for (tau, r) in self.taus.iter().zip(self.robots.iter_mut()) {
             r.tau.copy_from_slice(tau);
         }
+        if self.profile {
+            lap.lap();
+        }
         if let Some(tp) = self.teleop.as_mut() {
             tp.update_metrics(t, &self.taus);
         }
         self.update_metrics(t + dt);
+        if self.profile {
+            self.timings.metrics_s += lap.lap();
+        }
         Ok(())
     }
 
@@ -712,6 +756,7 @@ impl Simulation {
     /// operator's force goes on the master's end effector.
     fn teleoperate(&mut self, t: f64) -> Result<(), String> {
         let dt = self.plant.config.dt_s;
+        self.model_lap = crate::timing::Lap::start();
         self.forces.resize(self.robots.len(), Vec::new());
         for (i, r) in self.robots.iter_mut().enumerate() {
             self.plant.read_state(i, &mut r.q, &mut r.qd);
@@ -735,6 +780,13 @@ impl Simulation {
                     .iter()
                     .map(|&row| if row < 3 { f[row] } else { 0.0 }),
             );
+        }
+        if self.profile {
+            // The model part of the step; observe_and_control's lap counts
+            // the rest as control.
+            let model_s = self.model_lap.lap();
+            self.timings.model_s += model_s;
+            self.timings.control_s -= model_s;
         }
         let Some(tp) = self.teleop.as_mut() else {
             return Ok(());

@@ -79,6 +79,10 @@ pub struct Teleop {
     backward_buf: Vec<f64>,
     align_workspaces: bool,
     started: bool,
+    /// Measure the delay lines' time into `channel_s`.
+    pub profile: bool,
+    /// Seconds in the delay lines (when profiling).
+    pub channel_s: f64,
 }
 
 /// A vector of `m` gains from a scene list: one value for every axis, or
@@ -445,6 +449,8 @@ impl Teleop {
             backward_buf: vec![0.0; 2 * m],
             align_workspaces: coop.align_workspaces,
             started: false,
+            profile: false,
+            channel_s: 0.0,
         })
     }
 
@@ -502,20 +508,25 @@ impl Teleop {
                 DelayLine::new(self.forward.model().clone(), x_m_plus_offset.clone(), dt_s);
             self.started = true;
         }
+        let t0 = self.profile.then(std::time::Instant::now);
         self.backward.send(t_s, &self.backward_buf);
         self.forward.send(t_s, &x_m_plus_offset);
-
-        // Slaves: X_d = X_m(t - T_f) + offset.
+        // Slaves get X_d = X_m(t - T_f) + offset, the master X_L(t - T_b)
+        // and Xdot_L(t - T_b).
         let x_d = self.forward.receive(t_s).to_vec();
+        let received = self.backward.receive(t_s);
+        let x_l_delayed = DVector::from_column_slice(&received[..m]);
+        let xd_l_delayed = DVector::from_column_slice(&received[m..]);
+        if let Some(t0) = t0 {
+            self.channel_s += t0.elapsed().as_secs_f64();
+        }
+
         let u = self.cooperative.control(t_s, &x_d, dt_s);
         for (&i, ui) in self.slaves.iter().zip(&u) {
             task_to_joint(&robots[i], ui, self.null_space_rate, &mut taus[i]);
         }
 
-        // Master: eq. 21-22 on X_L(t - T_b), Xdot_L(t - T_b).
-        let received = self.backward.receive(t_s);
-        let x_l_delayed = DVector::from_column_slice(&received[..m]);
-        let xd_l_delayed = DVector::from_column_slice(&received[m..]);
+        // Master: eq. 21-22.
         let x_m = DVector::from_column_slice(mv.x);
         let xd_m = DVector::from_column_slice(mv.xd);
         let out = master_force(

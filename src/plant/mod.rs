@@ -111,6 +111,12 @@ struct ObstacleRef {
 pub struct Plant {
     /// Rapier state; public for tests and advanced use.
     pub world: PhysicsWorld,
+    /// Measure the time of the sponge and rapier steps.
+    pub profile: bool,
+    /// Seconds in the sponge lattice (when profiling).
+    pub sponge_s: f64,
+    /// Seconds in rapier's step (when profiling).
+    pub rapier_s: f64,
     /// Robots, scene order.
     pub robots: Vec<PlantRobot>,
     /// The sponge, if the scene has one.
@@ -152,8 +158,14 @@ impl Plant {
         world.integration_parameters.dt = config.dt_s;
         world.integration_parameters.num_solver_iterations = config.substeps;
         if config.ground {
-            let ground = world.bodies.insert(RigidBodyBuilder::fixed());
-            let collider = ColliderBuilder::halfspace(nalgebra::Unit::new_unchecked(Vector::Z))
+            // A 1 km x 1 km slab with its top at z = 0 rather than a
+            // halfspace: a halfspace's infinite bounding box pairs it in the
+            // broad phase with every collider of the scene, so each step
+            // computed manifolds for arm links far above the floor.
+            let ground = world
+                .bodies
+                .insert(RigidBodyBuilder::fixed().translation(Vector::new(0.0, 0.0, -5.0)));
+            let collider = ColliderBuilder::cuboid(500.0, 500.0, 5.0)
                 .friction(0.8)
                 .collision_groups(InteractionGroups::new(
                     Group::GROUP_2,
@@ -172,6 +184,9 @@ impl Plant {
             objects: Vec::new(),
             config,
             obstacles: Vec::new(),
+            profile: false,
+            sponge_s: 0.0,
+            rapier_s: 0.0,
             obstacle_of: Vec::new(),
             external: Vec::new(),
             obstacle_buf: Vec::new(),
@@ -351,6 +366,7 @@ impl Plant {
                     bounding_radius_m: o.bounding_radius_m,
                 }
             }));
+            let t0 = self.profile.then(std::time::Instant::now);
             sim.state.step(
                 &sim.model,
                 self.config.dt_s,
@@ -360,6 +376,9 @@ impl Plant {
                 self.config.ground.then_some(0.0),
                 &mut self.wrenches,
             );
+            if let Some(t0) = t0 {
+                self.sponge_s += t0.elapsed().as_secs_f64();
+            }
             self.obstacle_buf = obstacles;
             for (o, w) in self.obstacles.iter().zip(&self.wrenches) {
                 if w.contacts == 0 {
@@ -371,7 +390,11 @@ impl Plant {
                 rb.add_torque(vec_to_glam(&w.torque_about(&com)), false);
             }
         }
+        let t1 = self.profile.then(std::time::Instant::now);
         self.world.step();
+        if let Some(t1) = t1 {
+            self.rapier_s += t1.elapsed().as_secs_f64();
+        }
         self.step_count += 1;
         self.check_finite()?;
         self.update_pad_contacts();
