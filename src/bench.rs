@@ -186,5 +186,170 @@ pub fn scaling_tables(
             r.phases_us.sponge_s / nodes.max(1) as f64
         );
     }
+    println!();
+    println!("slave count (RRPR ring around one 5^3 sponge, no recording)");
+    println!("{}  {:>6}", header(), "slaves");
+    let robots = scenes_dir.join("../robots");
+    for n in [2usize, 3, 4, 8] {
+        let dir = std::env::temp_dir();
+        let file = dir.join(format!("coteleop-ring-{n}-{}.toml", std::process::id()));
+        let rrd = dir.join(format!("coteleop-ring-{n}.rrd"));
+        std::fs::write(
+            &file,
+            ring_scene(n, &robots.canonicalize().unwrap_or(robots.clone()), &rrd),
+        )
+        .map_err(|e| {
+            RunError::Scene(crate::scene::SceneError::Io {
+                file: file.clone(),
+                message: e.to_string(),
+            })
+        })?;
+        let r = bench_scene(&file, &base, false, repeats, &format!("{n} slaves"));
+        let _ = std::fs::remove_file(&file);
+        println!("{}  {:>6}", render_row(&r?), n);
+    }
     Ok(())
 }
+
+/// A scene of `n` RRPR slaves in a ring around one sponge (the N-slave
+/// decomposition of eq. 7), a Phantom master lifting it: slave k sits at
+/// angle 2 pi k / n, its shaft horizontal and pointing at the sponge's
+/// centre, its tip `RING_TIP_M` from the centre at the set point (the
+/// 16 cm sponge squeezed 5 mm per pad). `scenes/four_slaves.toml` is the
+/// n = 4 case written out with comments. `robots_dir` is where the URDFs
+/// are, `rrd` the recording path.
+pub fn ring_scene(n: usize, robots_dir: &Path, rrd: &Path) -> String {
+    use std::f64::consts::PI;
+    let a0 = 0.10; // initial tip distance from the centre, m
+    let c = [0.0, 0.0, 0.35];
+    let dirs: Vec<[f64; 2]> = (0..n)
+        .map(|k| {
+            let t = 2.0 * PI * k as f64 / n as f64;
+            [t.cos(), t.sin()]
+        })
+        .collect();
+    let rrpr = robots_dir.join("rrpr.urdf");
+    let phantom = robots_dir.join("phantom_omni.urdf");
+    let mut s = format!(
+        r#"[sim]
+dt_s = 0.001
+duration_s = 10.0
+substeps = 2
+seed = 1
+
+[robots.master]
+role = "master"
+urdf = "{}"
+ee_link = "stylus"
+base_xyz = [0.0, -0.9, 0.4]
+q0 = [0.0, 0.3, 0.5]
+task_axes = "xyz"
+"#,
+        phantom.display()
+    );
+    for (k, d) in dirs.iter().enumerate() {
+        // Tip at c + a0 d; shoulder 0.55 m further out; base 0.2 m below.
+        let base = [
+            c[0] + (a0 + 0.55) * d[0],
+            c[1] + (a0 + 0.55) * d[1],
+            c[2] - 0.2,
+        ];
+        let yaw = d[1].atan2(d[0]) + PI;
+        s += &format!(
+            r#"
+[robots.slave{}]
+role = "slave"
+urdf = "{}"
+ee_link = "tool_tip"
+base_xyz = [{:.6}, {:.6}, {:.6}]
+base_rpy = [0.0, 0.0, {:.12}]
+q0 = [0.0, 0.0, 0.07, 0.0]
+task_axes = "xyz"
+pad = {{ size = [0.02, 0.08, 0.08] }}
+"#,
+            k + 1,
+            rrpr.display(),
+            base[0],
+            base[1],
+            base[2],
+            yaw
+        );
+    }
+    let shape: Vec<String> = (0..n - 1)
+        .flat_map(|k| {
+            let (p, q) = (dirs[k], dirs[k + 1]);
+            [RING_TIP_M * (p[0] - q[0]), RING_TIP_M * (p[1] - q[1]), 0.0]
+        })
+        .map(|v| format!("{v:.6}"))
+        .collect();
+    s += &format!(
+        r#"
+[sponge]
+size = [0.16, 0.16, 0.16]
+resolution = [5, 5, 5]
+mass = 0.1
+stiffness = 300.0
+damping = 3.0
+friction = 0.8
+grasp_axis = "x"
+xyz = [0.0, 0.0, 0.3505]
+
+[objects.pedestal]
+size = [0.2, 0.2, 0.27]
+mass = 5.0
+xyz = [0.0, 0.0, 0.135]
+
+[channel.forward]
+model = "sinusoid"
+amplitude_s = 0.1
+omega_rad_s = 1.0
+offset_s = 0.2
+
+[channel.backward]
+model = "sinusoid"
+amplitude_s = 0.1
+omega_rad_s = 1.0
+offset_s = 0.15
+
+[uncertainty]
+kind = "random"
+fraction = 0.5
+
+[control]
+kind = "hosmc"
+
+[control.cooperative]
+lambda_l = [15.0, 15.0, 10.0]
+lambda_s = [20.0]
+x_s_desired = [{}]
+align_workspaces = true
+
+[control.master]
+lambda = [1.0]
+k_m = [2.0]
+
+[control.hosmc]
+k_l = [600.0]
+k_s = [300.0]
+
+[operator]
+force = [
+  [{{ kind = "sine", amplitude_n = 0.05, omega_rad_s = 0.4 }}],
+  [],
+  [{{ kind = "ramp", start_s = 1.0, end_s = 3.0, value_n = 0.08 }}, {{ kind = "ramp", start_s = 3.0, end_s = 5.0, value_n = -0.08 }}],
+]
+damping_n_s_per_m = [2.0, 2.0, 2.0]
+
+[record]
+rrd = "{}"
+"#,
+        shape.join(", "),
+        rrd.display()
+    );
+    s
+}
+
+/// Tip distance from the sponge's centre at the ring's set point, m: the
+/// pad (2 cm thick, centred on the tip) has its face 7.5 cm from the
+/// centre, 5 mm inside the 16 cm sponge's 8 cm half-width.
+pub const RING_TIP_M: f64 = 0.085;

@@ -19,6 +19,7 @@ pub fn shipped_robots() -> Vec<RobotModel> {
         "robots/rrpr.urdf",
         "robots/phantom_omni.urdf",
         "tests/fixtures/ur_like.urdf",
+        "tests/fixtures/seven_dof.urdf",
     ]
     .iter()
     .map(|p| RobotModel::from_urdf_file(crate_path(p), None).expect("shipped robot loads"))
