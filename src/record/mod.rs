@@ -278,15 +278,18 @@ impl Recorder {
         }
         let stream = self.stream.as_ref().expect("recorder used after finish");
         let n = self.times_s.len();
+        // The time columns are the same for every series: built once (their
+        // buffers are shared on clone).
+        let times = [
+            TimeColumn::new_duration_secs("sim_time", self.times_s.iter().copied()),
+            TimeColumn::new_sequence("step", self.steps.iter().copied()),
+        ];
         for (path, values) in self.series.iter_mut() {
             if values.is_empty() {
                 continue;
             }
             values.resize(n, f64::NAN);
-            let times = [
-                TimeColumn::new_duration_secs("sim_time", self.times_s.iter().copied()),
-                TimeColumn::new_sequence("step", self.steps.iter().copied()),
-            ];
+            let times = times.clone();
             let cols = rerun::Scalars::update_fields()
                 .with_scalars(values.iter().copied())
                 .columns_of_unit_batches()
