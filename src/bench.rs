@@ -21,8 +21,8 @@ pub struct BenchRow {
     pub phases_us: PhaseTimes,
     /// Locked and shape error RMS of the run, m (teleoperation scenes).
     pub errors_m: Option<(f64, f64)>,
-    /// Sponge nodes and springs.
-    pub sponge: Option<(usize, usize)>,
+    /// Sponge nodes, springs and lattice substeps per step.
+    pub sponge: Option<(usize, usize, usize)>,
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -50,7 +50,7 @@ pub fn bench_scene(
             .plant
             .sponge
             .as_ref()
-            .map(|s| (s.model.rest_local.len(), s.model.springs.len()));
+            .map(|s| (s.model.rest_local.len(), s.model.springs.len(), s.substeps));
         let rrd = std::env::temp_dir().join(format!(
             "coteleop-bench-{}-{}.rrd",
             std::process::id(),
@@ -177,12 +177,13 @@ pub fn scaling_tables(
             repeats,
             &format!("{n}^3 nodes"),
         )?;
-        let (nodes, springs) = r.sponge.unwrap_or((0, 0));
+        let (nodes, springs, sub) = r.sponge.unwrap_or((0, 0, 0));
         println!(
-            "{}  {:>6} {:>7} {:>12.3}",
+            "{}  {:>6} {:>7} {:>4} {:>12.3}",
             render_row(&r),
             nodes,
             springs,
+            sub,
             r.phases_us.sponge_s / nodes.max(1) as f64
         );
     }
