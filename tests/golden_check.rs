@@ -30,7 +30,7 @@ fn text(o: &Output) -> String {
 
 #[test]
 fn every_shipped_scene_passes_its_golden_file() {
-    for name in ["paper_sim", "paper_experiment", "grasp_lift"] {
+    for name in ["paper_sim", "paper_experiment", "four_slaves", "grasp_lift"] {
         let golden = crate_path(&format!("tests/golden/{name}.json"));
         let out = check(&format!("scenes/{name}.toml"), &golden, &[]);
         assert_eq!(out.status.code(), Some(0), "{name}:\n{}", text(&out));
