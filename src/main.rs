@@ -12,6 +12,12 @@ use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
+// The step loop allocates small temporaries (rapier's pipeline, the
+// controllers' matrices): mimalloc serves them faster than the system
+// allocator (see the closing note of issue 6 for the measured gain).
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 #[derive(Parser)]
 #[command(
     name = "coteleop",
