@@ -158,6 +158,7 @@ pub fn scaling_tables(
         .cloned()
         .chain([format!("sim.duration_s={duration_s}")])
         .collect();
+    substeps_table(scenes_dir, duration_s, repeats, sets)?;
     println!();
     println!("sponge resolution (paper_sim, no recording)");
     println!(
@@ -354,3 +355,111 @@ rrd = "{}"
 /// pad (2 cm thick, centred on the tip) has its face 7.5 cm from the
 /// centre, 5 mm inside the 16 cm sponge's 8 cm half-width.
 pub const RING_TIP_M: f64 = 0.085;
+
+/// The plant-vs-model error of issue 3 at a solver setting: the two-link
+/// arm (robots/two_link.urdf under `robots_dir`) swinging freely for 1 s in
+/// a vertical plane from q = (-1, 0.6) in the plant, against an RK4
+/// integration of its model at 0.1 ms; max |q_plant - q_rk4|, rad.
+pub fn free_motion_error(robots_dir: &Path, dt_s: f64, substeps: usize) -> Result<f64, RunError> {
+    use crate::model::{RobotModel, dynamics};
+    use crate::plant::{Plant, PlantConfig, robot::RobotBuild};
+    use nalgebra::{DVector, Vector3};
+    let file = robots_dir.join("two_link.urdf");
+    let robot_err = |message: String| RunError::Robot {
+        robot: "two_link".into(),
+        file: file.clone(),
+        message,
+    };
+    let mut model =
+        RobotModel::from_urdf_file(&file, None).map_err(|e| robot_err(e.to_string()))?;
+    let gravity = Vector3::new(0.0, -9.81, 0.0);
+    model.set_gravity(gravity);
+    let q0 = [-1.0, 0.6];
+    let plant_err = |source| RunError::Plant {
+        file: file.clone(),
+        source,
+    };
+    let mut plant = Plant::new(PlantConfig {
+        dt_s,
+        substeps,
+        gravity,
+        ground: false,
+    })
+    .map_err(plant_err)?;
+    plant
+        .add_robot(RobotBuild {
+            name: "arm",
+            model: &model,
+            q0: &q0,
+            touches_world: false,
+            extra_pad: None,
+            friction: 0.8,
+        })
+        .map_err(plant_err)?;
+    let mut taus = vec![vec![0.0; 2]];
+    for _ in 0..(1.0 / dt_s).round() as usize {
+        plant.step(&mut taus).map_err(plant_err)?;
+    }
+    let (mut q, mut qd) = ([0.0; 2], [0.0; 2]);
+    plant.read_state(0, &mut q, &mut qd);
+    // RK4 of qdd = M^-1 (-bias) at 0.1 ms.
+    let mut data = model.make_data();
+    let mut accel = |x: &[f64; 4]| -> Result<[f64; 4], RunError> {
+        dynamics::compute_all(&model, &mut data, &x[..2], &x[2..])
+            .map_err(|e| robot_err(e.to_string()))?;
+        let a = data
+            .mass_matrix
+            .clone()
+            .lu()
+            .solve(&(-&data.bias))
+            .unwrap_or_else(|| DVector::zeros(2));
+        Ok([x[2], x[3], a[0], a[1]])
+    };
+    let h = 1e-4;
+    let mut x = [q0[0], q0[1], 0.0, 0.0];
+    let step = |x: &[f64; 4], k: &[f64; 4], s: f64| std::array::from_fn(|i| x[i] + s * k[i]);
+    for _ in 0..10_000 {
+        let k1 = accel(&x)?;
+        let k2 = accel(&step(&x, &k1, h / 2.0))?;
+        let k3 = accel(&step(&x, &k2, h / 2.0))?;
+        let k4 = accel(&step(&x, &k3, h))?;
+        x = std::array::from_fn(|i| x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+    }
+    Ok((q[0] - x[0]).abs().max((q[1] - x[1]).abs()))
+}
+
+/// The accuracy price of the solver substeps: paper_sim's time and tracking
+/// errors next to the plant-vs-model free-motion error, for 1, 2 and 4
+/// rapier substeps.
+pub fn substeps_table(
+    scenes_dir: &Path,
+    duration_s: f64,
+    repeats: usize,
+    sets: &[String],
+) -> Result<(), RunError> {
+    println!();
+    println!(
+        "rapier substeps (paper_sim, no recording; free-motion error of the two-link vs RK4 over 1 s)"
+    );
+    println!("{}  {:>12}", header(), "q err (rad)");
+    for sub in [1usize, 2, 4] {
+        let s: Vec<String> = sets
+            .iter()
+            .cloned()
+            .chain([
+                format!("sim.duration_s={duration_s}"),
+                format!("sim.substeps={sub}"),
+            ])
+            .collect();
+        let r = bench_scene(
+            &scenes_dir.join("paper_sim.toml"),
+            &s,
+            false,
+            repeats,
+            &format!("{sub} substep(s)"),
+        )?;
+        let e = free_motion_error(&scenes_dir.join("../robots"), 1e-3, sub)?;
+        println!("{}  {:>12.3e}", render_row(&r), e);
+    }
+    Ok(())
+}

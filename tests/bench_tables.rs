@@ -69,3 +69,21 @@ fn ring_scenes_build_and_run_for_every_slave_count() {
         "scenes/four_slaves.toml = ring_scene(4) plus comments"
     );
 }
+
+#[test]
+fn the_bench_accuracy_column_is_the_plant_vs_model_error() {
+    // The same free swing as plant_actuation.rs: first order in the substep.
+    let robots = crate_path("robots");
+    let e: Vec<f64> = [1usize, 2, 4]
+        .iter()
+        .map(|&s| coteleop::bench::free_motion_error(&robots, 1e-3, s).unwrap())
+        .collect();
+    println!("free-motion error for 1, 2, 4 substeps: {e:?} rad");
+    assert!(e[0] > e[1] && e[1] > e[2], "{e:?}");
+    assert!(e[2] < 1e-3 && e[0] < 1e-2, "{e:?}");
+    let ratio = e[0] / e[1];
+    assert!(
+        (1.5..2.5).contains(&ratio),
+        "halving the substep halves the error: {e:?}"
+    );
+}
