@@ -165,6 +165,10 @@ fn print_summary(s: &Summary) {
         "sponge centroid    ({:.4}, {:.4}, {:.4}) m at the end",
         c[0], c[1], c[2]
     );
+    println!("controller         {}", s.controller);
+    if s.shape_error_final_m.is_some() && s.locked_error_rms_m.is_none() {
+        println!("tracking errors    none: the run ended before metrics.settle_s");
+    }
     if let (Some(l), Some(lmax), Some(sh), Some(shf), Some(me)) = (
         s.locked_error_rms_m,
         s.locked_error_max_m,
@@ -172,7 +176,6 @@ fn print_summary(s: &Summary) {
         s.shape_error_final_m,
         s.master_error_rms_m,
     ) {
-        println!("controller         {}", s.controller);
         println!(
             "locked error       rms {:.3} mm, max {:.3} mm (after settle)",
             l * 1e3,
