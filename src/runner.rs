@@ -111,6 +111,31 @@ pub struct SimRobot {
     scratch: [Vec<f64>; 2],
 }
 
+impl SimRobot {
+    /// Reads robot `i`'s joint state from the plant and updates its
+    /// controller model: kernels, task position and velocity, and the
+    /// task-space dynamics when `with_task_dynamics`.
+    fn observe(
+        &mut self,
+        plant: &Plant,
+        i: usize,
+        with_task_dynamics: bool,
+    ) -> Result<(), crate::model::KernelError> {
+        plant.read_state(i, &mut self.q, &mut self.qd);
+        dynamics::compute_all(&self.ctrl_model, &mut self.data, &self.q, &self.qd)?;
+        if with_task_dynamics {
+            self.task.compute(&self.data)?;
+        }
+        task_position(&self.data, &self.task.axes, &mut self.x);
+        for (o, &row) in self.xd.iter_mut().zip(self.task.axes.rows()) {
+            *o = (0..self.qd.len())
+                .map(|k| self.data.jacobian[(row, k)] * self.qd[k])
+                .sum();
+        }
+        Ok(())
+    }
+}
+
 /// Options of a run.
 #[derive(Debug, Clone, Default)]
 pub struct RunOptions {
@@ -186,7 +211,6 @@ pub struct Simulation {
     /// Time per phase of the last profiled run.
     pub timings: PhaseTimes,
     profile: bool,
-    model_lap: crate::timing::Lap,
 }
 
 /// FNV-1a of a robot name: a stable per-robot salt for seeded draws.
@@ -557,7 +581,6 @@ impl Simulation {
             forces: Vec::new(),
             timings: PhaseTimes::default(),
             profile: false,
-            model_lap: crate::timing::Lap::start(),
         })
     }
 
@@ -658,22 +681,13 @@ impl Simulation {
     pub fn advance(&mut self, step: u64) -> Result<(), StepError> {
         let dt = self.plant.config.dt_s;
         let t = step as f64 * dt;
-        let mut lap = crate::timing::Lap::start();
         self.observe_and_control(t)
             .map_err(|message| StepError::Control { time_s: t, message })?;
-        if self.profile {
-            self.timings.control_s += lap.lap();
-        }
-        for (tau, r) in self.taus.iter_mut().zip(&self.robots) {
-            tau.copy_from_slice(&r.tau);
-        }
         self.plant.step(&mut self.taus)?;
         for (tau, r) in self.taus.iter().zip(self.robots.iter_mut()) {
             r.tau.copy_from_slice(tau);
         }
-        if self.profile {
-            lap.lap();
-        }
+        let mut lap = crate::timing::Lap::start();
         if let Some(tp) = self.teleop.as_mut() {
             tp.update_metrics(t, &self.taus);
         }
@@ -700,25 +714,24 @@ impl Simulation {
         )
     }
 
-    /// Reads the plant, updates every controller model and computes torques.
+    /// Reads the plant, updates every controller model and computes torques
+    /// (into `self.taus` for the teleoperation loop, `r.tau` otherwise).
     fn observe_and_control(&mut self, t: f64) -> Result<(), String> {
         if self.teleop.is_some() {
             return self.teleoperate(t);
         }
         let control = &self.loaded.scene.control;
+        let mut lap = crate::timing::Lap::start();
         for (i, r) in self.robots.iter_mut().enumerate() {
-            self.plant.read_state(i, &mut r.q, &mut r.qd);
             // A failure here means a singular state; fall back to zero torque
             // for this step rather than garbage (the plant checks divergence).
-            if dynamics::compute_all(&r.ctrl_model, &mut r.data, &r.q, &r.qd).is_err() {
+            let observed = r.observe(&self.plant, i, false);
+            if self.profile {
+                self.timings.model_s += lap.lap();
+            }
+            if observed.is_err() {
                 r.tau.iter_mut().for_each(|x| *x = 0.0);
                 continue;
-            }
-            task_position(&r.data, &r.task.axes, &mut r.x);
-            for (o, &row) in r.xd.iter_mut().zip(r.task.axes.rows()) {
-                *o = (0..r.qd.len())
-                    .map(|k| r.data.jacobian[(row, k)] * r.qd[k])
-                    .sum();
             }
             match control.kind {
                 ControlKind::None => r.tau.iter_mut().for_each(|x| *x = 0.0),
@@ -747,28 +760,27 @@ impl Simulation {
                 ),
                 _ => unreachable!("teleoperation kinds run in teleoperate()"),
             }
+            if self.profile {
+                self.timings.control_s += lap.lap();
+            }
+        }
+        for (tau, r) in self.taus.iter_mut().zip(&self.robots) {
+            tau.copy_from_slice(&r.tau);
         }
         Ok(())
     }
 
     /// The teleoperation loop: every robot's controller model and task
-    /// space, the measured pad forces, then [`Teleop::control`]; the
-    /// operator's force goes on the master's end effector.
+    /// space, the measured pad forces, then [`Teleop::control`] (torques
+    /// into `self.taus`); the operator's force goes on the master's end
+    /// effector.
     fn teleoperate(&mut self, t: f64) -> Result<(), String> {
         let dt = self.plant.config.dt_s;
-        self.model_lap = crate::timing::Lap::start();
+        let mut lap = crate::timing::Lap::start();
         self.forces.resize(self.robots.len(), Vec::new());
         for (i, r) in self.robots.iter_mut().enumerate() {
-            self.plant.read_state(i, &mut r.q, &mut r.qd);
-            dynamics::compute_all(&r.ctrl_model, &mut r.data, &r.q, &r.qd)
-                .and_then(|()| r.task.compute(&r.data))
+            r.observe(&self.plant, i, true)
                 .map_err(|e| format!("robot '{}': {e}", r.name))?;
-            task_position(&r.data, &r.task.axes, &mut r.x);
-            for (o, &row) in r.xd.iter_mut().zip(r.task.axes.rows()) {
-                *o = (0..r.qd.len())
-                    .map(|k| r.data.jacobian[(row, k)] * r.qd[k])
-                    .sum();
-            }
             // Pad forces act on the end effector's position axes only.
             let f = self.plant.pad_contact(i).force_n;
             let out = &mut self.forces[i];
@@ -782,11 +794,7 @@ impl Simulation {
             );
         }
         if self.profile {
-            // The model part of the step; observe_and_control's lap counts
-            // the rest as control.
-            let model_s = self.model_lap.lap();
-            self.timings.model_s += model_s;
-            self.timings.control_s -= model_s;
+            self.timings.model_s += lap.lap();
         }
         let Some(tp) = self.teleop.as_mut() else {
             return Ok(());
@@ -816,12 +824,13 @@ impl Simulation {
                 world[row] = f;
             }
         }
-        for (tau, r) in self.taus.iter().zip(self.robots.iter_mut()) {
-            r.tau.copy_from_slice(tau);
-        }
-        let link = &self.robots[master].model.links[self.robots[master].model.ee_link];
+        let link = &r.model.links[r.model.ee_link];
         self.plant
             .set_external_force(master, link, Vector3::zeros(), Some(world));
+        if self.profile {
+            // Includes the channel, taken out when the run ends.
+            self.timings.control_s += lap.lap();
+        }
         Ok(())
     }
 
