@@ -1,7 +1,9 @@
 //! What `coteleop bench` reports is sound: the phases of a profiled run are
 //! disjoint parts of its wall time (their sum never exceeds it, each is
 //! measured), and the N-slave ring scenes of the scaling table build and run
-//! with the N-slave decomposition (X_S has 3 (N - 1) values).
+//! with the N-slave decomposition (X_S has 3 (N - 1) values). The bench's
+//! accuracy column (the plant-vs-model free-motion error) is checked in
+//! plant_actuation.rs.
 
 mod common;
 
@@ -67,23 +69,5 @@ fn ring_scenes_build_and_run_for_every_slave_count() {
     assert!(
         shipped.ends_with(&generated),
         "scenes/four_slaves.toml = ring_scene(4) plus comments"
-    );
-}
-
-#[test]
-fn the_bench_accuracy_column_is_the_plant_vs_model_error() {
-    // The same free swing as plant_actuation.rs: first order in the substep.
-    let robots = crate_path("robots");
-    let e: Vec<f64> = [1usize, 2, 4]
-        .iter()
-        .map(|&s| coteleop::bench::free_motion_error(&robots, 1e-3, s).unwrap())
-        .collect();
-    println!("free-motion error for 1, 2, 4 substeps: {e:?} rad");
-    assert!(e[0] > e[1] && e[1] > e[2], "{e:?}");
-    assert!(e[2] < 1e-3 && e[0] < 1e-2, "{e:?}");
-    let ratio = e[0] / e[1];
-    assert!(
-        (1.5..2.5).contains(&ratio),
-        "halving the substep halves the error: {e:?}"
     );
 }

@@ -96,59 +96,13 @@ fn one_step_acceleration_matches_the_model() {
     eprintln!("worst relative acceleration error over 40 states: {worst:e}");
 }
 
-/// RK4 of the model under gravity, zero torque.
-fn rk4(model: &RobotModel, q0: &[f64], duration: f64, dt: f64) -> Vec<f64> {
-    let n = model.dof();
-    let zero = vec![0.0; n];
-    let f = |x: &[f64]| -> Vec<f64> {
-        let a = forward_dynamics(model, &x[..n], &x[n..], &zero);
-        x[n..].iter().copied().chain(a.iter().copied()).collect()
-    };
-    let mut x: Vec<f64> = q0.iter().copied().chain(zero.iter().copied()).collect();
-    let add = |x: &[f64], h: f64, k: &[f64]| -> Vec<f64> {
-        x.iter().zip(k).map(|(a, b)| a + h * b).collect()
-    };
-    for _ in 0..(duration / dt).round() as usize {
-        let k1 = f(&x);
-        let k2 = f(&add(&x, dt / 2.0, &k1));
-        let k3 = f(&add(&x, dt / 2.0, &k2));
-        let k4 = f(&add(&x, dt, &k3));
-        for i in 0..x.len() {
-            x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-        }
-    }
-    x[..n].to_vec()
-}
-
-/// Max |q_plant - q_rk4| after `duration` of free motion.
-fn free_motion_error(
-    model: &RobotModel,
-    q0: &[f64],
-    duration: f64,
-    dt: f64,
-    substeps: usize,
-) -> f64 {
-    let mut plant = plant_with(model, q0, dt, substeps);
-    let mut taus = vec![vec![0.0; model.dof()]];
-    for _ in 0..(duration / dt).round() as usize {
-        plant.step(&mut taus).unwrap();
-    }
-    let (mut q, mut qd) = (vec![0.0; model.dof()], vec![0.0; model.dof()]);
-    plant.read_state(0, &mut q, &mut qd);
-    let reference = rk4(model, q0, duration, 1e-4);
-    q.iter()
-        .zip(&reference)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max)
-}
-
 #[test]
 fn free_motion_under_gravity_follows_rk4() {
     // The two-link arm in a vertical plane swinging for 1 s from rest about
-    // its hanging pose (q1 = -pi/2), far from the joint limits.
-    let mut model = RobotModel::from_urdf_file(crate_path("robots/two_link.urdf"), None).unwrap();
-    model.set_gravity(Vector3::new(0.0, -9.81, 0.0));
-    let q0 = [-1.0, 0.6];
+    // its hanging pose (q1 = -pi/2), far from the joint limits, against an
+    // RK4 integration of its model (the same measure `coteleop bench`
+    // prints next to each solver setting).
+    let robots = crate_path("robots");
     let mut table = String::new();
     let mut errors = Vec::new();
     for (dt, sub) in [
@@ -159,7 +113,7 @@ fn free_motion_under_gravity_follows_rk4() {
         (2.5e-4, 4),
         (1e-3, 2),
     ] {
-        let e = free_motion_error(&model, &q0, 1.0, dt, sub);
+        let e = coteleop::bench::free_motion_error(&robots, dt, sub).unwrap();
         table.push_str(&format!(
             "dt {dt:.1e} s, substeps {sub}: max |q - q_rk4| = {e:.3e} rad\n"
         ));
@@ -170,6 +124,12 @@ fn free_motion_under_gravity_follows_rk4() {
     assert!(errors[1] < 1e-2, "{table}");
     assert!(errors[2] < errors[0], "more substeps must help:\n{table}");
     assert!(errors[4] < errors[1], "smaller dt must help:\n{table}");
+    assert!(errors[5] < errors[0] && errors[1] < errors[5], "{table}");
+    let ratio = errors[0] / errors[5];
+    assert!(
+        (1.5..2.5).contains(&ratio),
+        "halving the substep halves the error:\n{table}"
+    );
 }
 
 #[test]
