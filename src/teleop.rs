@@ -376,11 +376,9 @@ impl Teleop {
                 ));
             }
         };
-        // The slaves hold the master's initial position until its first
-        // sample arrives; the master holds the slaves' initial X_L, which is
-        // replaced at the first step (see `control`).
-        let x_m0 = DVector::from_column_slice(&x0[master]);
-        let forward = DelayLine::new(fwd, (&x_m0 + &offset).as_slice().to_vec(), dt);
+        // What each receiver holds before the first sample arrives is set
+        // at the first step (see `control`), when X_L(0) is known.
+        let forward = DelayLine::new(fwd, vec![0.0; m], dt);
         let backward = DelayLine::new(bwd, vec![0.0; 2 * m], dt);
         let master_gains = MasterGains {
             lambda: gains(
@@ -499,13 +497,8 @@ impl Teleop {
         if !self.started {
             // Before the first sample arrives each receiver holds the other
             // side's initial value (a real receiver's last known value).
-            self.backward = DelayLine::new(
-                self.backward.model().clone(),
-                self.backward_buf.clone(),
-                dt_s,
-            );
-            self.forward =
-                DelayLine::new(self.forward.model().clone(), x_m_plus_offset.clone(), dt_s);
+            self.backward.hold_until_first_arrival(&self.backward_buf);
+            self.forward.hold_until_first_arrival(&x_m_plus_offset);
             self.started = true;
         }
         let t0 = self.profile.then(std::time::Instant::now);

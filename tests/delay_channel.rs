@@ -43,11 +43,13 @@ fn constant_delay_gives_exact_values() {
 
 #[test]
 fn first_sample_appears_exactly_when_it_should() {
+    // Built holding 0, then told at the start of the run what to hold.
     let mut line = DelayLine::new(
         model(DelaySpec::Constant { delay_s: 0.05 }).unwrap(),
-        vec![-1.0],
+        vec![0.0],
         DT,
     );
+    line.hold_until_first_arrival(&[-1.0]);
     let mut first_seen = None;
     for step in 0..100u64 {
         let t = step as f64 * DT;

@@ -39,6 +39,14 @@ impl DelayLine {
         }
     }
 
+    /// Replaces the value held before the first sample arrives (for a
+    /// sender whose initial value is known only when the run starts).
+    pub fn hold_until_first_arrival(&mut self, value: &[f64]) {
+        assert_eq!(value.len(), self.dim, "delay line dimension");
+        self.initial.copy_from_slice(value);
+        self.out.copy_from_slice(value);
+    }
+
     /// The delay model.
     pub fn model(&self) -> &DelayModel {
         &self.model
