@@ -20,15 +20,13 @@ fn rows(chunks: &[RrdChunk], entity: &str) -> usize {
         .sum()
 }
 
-#[test]
-fn normal_run_records_the_documented_entities() {
-    let dir = temp_dir("rec-normal");
-    let rrd = dir.join("run.rrd");
+/// Runs a shipped scene for `duration` s recorded to `rrd`; it must succeed.
+fn record(scene: &str, duration: &str, rrd: &std::path::Path) {
     let out = coteleop()
         .arg("run")
-        .arg(crate_path("scenes/grasp_lift.toml"))
-        .args(["--duration", "1.5", "--rrd"])
-        .arg(&rrd)
+        .arg(crate_path(scene))
+        .args(["--duration", duration, "--rrd"])
+        .arg(rrd)
         .output()
         .unwrap();
     assert!(
@@ -36,6 +34,13 @@ fn normal_run_records_the_documented_entities() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+}
+
+#[test]
+fn normal_run_records_the_documented_entities() {
+    let dir = temp_dir("rec-normal");
+    let rrd = dir.join("run.rrd");
+    record("scenes/grasp_lift.toml", "1.5", &rrd);
     assert!(!dir.join("run.rrd.partial").exists());
     let chunks = read_rrd(&rrd).unwrap();
     // Scalars at every step (1500), poses at 100 Hz (150 rows).
@@ -148,20 +153,8 @@ fn bad_scene_input_leaves_no_file() {
 
 #[test]
 fn teleoperation_run_records_the_papers_figures() {
-    let dir = temp_dir("rec-teleop");
-    let rrd = dir.join("sim.rrd");
-    let out = coteleop()
-        .arg("run")
-        .arg(crate_path("scenes/paper_sim.toml"))
-        .args(["--duration", "0.5", "--rrd"])
-        .arg(&rrd)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let rrd = temp_dir("rec-teleop").join("sim.rrd");
+    record("scenes/paper_sim.toml", "0.5", &rrd);
     let chunks = read_rrd(&rrd).unwrap();
     for entity in [
         "/signals/operator/force_n/x",

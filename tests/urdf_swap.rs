@@ -1,12 +1,12 @@
 //! Swapping the slaves' arms through `--set`: the RRPR (mounted vertically)
 //! and a 3-DOF planar fixture (redundant on the xz task) replace paper_sim's
-//! two-link slaves, run, hold the grasp and track the delayed master; a
-//! missing or malformed URDF in a swap names the robot and the file.
+//! two-link slaves, run, hold the grasp and track the delayed master. (A
+//! missing or malformed URDF in a swap naming the robot and the file is
+//! pinned in scene_errors.rs.)
 
 mod common;
 
-use common::{crate_path, run_scene, temp_dir};
-use std::process::Command;
+use common::{crate_path, run_scene};
 
 fn path(rel: &str) -> String {
     format!("\"{}\"", crate_path(rel).display())
@@ -80,35 +80,4 @@ fn rrpr_slaves() {
     }
     let sets: Vec<&str> = sets.iter().map(String::as_str).collect();
     assert_holds_and_tracks("RRPR", &run_scene("scenes/paper_sim.toml", &sets));
-}
-
-fn swap_error(urdf: &std::path::Path) -> String {
-    let out = Command::new(env!("CARGO_BIN_EXE_coteleop"))
-        .arg("run")
-        .arg(crate_path("scenes/paper_sim.toml"))
-        .arg("--no-record")
-        .arg("--set")
-        .arg(format!("robots.slave2.urdf={}", urdf.display()))
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    String::from_utf8_lossy(&out.stderr).into()
-}
-
-#[test]
-fn a_missing_or_malformed_urdf_names_the_robot_and_the_file() {
-    let dir = temp_dir("swap-errors");
-    let missing = dir.join("no_such_arm.urdf");
-    let err = swap_error(&missing);
-    assert!(
-        err.contains("slave2") && err.contains("no_such_arm.urdf"),
-        "{err}"
-    );
-    let bad = dir.join("broken_arm.urdf");
-    std::fs::write(&bad, "<robot name=\"x\"><link name=\"a\"><inertial>").unwrap();
-    let err = swap_error(&bad);
-    assert!(
-        err.contains("slave2") && err.contains("broken_arm.urdf"),
-        "{err}"
-    );
 }
