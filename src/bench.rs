@@ -39,12 +39,22 @@ pub fn bench_scene(
     repeats: usize,
     label: &str,
 ) -> Result<BenchRow, RunError> {
+    bench_loaded(|| crate::scene::load(scene, sets), record, repeats, label)
+}
+
+/// [`bench_scene`] for a scene given by `load`, called once per repeat.
+fn bench_loaded(
+    load: impl Fn() -> Result<crate::scene::LoadedScene, crate::scene::SceneError>,
+    record: bool,
+    repeats: usize,
+    label: &str,
+) -> Result<BenchRow, RunError> {
     let mut walls = Vec::new();
     let mut phases: Vec<PhaseTimes> = Vec::new();
     let mut errors = None;
     let mut sponge = None;
     for _ in 0..repeats.max(1) {
-        let loaded = crate::scene::load(scene, sets).map_err(RunError::Scene)?;
+        let loaded = load()?;
         let mut sim = Simulation::build(loaded)?;
         sponge = sim
             .plant
@@ -146,7 +156,8 @@ pub fn render_row(r: &BenchRow) -> String {
 }
 
 /// Prints the scaling tables: sponge resolution on paper_sim (nodes and
-/// springs; cost per node per step) and slave count on four_slaves.
+/// springs; cost per node per step) and slave count on an RRPR ring
+/// ([`ring_scene`]).
 pub fn scaling_tables(
     scenes_dir: &Path,
     duration_s: f64,
@@ -162,10 +173,11 @@ pub fn scaling_tables(
     println!();
     println!("sponge resolution (paper_sim, no recording)");
     println!(
-        "{}  {:>6} {:>7} {:>12}",
+        "{}  {:>6} {:>7} {:>4} {:>12}",
         header(),
         "nodes",
         "springs",
+        "sub",
         "sponge/node"
     );
     for n in [3usize, 4, 6, 8, 12] {
@@ -191,24 +203,14 @@ pub fn scaling_tables(
     println!();
     println!("slave count (RRPR ring around one 5^3 sponge, no recording)");
     println!("{}  {:>6}", header(), "slaves");
-    let robots = scenes_dir.join("../robots");
     for n in [2usize, 3, 4, 8] {
-        let dir = std::env::temp_dir();
-        let file = dir.join(format!("coteleop-ring-{n}-{}.toml", std::process::id()));
-        let rrd = dir.join(format!("coteleop-ring-{n}.rrd"));
-        std::fs::write(
-            &file,
-            ring_scene(n, &robots.canonicalize().unwrap_or(robots.clone()), &rrd),
-        )
-        .map_err(|e| {
-            RunError::Scene(crate::scene::SceneError::Io {
-                file: file.clone(),
-                message: e.to_string(),
-            })
-        })?;
-        let r = bench_scene(&file, &base, false, repeats, &format!("{n} slaves"));
-        let _ = std::fs::remove_file(&file);
-        println!("{}  {:>6}", render_row(&r?), n);
+        // Relative paths resolve against the scenes folder, as in a file
+        // there (the recording path is unused: the table runs unrecorded).
+        let text = ring_scene(n, Path::new("../robots"), Path::new("ring.rrd"));
+        let file = scenes_dir.join(format!("ring_{n}_slaves.toml"));
+        let load = || crate::scene::load_str(&text, &file, &base);
+        let r = bench_loaded(load, false, repeats, &format!("{n} slaves"))?;
+        println!("{}  {:>6}", render_row(&r), n);
     }
     Ok(())
 }
