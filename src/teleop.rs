@@ -267,10 +267,7 @@ impl Teleop {
             .windows(2)
             .flat_map(|w| (0..m).map(move |a| x0[w[0]][a] - x0[w[1]][a]))
             .collect();
-        // An empty x_s_desired counts as absent, so `--set` can switch a
-        // scene from a constant set point to waypoints.
-        let x_s_desired = coop.x_s_desired.as_ref().filter(|v| !v.is_empty());
-        let shape_target = match (x_s_desired, &coop.x_s_waypoints) {
+        let shape_target = match (&coop.x_s_desired, &coop.x_s_waypoints) {
             (Some(_), Some(_)) => {
                 return Err(loaded.value_error(
                     "control.cooperative.x_s_waypoints",

@@ -12,7 +12,7 @@ fn opening_mid_air_is_a_drop() {
         "scenes/paper_experiment.toml",
         &[
             "sim.duration_s=6.0",
-            "control.cooperative.x_s_desired=[]",
+            "control.cooperative.x_s_desired=",
             "control.cooperative.x_s_waypoints=[[0.0,0.1,0.05,0.0],[4.0,0.1,0.05,0.0],[4.5,0.154,0.077,0.0]]",
         ],
     );

@@ -183,3 +183,18 @@ fn bad_override_syntax() {
     assert_eq!(code, Some(2));
     assert!(err.contains("sim.dt_s"), "{err}");
 }
+
+#[test]
+fn an_empty_set_value_removes_the_key() {
+    // grasp_lift sets sim.seed = 0 and record.pose_rate_hz = 100 explicitly.
+    let scene = crate_path("scenes/grasp_lift.toml");
+    let set = |s: &[&str]| s.iter().map(|x| x.to_string()).collect::<Vec<_>>();
+    let loaded = coteleop::scene::load(&scene, &set(&["sim.seed=7", "sim.seed="])).unwrap();
+    assert_eq!(loaded.scene.sim.seed, 0, "removed: the default applies");
+    // Removing a required key is an error naming it.
+    let err = coteleop::scene::load(&scene, &set(&["sim.duration_s="]))
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(err.contains("duration_s"), "{err}");
+}

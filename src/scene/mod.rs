@@ -101,7 +101,9 @@ fn line_col(text: &str, offset: usize) -> (usize, usize) {
 
 /// Parses `KEY=VALUE`; the value is TOML (`5`, `"a"`, `[1, 2]`) or, if it
 /// does not parse as TOML, a bare string (so shell-stripped quotes work).
-pub fn parse_override(s: &str) -> Result<(String, toml::Value), String> {
+/// An empty value (`KEY=`) is `None`: the key is removed, so an optional
+/// value of the file can be taken back (e.g. to use an alternative to it).
+pub fn parse_override(s: &str) -> Result<(String, Option<toml::Value>), String> {
     let (key, value) = s
         .split_once('=')
         .ok_or_else(|| format!("'{s}' is not KEY=VALUE"))?;
@@ -110,14 +112,18 @@ pub fn parse_override(s: &str) -> Result<(String, toml::Value), String> {
         return Err(format!("'{key}' is not a dotted key like sim.duration_s"));
     }
     let value = value.trim();
+    if value.is_empty() {
+        return Ok((key.to_string(), None));
+    }
     let parsed = toml::from_str::<toml::Table>(&format!("v = {value}"))
         .ok()
         .and_then(|mut t| t.remove("v"))
         .unwrap_or_else(|| toml::Value::String(value.to_string()));
-    Ok((key.to_string(), parsed))
+    Ok((key.to_string(), Some(parsed)))
 }
 
-fn set_path(table: &mut toml::Table, key: &str, value: toml::Value) -> Result<(), String> {
+/// Sets (or with `None` removes) the dotted `key` in `table`.
+fn set_path(table: &mut toml::Table, key: &str, value: Option<toml::Value>) -> Result<(), String> {
     let parts: Vec<&str> = key.split('.').map(str::trim).collect();
     let mut t = table;
     for (i, p) in parts[..parts.len() - 1].iter().enumerate() {
@@ -128,7 +134,15 @@ fn set_path(table: &mut toml::Table, key: &str, value: toml::Value) -> Result<()
             .as_table_mut()
             .ok_or_else(|| format!("'{}' is a value, not a table", parts[..=i].join(".")))?;
     }
-    t.insert(parts[parts.len() - 1].to_string(), value);
+    let last = parts[parts.len() - 1].to_string();
+    match value {
+        Some(v) => {
+            t.insert(last, v);
+        }
+        None => {
+            t.remove(&last);
+        }
+    }
     Ok(())
 }
 

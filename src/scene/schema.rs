@@ -380,8 +380,7 @@ pub struct CooperativeSpec {
     #[serde(default = "default_lambda_s", deserialize_with = "one_or_many")]
     pub lambda_s: Vec<f64>,
     /// Constant X_S^d (eq. 61): X_1 - X_2, X_2 - X_3, ... stacked, m.
-    /// Default: the initial shape. An empty list counts as absent (so
-    /// `--set` can switch a scene to `x_s_waypoints`).
+    /// Default: the initial shape.
     #[serde(default)]
     pub x_s_desired: Option<Vec<f64>>,
     /// A time profile of X_S^d instead: rows `[t_s, values...]` joined
