@@ -265,14 +265,14 @@ fn controller_model(
         UncertaintyKind::Scale => "uncertainty.factor",
         UncertaintyKind::Random => "uncertainty.fraction",
     };
-    model.perturbed(&perturbation).map(|(m, _)| m).map_err(|e| {
-        let msg = e.to_string();
-        let msg = msg
-            .split_once(": ")
-            .map(|(_, m)| m.to_string())
-            .unwrap_or(msg);
-        verr(field, msg)
-    })
+    model
+        .perturbed(&perturbation)
+        .map(|(m, _)| m)
+        .map_err(|e| match e {
+            // The scene field says what to fix; the URDF is not at fault.
+            crate::model::ModelError::BadPerturbation { message, .. } => verr(field, message),
+            other => verr(field, other.to_string()),
+        })
 }
 
 fn iso(xyz: &[f64; 3], rpy: &[f64; 3]) -> Isometry3<f64> {
