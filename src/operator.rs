@@ -5,6 +5,35 @@
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
+/// Why an operator model or force trace was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum OperatorError {
+    /// A value out of range, naming the scene field and the fix.
+    #[error("{field}: {message}")]
+    Invalid {
+        /// Dotted scene field (`operator.damping_n_s_per_m`, ...).
+        field: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A force trace that cannot be read or parsed.
+    #[error("{file}: {message}")]
+    Trace {
+        /// CSV path.
+        file: String,
+        /// What is wrong (with the line, when there is one).
+        message: String,
+    },
+}
+
+fn invalid(field: impl Into<String>, message: String) -> OperatorError {
+    OperatorError::Invalid {
+        field: field.into(),
+        message,
+    }
+}
+
 /// One component of the operator's intended force F_h* on one axis, N.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
@@ -75,7 +104,7 @@ impl ForceTerm {
         }
     }
 
-    fn check(&self, field: &str) -> Result<(), String> {
+    fn check(&self, field: &str) -> Result<(), OperatorError> {
         let nums: Vec<f64> = match *self {
             ForceTerm::Sine {
                 amplitude_n,
@@ -89,8 +118,9 @@ impl ForceTerm {
                 value_n,
             } => {
                 if end_s <= start_s {
-                    return Err(format!(
-                        "{field}: ramp end_s ({end_s}) must be after start_s ({start_s})"
+                    return Err(invalid(
+                        field,
+                        format!("ramp end_s ({end_s}) must be after start_s ({start_s})"),
                     ));
                 }
                 vec![start_s, end_s, value_n]
@@ -100,7 +130,7 @@ impl ForceTerm {
         if nums.iter().all(|v| v.is_finite()) {
             Ok(())
         } else {
-            Err(format!("{field}: values must be finite"))
+            Err(invalid(field, "values must be finite".into()))
         }
     }
 }
@@ -141,11 +171,12 @@ impl Operator {
         stiffness: Vec<f64>,
         rest_m: Vec<f64>,
         field: &str,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, OperatorError> {
         let m = rest_m.len();
         if damping.len() != m || stiffness.len() != m {
-            return Err(format!(
-                "{field}: damping and stiffness need {m} values (one per master task axis)"
+            return Err(invalid(
+                field,
+                format!("damping and stiffness need {m} values (one per master task axis)"),
             ));
         }
         if damping
@@ -153,16 +184,17 @@ impl Operator {
             .chain(&stiffness)
             .any(|v| !(v.is_finite() && *v >= 0.0))
         {
-            return Err(format!(
-                "{field}: damping and stiffness must be >= 0 (a passive hand)"
+            return Err(invalid(
+                field,
+                "damping and stiffness must be >= 0 (a passive hand)".into(),
             ));
         }
         match &profile {
             ForceProfile::Terms(axes) => {
                 if axes.len() != m {
-                    return Err(format!(
-                        "{field}.force: needs {m} axes of terms, got {}",
-                        axes.len()
+                    return Err(invalid(
+                        format!("{field}.force"),
+                        format!("needs {m} axes of terms, got {}", axes.len()),
                     ));
                 }
                 for (a, terms) in axes.iter().enumerate() {
@@ -173,7 +205,10 @@ impl Operator {
             }
             ForceProfile::Trace { times_s, forces_n } => {
                 if times_s.is_empty() || forces_n.iter().any(|f| f.len() != m) {
-                    return Err(format!("{field}.trace: needs rows of time and {m} forces"));
+                    return Err(invalid(
+                        format!("{field}.trace"),
+                        format!("needs rows of time and {m} forces"),
+                    ));
                 }
             }
         }
@@ -219,8 +254,12 @@ impl Operator {
 }
 
 /// Reads a force trace CSV: `time_s, f_1, ..., f_m` (header and `#` lines allowed).
-pub fn read_force_trace(path: &Path, m: usize) -> Result<ForceProfile, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+pub fn read_force_trace(path: &Path, m: usize) -> Result<ForceProfile, OperatorError> {
+    let err = |message: String| OperatorError::Trace {
+        file: path.display().to_string(),
+        message,
+    };
+    let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
     let (mut times_s, mut forces_n) = (Vec::new(), Vec::new());
     for (i, raw) in text.lines().enumerate() {
         let line = raw.trim();
@@ -231,27 +270,22 @@ pub fn read_force_trace(path: &Path, m: usize) -> Result<ForceProfile, String> {
         match vals {
             Some(v) if v.len() == m + 1 && v.iter().all(|x: &f64| x.is_finite()) => {
                 if times_s.last().is_some_and(|&last| v[0] <= last) {
-                    return Err(format!(
-                        "{}: line {}: time does not increase",
-                        path.display(),
-                        i + 1
-                    ));
+                    return Err(err(format!("line {}: time does not increase", i + 1)));
                 }
                 times_s.push(v[0]);
                 forces_n.push(v[1..].to_vec());
             }
             _ if times_s.is_empty() && i == 0 => continue,
             _ => {
-                return Err(format!(
-                    "{}: line {}: expected time and {m} forces, got '{line}'",
-                    path.display(),
+                return Err(err(format!(
+                    "line {}: expected time and {m} forces, got '{line}'",
                     i + 1
-                ));
+                )));
             }
         }
     }
     if times_s.is_empty() {
-        return Err(format!("{}: no samples", path.display()));
+        return Err(err("no samples".into()));
     }
     Ok(ForceProfile::Trace { times_s, forces_n })
 }

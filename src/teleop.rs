@@ -13,7 +13,7 @@ use crate::control::subsystem::SubsystemLaw;
 use crate::control::trajectory::Waypoints;
 use crate::metrics::{TeleopErrors, TeleopMetrics};
 use crate::model::TaskSpace;
-use crate::operator::{ForceProfile, Operator, read_force_trace};
+use crate::operator::{ForceProfile, Operator, OperatorError, read_force_trace};
 use crate::scene::{ControlKind, LoadedScene, Role, SceneError};
 use nalgebra::{DMatrix, DVector};
 
@@ -400,9 +400,8 @@ impl Teleop {
                     (Some(terms), None) => ForceProfile::Terms(terms.clone()),
                     (None, Some(p)) => {
                         let path = loaded.resolve("operator.trace", p);
-                        read_force_trace(&path, m).map_err(|e| {
-                            loaded.value_error("operator.trace", format!("{}: {e}", path.display()))
-                        })?
+                        read_force_trace(&path, m)
+                            .map_err(|e| loaded.value_error("operator.trace", e.to_string()))?
                     }
                     (None, None) => ForceProfile::Terms(vec![Vec::new(); m]),
                 };
@@ -415,9 +414,11 @@ impl Teleop {
                         x0[master].clone(),
                         "operator",
                     )
-                    .map_err(|e| {
-                        let (field, msg) = e.split_once(": ").unwrap_or(("operator", &e));
-                        loaded.value_error(field.to_string(), msg.to_string())
+                    .map_err(|e| match e {
+                        OperatorError::Invalid { field, message } => {
+                            loaded.value_error(field, message)
+                        }
+                        other => loaded.value_error("operator", other.to_string()),
                     })?,
                 )
             }

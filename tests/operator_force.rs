@@ -71,7 +71,7 @@ fn csv_trace_interpolates() {
     op.intended(9.0, &mut f);
     assert_eq!(f, [2.0, 1.0]);
     std::fs::write(&p, "0,0,1\n1,2\n").unwrap();
-    let e = read_force_trace(&p, 2).unwrap_err();
+    let e = read_force_trace(&p, 2).unwrap_err().to_string();
     assert!(e.contains("f.csv") && e.contains("line 2"), "{e}");
 }
 
@@ -81,6 +81,7 @@ fn bad_operators_are_refused() {
     assert!(
         Operator::new(one(), vec![-1.0], vec![0.0], vec![0.0], "operator")
             .unwrap_err()
+            .to_string()
             .contains("passive")
     );
     assert!(Operator::new(one(), vec![1.0, 1.0], vec![0.0], vec![0.0], "operator").is_err());
@@ -92,6 +93,7 @@ fn bad_operators_are_refused() {
     assert!(
         Operator::new(ramp, vec![1.0], vec![0.0], vec![0.0], "operator")
             .unwrap_err()
+            .to_string()
             .contains("ramp")
     );
 }
