@@ -215,14 +215,12 @@ impl Recorder {
         }
         let stream = self.stream.as_ref().expect("recorder used after finish");
         let n = self.poses.times_s.len();
+        let times = time_columns(&self.poses.times_s, &self.poses.steps);
         for (path, tr, rot) in self.poses.series.iter_mut() {
             if tr.len() != n {
                 continue; // a series without a value in every row is not written
             }
-            let times = [
-                TimeColumn::new_duration_secs("sim_time", self.poses.times_s.iter().copied()),
-                TimeColumn::new_sequence("step", self.poses.steps.iter().copied()),
-            ];
+            let times = times.clone();
             let cols = rerun::Transform3D::update_fields()
                 .with_many_translation(tr.iter().copied())
                 .with_many_quaternion(rot.iter().map(|q| rerun::Quaternion::from_xyzw(*q)))
@@ -238,10 +236,7 @@ impl Recorder {
             if batch.lengths.len() != n {
                 continue;
             }
-            let times = [
-                TimeColumn::new_duration_secs("sim_time", self.poses.times_s.iter().copied()),
-                TimeColumn::new_sequence("step", self.poses.steps.iter().copied()),
-            ];
+            let times = times.clone();
             let lengths = batch.lengths.clone();
             let cols: Vec<_> = match batch.kind {
                 BatchKind::Points => rerun::Points3D::update_fields()
@@ -278,12 +273,7 @@ impl Recorder {
         }
         let stream = self.stream.as_ref().expect("recorder used after finish");
         let n = self.times_s.len();
-        // The time columns are the same for every series: built once (their
-        // buffers are shared on clone).
-        let times = [
-            TimeColumn::new_duration_secs("sim_time", self.times_s.iter().copied()),
-            TimeColumn::new_sequence("step", self.steps.iter().copied()),
-        ];
+        let times = time_columns(&self.times_s, &self.steps);
         for (path, values) in self.series.iter_mut() {
             if values.is_empty() {
                 continue;
@@ -336,4 +326,13 @@ impl Drop for Recorder {
     fn drop(&mut self) {
         let _ = self.finish_inner();
     }
+}
+
+/// The `sim_time` and `step` columns of a batch of rows: the same for every
+/// series of a flush, so built once (their buffers are shared on clone).
+fn time_columns(times_s: &[f64], steps: &[i64]) -> [TimeColumn; 2] {
+    [
+        TimeColumn::new_duration_secs("sim_time", times_s.iter().copied()),
+        TimeColumn::new_sequence("step", steps.iter().copied()),
+    ]
 }
