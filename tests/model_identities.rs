@@ -142,8 +142,24 @@ fn identities_hold_on_shipped_robots() {
     }
 }
 
+/// Fixed seed so CI is reproducible (a failure names its case); set
+/// PROPTEST_RNG_SEED to explore other cases.
+fn config(cases: u32) -> ProptestConfig {
+    let default = ProptestConfig::default();
+    let rng_seed = match std::env::var("PROPTEST_RNG_SEED") {
+        Ok(_) => default.rng_seed,
+        Err(_) => proptest::test_runner::RngSeed::Fixed(0x5eed_c07e),
+    };
+    ProptestConfig {
+        cases,
+        rng_seed,
+        failure_persistence: None,
+        ..default
+    }
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 200, .. ProptestConfig::default() })]
+    #![proptest_config(config(200))]
 
     #[test]
     fn identities_hold_on_random_chains(chain in gen_chain(), seed in 0u64..1000) {
@@ -157,7 +173,14 @@ proptest! {
     #[test]
     fn energy_rate_equals_power_on_random_chains(chain in gen_chain(), seed in 0u64..1000) {
         let model = chain_model(&chain);
-        let (q, qd, tau) = random_state(&model, seed);
+        let (q, qd, r) = random_state(&model, seed);
+        // tau = M(q0) r: accelerations of order |r| whatever the chain's
+        // inertia, so RK4's error stays far below the tolerance (a raw
+        // 3 N m on a 3e-6 kg m^2 link is 1e6 rad/s^2, and RK4 at this step
+        // then misses by 1e-4 of the work).
+        let mut d = model.make_data();
+        dynamics::compute_all(&model, &mut d, &q, &qd).unwrap();
+        let tau: Vec<f64> = (&d.mass_matrix * DVector::from_column_slice(&r)).iter().copied().collect();
         let (dw, de) = integrate_work_and_energy(&model, &q, &qd, &tau, 0.05, 200);
         let scale = 1.0 + dw.abs() + energy(&model, &q, &qd).abs();
         prop_assert!((dw - de).abs() < 1e-8 * scale,
