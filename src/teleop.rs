@@ -513,7 +513,7 @@ impl Teleop {
         }
 
         let u = self.cooperative.control(t_s, &x_d, dt_s);
-        for (&i, ui) in self.slaves.iter().zip(&u) {
+        for (&i, ui) in self.slaves.iter().zip(u) {
             task_to_joint(&robots[i], ui, self.null_space_rate, &mut taus[i]);
         }
 

@@ -1,7 +1,8 @@
 //! Passive decomposition (paper eq. 6-15) on real arm models, N = 2 and 3:
 //! S^-T M_x S^-1 is block diagonal, Mdot_L - 2 C_L and Mdot_S - 2 C_S are
 //! skew-symmetric (Mdot by finite differences along the motion),
-//! C_LS + C_SL^T = 0, Psi sums to I, and power is conserved.
+//! C_LS + C_SL^T = 0, Psi sums to I, power is conserved, the closed-form
+//! S^-1 inverts S, and an in-place update equals a fresh decomposition.
 
 mod common;
 
@@ -17,7 +18,7 @@ struct Slave {
 }
 
 /// (M_x, C_x, G_x, Xdot) of a slave at q + h qd.
-fn task(s: &Slave, h: f64) -> (DMatrix<f64>, DMatrix<f64>, DVector<f64>, DVector<f64>) {
+fn task(s: &Slave, h: f64) -> Task {
     let q = axpy(&s.q, h, &s.qd);
     let mut d = s.model.make_data();
     dynamics::compute_all(&s.model, &mut d, &q, &s.qd).unwrap();
@@ -32,18 +33,23 @@ fn task(s: &Slave, h: f64) -> (DMatrix<f64>, DMatrix<f64>, DVector<f64>, DVector
     )
 }
 
-fn decompose(slaves: &[Slave], h: f64) -> (Decomposition, DMatrix<f64>) {
-    let parts: Vec<_> = slaves.iter().map(|s| task(s, h)).collect();
-    let tasks: Vec<SlaveTask<'_>> = parts
+type Task = (DMatrix<f64>, DMatrix<f64>, DVector<f64>, DVector<f64>);
+
+fn slave_tasks(parts: &[Task]) -> Vec<SlaveTask<'_>> {
+    parts
         .iter()
         .map(|(m, c, g, v)| SlaveTask {
             inertia: m,
             coriolis: c,
             gravity: g,
-            velocity: v,
+            velocity: v.as_slice(),
         })
-        .collect();
-    let d = Decomposition::new(&tasks).unwrap();
+        .collect()
+}
+
+fn decompose(slaves: &[Slave], h: f64) -> (Decomposition, DMatrix<f64>) {
+    let parts: Vec<_> = slaves.iter().map(|s| task(s, h)).collect();
+    let d = Decomposition::new(&slave_tasks(&parts)).unwrap();
     let n = d.m * d.slaves;
     let mut mx = DMatrix::zeros(n, n);
     for (i, (m, ..)) in parts.iter().enumerate() {
@@ -88,6 +94,12 @@ fn decomposition_identities_hold() {
         // Psi_i sum to I (eq. 9).
         let psi_sum = d.psi.iter().fold(DMatrix::zeros(m, m), |a, p| a + p);
         assert!((psi_sum - DMatrix::identity(m, m)).amax() < 1e-12);
+        // The closed-form S^-1 is the inverse of S.
+        let nn = n * m;
+        assert!(
+            (&d.s * &d.s_inv - DMatrix::<f64>::identity(nn, nn)).amax() < 1e-12,
+            "N = {n}: S S^-1 != I"
+        );
         // Block diagonal (eq. 11).
         let blocks = d.inertia_blocks(&mx);
         let off = blocks
@@ -126,10 +138,16 @@ fn decomposition_identities_hold() {
             d.c_l.amax() > 1e-3 && d.c_ls.amax() > 1e-6,
             "the test state must move"
         );
+        // An in-place update to another state equals a fresh decomposition.
+        let mut reused = dm.clone();
+        let parts: Vec<_> = sl.iter().map(|s| task(s, 0.0)).collect();
+        reused.update(&slave_tasks(&parts)).unwrap();
+        assert_eq!(reused, d, "N = {n}: update in place differs from new");
         // Power: Xdot^T U = Xdot_L^T U_L + Xdot_S^T U_S, for random U_L, U_S.
         let u_l = DVector::from_column_slice(&pseudo_random(m, 5, 3.0));
         let u_s = DVector::from_column_slice(&pseudo_random(k, 6, 3.0));
-        let u = d.slave_forces(&u_l, &u_s);
+        let mut u = vec![DVector::zeros(m); n];
+        d.slave_forces(&u_l, &u_s, &mut u);
         let xd: Vec<DVector<f64>> = sl.iter().map(|s| task(s, 0.0).3).collect();
         let p_slaves: f64 = xd.iter().zip(&u).map(|(v, f)| v.dot(f)).sum();
         let p_dec = d.xd_l.dot(&u_l) + d.xd_s.dot(&u_s);
@@ -138,7 +156,9 @@ fn decomposition_identities_hold() {
             "N = {n}: {p_slaves} vs {p_dec}"
         );
         // The two force maps are inverse of each other.
-        let (fl, fs) = d.decompose_forces(&u);
+        let (mut fl, mut fs) = (DVector::zeros(0), DVector::zeros(0));
+        let u_slices: Vec<&[f64]> = u.iter().map(|v| v.as_slice()).collect();
+        d.decompose_forces(&u_slices, &mut fl, &mut fs);
         assert!((fl - &u_l).amax() < 1e-10 && (fs - &u_s).amax() < 1e-10);
         // The shape velocity is X_1dot - X_2dot for the first pair.
         assert!((d.xd_s.rows(0, m) - (&xd[0] - &xd[1])).amax() < 1e-12);

@@ -3,7 +3,7 @@
 //! parameters set (10 %), return to the rest shape, settling on the ground,
 //! and no energy growth over 60 s at dt = 1 ms.
 
-use coteleop::plant::contact::{Obstacle, ObstacleWrench};
+use coteleop::plant::contact::{Obstacle, ObstacleWrench, ShapeBounds};
 use coteleop::plant::sponge::{SpongeModel, SpongeParams, Spring, static_stiffness};
 use nalgebra::{Isometry3, Vector3};
 use parry3d_f64::shape::SharedShape;
@@ -98,7 +98,7 @@ fn quasi_static_squeeze_matches_the_stiffness() {
             center_m: Vector3::new(side * (half - d), 0.0, 0.5),
             linear_velocity: Vector3::new(-side * speed, 0.0, 0.0),
             angular_velocity: Vector3::zeros(),
-            bounding_radius_m: 0.25,
+            bounds: ShapeBounds::of(&shape),
         });
         wrenches.iter_mut().for_each(ObstacleWrench::clear);
         state.step(

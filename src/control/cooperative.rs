@@ -94,6 +94,8 @@ pub struct Cooperative {
     locked_acc: Vec<Differentiator>,
     shape_acc: Vec<Differentiator>,
     started: bool,
+    /// U_i of the last step, one per slave.
+    slave_forces: Vec<DVector<f64>>,
     /// Signals of the last step.
     pub signals: CooperativeSignals,
 }
@@ -116,6 +118,7 @@ impl Cooperative {
             params,
             decomposition: None,
             started: false,
+            slave_forces: Vec::new(),
             signals: CooperativeSignals {
                 x_l: DVector::zeros(m),
                 xd_l: DVector::zeros(m),
@@ -131,21 +134,20 @@ impl Cooperative {
         slaves: &[SlaveState<'_>],
         dt_s: f64,
     ) -> Result<(&DVector<f64>, &DVector<f64>), DecompositionError> {
-        let xd: Vec<DVector<f64>> = slaves
-            .iter()
-            .map(|s| DVector::from_column_slice(s.xd))
-            .collect();
         let tasks: Vec<SlaveTask<'_>> = slaves
             .iter()
-            .zip(&xd)
-            .map(|(s, v)| SlaveTask {
+            .map(|s| SlaveTask {
                 inertia: s.inertia,
                 coriolis: s.coriolis,
                 gravity: s.gravity,
-                velocity: v,
+                velocity: s.xd,
             })
             .collect();
-        let dec = Decomposition::new(&tasks)?;
+        match &mut self.decomposition {
+            Some(d) => d.update(&tasks)?,
+            None => self.decomposition = Some(Decomposition::new(&tasks)?),
+        }
+        let dec = self.decomposition.as_ref().expect("set above");
         let m = dec.m;
         let sig = &mut self.signals;
         if self.started {
@@ -156,28 +158,22 @@ impl Cooperative {
                 sig.x_l += p * DVector::from_column_slice(s.x);
             }
         }
-        sig.xd_l = dec.xd_l.clone();
-        sig.x_s = DVector::from_iterator(
-            dec.s.nrows() - m,
-            slaves
-                .windows(2)
-                .flat_map(|w| (0..m).map(move |a| w[0].x[a] - w[1].x[a])),
-        );
-        let forces: Vec<DVector<f64>> = slaves
-            .iter()
-            .map(|s| DVector::from_column_slice(s.force))
-            .collect();
-        let (f_l, f_s) = dec.decompose_forces(&forces);
-        sig.f_l = f_l;
-        sig.f_s = f_s;
-        self.decomposition = Some(dec);
+        sig.xd_l.copy_from(&dec.xd_l);
+        sig.x_s.resize_vertically_mut(dec.xd_s.len(), 0.0);
+        for (p, w) in slaves.windows(2).enumerate() {
+            for a in 0..m {
+                sig.x_s[p * m + a] = w[0].x[a] - w[1].x[a];
+            }
+        }
+        let forces: Vec<&[f64]> = slaves.iter().map(|s| s.force).collect();
+        dec.decompose_forces(&forces, &mut sig.f_l, &mut sig.f_s);
         Ok((&self.signals.x_l, &self.signals.xd_l))
     }
 
     /// The slaves' task forces U_i at time `t_s`, given the locked system's
     /// desired position X_d received now; advances the laws by `dt_s`.
     /// Call after [`Cooperative::observe`] in the same step.
-    pub fn control(&mut self, t_s: f64, x_d: &[f64], dt_s: f64) -> Vec<DVector<f64>> {
+    pub fn control(&mut self, t_s: f64, x_d: &[f64], dt_s: f64) -> &[DVector<f64>] {
         let dec = self
             .decomposition
             .as_ref()
@@ -262,7 +258,10 @@ impl Cooperative {
         sig.u_l = &dec.c_ls * &dec.xd_s + t_l;
         sig.u_s = &dec.c_sl * &dec.xd_l + t_s_force;
         self.started = true;
-        dec.slave_forces(&sig.u_l, &sig.u_s)
+        self.slave_forces
+            .resize_with(dec.slaves, || DVector::zeros(m));
+        dec.slave_forces(&sig.u_l, &sig.u_s, &mut self.slave_forces);
+        &self.slave_forces
     }
 
     /// The sliding variables (or PD errors) of the locked and shape laws

@@ -67,6 +67,7 @@ pub struct Decomposition {
     pub xd_l: DVector<f64>,
     /// Xdot_S.
     pub xd_s: DVector<f64>,
+    work: Workspace,
 }
 
 /// One slave's task-space dynamics at the current state.
@@ -78,16 +79,27 @@ pub struct SlaveTask<'a> {
     pub coriolis: &'a DMatrix<f64>,
     /// G_xi.
     pub gravity: &'a DVector<f64>,
-    /// Xdot_i.
-    pub velocity: &'a DVector<f64>,
+    /// Xdot_i (m values).
+    pub velocity: &'a [f64],
 }
 
-fn block_diag(blocks: impl Iterator<Item = DMatrix<f64>>, n: usize, m: usize) -> DMatrix<f64> {
-    let mut out = DMatrix::zeros(n, n);
-    for (i, b) in blocks.enumerate() {
-        out.view_mut((i * m, i * m), (m, m)).copy_from(&b);
-    }
-    out
+/// Buffers of one decomposition, reused from step to step.
+#[derive(Debug, Clone, PartialEq)]
+struct Workspace {
+    mdot: Vec<DMatrix<f64>>,
+    psi_dot: Vec<DMatrix<f64>>,
+    sum: DMatrix<f64>,
+    sum_dot: DMatrix<f64>,
+    sum_inv: DMatrix<f64>,
+    /// S^-1 and d/dt S^-1 (n x n).
+    s_inv_dot: DMatrix<f64>,
+    m_dec: DMatrix<f64>,
+    c_dec: DMatrix<f64>,
+    g_dec: DVector<f64>,
+    /// m x n and m x m temporaries.
+    row: DMatrix<f64>,
+    row2: DMatrix<f64>,
+    block: DMatrix<f64>,
 }
 
 impl Decomposition {
@@ -99,77 +111,173 @@ impl Decomposition {
             return Err(DecompositionError::Shape(format!("{count} slave(s)")));
         }
         let m = slaves[0].inertia.nrows();
+        let mut d = Self::zeros(m, count);
+        d.update(slaves)?;
+        Ok(d)
+    }
+
+    fn zeros(m: usize, count: usize) -> Self {
+        let n = count * m;
+        let k = n - m;
+        let z = |r, c| DMatrix::zeros(r, c);
+        // The shape rows of S are constant: X_Si = X_i - X_{i+1}.
+        let mut s = z(n, n);
+        for r in 0..count - 1 {
+            for a in 0..m {
+                s[(m + r * m + a, r * m + a)] = 1.0;
+                s[(m + r * m + a, (r + 1) * m + a)] = -1.0;
+            }
+        }
+        Self {
+            m,
+            slaves: count,
+            s,
+            s_inv: z(n, n),
+            s_dot: z(n, n),
+            psi: vec![z(m, m); count],
+            m_l: z(m, m),
+            m_s: z(k, k),
+            c_l: z(m, m),
+            c_ls: z(m, k),
+            c_sl: z(k, m),
+            c_s: z(k, k),
+            g_l: DVector::zeros(m),
+            g_s: DVector::zeros(k),
+            xd_l: DVector::zeros(m),
+            xd_s: DVector::zeros(k),
+            work: Workspace {
+                mdot: vec![z(m, m); count],
+                psi_dot: vec![z(m, m); count],
+                sum: z(m, m),
+                sum_dot: z(m, m),
+                sum_inv: z(m, m),
+                s_inv_dot: z(n, n),
+                m_dec: z(n, n),
+                c_dec: z(n, n),
+                g_dec: DVector::zeros(n),
+                row: z(m, n),
+                row2: z(m, n),
+                block: z(m, m),
+            },
+        }
+    }
+
+    /// Recomputes the decomposition for the slaves' state now, in place
+    /// (no allocation when the number of slaves and axes is unchanged).
+    ///
+    /// S^-1 in closed form: X_i = X_L + sum_k (R_k - [k < i] I) X_Sk with
+    /// R_k = sum_{j > k} Psi_j (from X_L = sum Psi_i X_i, sum Psi_i = I), so
+    /// its row block i is V_i = [I, R_0 - [0 < i] I, ...] and
+    /// d/dt V_i = [0, Rdot_0, ...]. Then S^-T A S^-1 = sum_i V_i^T A_i V_i
+    /// for the block-diagonal M_x, C_x, and no n x n inverse is needed.
+    pub fn update(&mut self, slaves: &[SlaveTask<'_>]) -> Result<(), DecompositionError> {
+        let count = slaves.len();
+        if count < 2 {
+            return Err(DecompositionError::Shape(format!("{count} slave(s)")));
+        }
+        let m = slaves[0].inertia.nrows();
         if slaves
             .iter()
             .any(|s| s.inertia.nrows() != m || s.velocity.len() != m)
         {
             return Err(DecompositionError::Shape("task dimensions differ".into()));
         }
+        if count != self.slaves || m != self.m {
+            *self = Self::zeros(m, count);
+        }
         let n = count * m;
-        let mut sum = DMatrix::zeros(m, m);
-        let mut sum_dot = DMatrix::zeros(m, m);
-        let mdots: Vec<DMatrix<f64>> = slaves
-            .iter()
-            .map(|s| s.coriolis + s.coriolis.transpose())
-            .collect();
-        for (s, md) in slaves.iter().zip(&mdots) {
-            sum += s.inertia;
-            sum_dot += md;
+        let w = &mut self.work;
+        w.sum.fill(0.0);
+        w.sum_dot.fill(0.0);
+        for (s, md) in slaves.iter().zip(w.mdot.iter_mut()) {
+            md.tr_copy_from(s.coriolis);
+            *md += s.coriolis;
+            w.sum += s.inertia;
+            w.sum_dot += &*md;
         }
-        let sum_inv = sum.try_inverse().ok_or(DecompositionError::Singular)?;
-        let psi: Vec<DMatrix<f64>> = slaves.iter().map(|s| &sum_inv * s.inertia).collect();
-        // d/dt Psi_i = sum^-1 (Mdot_i - sumdot Psi_i).
-        let psi_dot: Vec<DMatrix<f64>> = mdots
-            .iter()
-            .zip(&psi)
-            .map(|(md, p)| &sum_inv * (md - &sum_dot * p))
-            .collect();
-        let mut s = DMatrix::zeros(n, n);
-        let mut s_dot = DMatrix::zeros(n, n);
+        w.sum_inv.copy_from(&w.sum);
+        if !w.sum_inv.try_inverse_mut() {
+            return Err(DecompositionError::Singular);
+        }
+        // Psi_i = sum^-1 M_i; d/dt Psi_i = sum^-1 (Mdot_i - sumdot Psi_i).
         for i in 0..count {
-            s.view_mut((0, i * m), (m, m)).copy_from(&psi[i]);
-            s_dot.view_mut((0, i * m), (m, m)).copy_from(&psi_dot[i]);
+            self.psi[i].gemm(1.0, &w.sum_inv, slaves[i].inertia, 0.0);
+            w.block.copy_from(&w.mdot[i]);
+            w.block.gemm(-1.0, &w.sum_dot, &self.psi[i], 1.0);
+            w.psi_dot[i].gemm(1.0, &w.sum_inv, &w.block, 0.0);
+            self.s.view_mut((0, i * m), (m, m)).copy_from(&self.psi[i]);
+            self.s_dot
+                .view_mut((0, i * m), (m, m))
+                .copy_from(&w.psi_dot[i]);
         }
-        let eye = DMatrix::<f64>::identity(m, m);
-        for r in 0..count - 1 {
-            s.view_mut((m + r * m, r * m), (m, m)).copy_from(&eye);
-            s.view_mut((m + r * m, (r + 1) * m), (m, m))
-                .copy_from(&(-&eye));
+        // S^-1 and its derivative, shape columns from the tail sums R_k.
+        self.s_inv.fill(0.0);
+        w.s_inv_dot.fill(0.0);
+        w.block.fill(0.0); // R_k
+        let mut r_dot = std::mem::take(&mut w.sum_dot); // reused as Rdot_k
+        r_dot.fill(0.0);
+        for kk in (0..count - 1).rev() {
+            w.block += &self.psi[kk + 1];
+            r_dot += &w.psi_dot[kk + 1];
+            for i in 0..count {
+                let mut b = self.s_inv.view_mut((i * m, m + kk * m), (m, m));
+                b.copy_from(&w.block);
+                if kk < i {
+                    for a in 0..m {
+                        b[(a, a)] -= 1.0;
+                    }
+                }
+                w.s_inv_dot
+                    .view_mut((i * m, m + kk * m), (m, m))
+                    .copy_from(&r_dot);
+            }
         }
-        let s_inv = s
-            .clone()
-            .try_inverse()
-            .ok_or(DecompositionError::Singular)?;
-        let s_inv_t = s_inv.transpose();
-        let mx = block_diag(slaves.iter().map(|s| s.inertia.clone()), n, m);
-        let cx = block_diag(slaves.iter().map(|s| s.coriolis.clone()), n, m);
-        let gx = DVector::from_iterator(n, slaves.iter().flat_map(|s| s.gravity.iter().copied()));
-        let xd = DVector::from_iterator(n, slaves.iter().flat_map(|s| s.velocity.iter().copied()));
-        let m_dec = &s_inv_t * &mx * &s_inv;
-        // d/dt S^-1 = -S^-1 Sdot S^-1 (eq. 13).
-        let s_inv_dot = -(&s_inv * &s_dot * &s_inv);
-        let c_dec = &s_inv_t * &mx * &s_inv_dot + &s_inv_t * &cx * &s_inv;
-        let g_dec = &s_inv_t * gx;
-        let xd_dec = &s * xd;
+        w.sum_dot = r_dot;
+        for i in 0..count {
+            for a in 0..m {
+                self.s_inv[(i * m + a, a)] = 1.0;
+            }
+        }
+        // M_dec = sum V_i^T M_i V_i, C_dec = sum V_i^T (M_i Vdot_i + C_i V_i),
+        // G_dec = sum V_i^T G_i (eq. 11, 13).
+        w.m_dec.fill(0.0);
+        w.c_dec.fill(0.0);
+        w.g_dec.fill(0.0);
+        for (i, s) in slaves.iter().enumerate() {
+            let v = self.s_inv.rows(i * m, m);
+            let v_dot = w.s_inv_dot.rows(i * m, m);
+            w.row.gemm(1.0, s.inertia, &v, 0.0);
+            w.m_dec.gemm_tr(1.0, &v, &w.row, 1.0);
+            w.row2.gemm(1.0, s.inertia, &v_dot, 0.0);
+            w.row2.gemm(1.0, s.coriolis, &v, 1.0);
+            w.c_dec.gemm_tr(1.0, &v, &w.row2, 1.0);
+            w.g_dec.gemv_tr(1.0, &v, s.gravity, 1.0);
+        }
         let k = n - m;
-        Ok(Self {
-            m,
-            slaves: count,
-            m_l: m_dec.view((0, 0), (m, m)).into_owned(),
-            m_s: m_dec.view((m, m), (k, k)).into_owned(),
-            c_l: c_dec.view((0, 0), (m, m)).into_owned(),
-            c_ls: c_dec.view((0, m), (m, k)).into_owned(),
-            c_sl: c_dec.view((m, 0), (k, m)).into_owned(),
-            c_s: c_dec.view((m, m), (k, k)).into_owned(),
-            g_l: g_dec.rows(0, m).into_owned(),
-            g_s: g_dec.rows(m, k).into_owned(),
-            xd_l: xd_dec.rows(0, m).into_owned(),
-            xd_s: xd_dec.rows(m, k).into_owned(),
-            s,
-            s_inv,
-            s_dot,
-            psi,
-        })
+        self.m_l.copy_from(&w.m_dec.view((0, 0), (m, m)));
+        self.m_s.copy_from(&w.m_dec.view((m, m), (k, k)));
+        self.c_l.copy_from(&w.c_dec.view((0, 0), (m, m)));
+        self.c_ls.copy_from(&w.c_dec.view((0, m), (m, k)));
+        self.c_sl.copy_from(&w.c_dec.view((m, 0), (k, m)));
+        self.c_s.copy_from(&w.c_dec.view((m, m), (k, k)));
+        self.g_l.copy_from(&w.g_dec.rows(0, m));
+        self.g_s.copy_from(&w.g_dec.rows(m, k));
+        // Xdot_L = sum Psi_i Xdot_i, Xdot_Sk = Xdot_k - Xdot_{k+1} (eq. 7).
+        self.xd_l.fill(0.0);
+        for (p, s) in self.psi.iter().zip(slaves) {
+            self.xd_l.gemv(
+                1.0,
+                p,
+                &nalgebra::DVectorView::from_slice(s.velocity, self.m),
+                1.0,
+            );
+        }
+        for kk in 0..count - 1 {
+            for a in 0..m {
+                self.xd_s[kk * m + a] = slaves[kk].velocity[a] - slaves[kk + 1].velocity[a];
+            }
+        }
+        Ok(())
     }
 
     /// The full decomposed inertia S^-T M_x S^-1 (for checks): block
@@ -178,24 +286,34 @@ impl Decomposition {
         self.s_inv.transpose() * mx * &self.s_inv
     }
 
-    /// Slave task forces from the locked and shape forces: U = S^T [U_L; U_S] (eq. 12).
-    pub fn slave_forces(&self, u_l: &DVector<f64>, u_s: &DVector<f64>) -> Vec<DVector<f64>> {
-        let u_dec =
-            DVector::from_iterator(u_l.len() + u_s.len(), u_l.iter().chain(u_s.iter()).copied());
-        let u = self.s.transpose() * u_dec;
-        (0..self.slaves)
-            .map(|i| u.rows(i * self.m, self.m).into_owned())
-            .collect()
+    /// Slave task forces from the locked and shape forces, U = S^T [U_L; U_S]
+    /// (eq. 12): U_i = Psi_i^T U_L + U_S,i - U_S,i-1 (the shape terms that
+    /// exist), into `out` (one m-vector per slave).
+    pub fn slave_forces(&self, u_l: &DVector<f64>, u_s: &DVector<f64>, out: &mut [DVector<f64>]) {
+        let m = self.m;
+        for (i, u) in out.iter_mut().enumerate().take(self.slaves) {
+            u.gemv_tr(1.0, &self.psi[i], u_l, 0.0);
+            if i + 1 < self.slaves {
+                *u += u_s.rows(i * m, m);
+            }
+            if i > 0 {
+                *u -= u_s.rows((i - 1) * m, m);
+            }
+        }
     }
 
-    /// Locked and shape forces from slave forces: [F_L; F_S] = S^-T F (eq. 12).
-    pub fn decompose_forces(&self, f: &[DVector<f64>]) -> (DVector<f64>, DVector<f64>) {
-        let n = self.slaves * self.m;
-        let stacked = DVector::from_iterator(n, f.iter().flat_map(|v| v.iter().copied()));
-        let dec = self.s_inv.transpose() * stacked;
-        (
-            dec.rows(0, self.m).into_owned(),
-            dec.rows(self.m, n - self.m).into_owned(),
-        )
+    /// Locked and shape forces from slave forces, [F_L; F_S] = S^-T F
+    /// (eq. 12) = sum_i V_i^T F_i (see [`Decomposition::update`]).
+    pub fn decompose_forces(&self, f: &[&[f64]], f_l: &mut DVector<f64>, f_s: &mut DVector<f64>) {
+        let (m, n) = (self.m, self.m * self.slaves);
+        f_l.resize_vertically_mut(m, 0.0);
+        f_s.resize_vertically_mut(n - m, 0.0);
+        f_l.fill(0.0);
+        f_s.fill(0.0);
+        for (i, fi) in f.iter().enumerate().take(self.slaves) {
+            let fi = nalgebra::DVectorView::from_slice(fi, m);
+            *f_l += &fi;
+            f_s.gemv_tr(1.0, &self.s_inv.view((i * m, m), (m, n - m)), &fi, 1.0);
+        }
     }
 }

@@ -6,6 +6,40 @@ use parry3d_f64::shape::SharedShape;
 
 use super::convert::{iso_to_pose, vec_from_glam, vec_to_glam};
 
+/// Bounding volumes of a shape in its own frame, computed once per shape:
+/// the world AABB of a step is then a box transform (parry's AABB of a
+/// cylinder or convex mesh goes through support maps, ~0.3 us per call).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShapeBounds {
+    /// Radius of a sphere about the shape origin that contains it, m.
+    pub radius_m: f64,
+    /// Centre of the local AABB, m.
+    pub center_m: Vector3<f64>,
+    /// Half extents of the local AABB, m.
+    pub half_extents_m: Vector3<f64>,
+}
+
+impl ShapeBounds {
+    /// The bounds of `shape`.
+    pub fn of(shape: &SharedShape) -> Self {
+        let aabb = shape.compute_local_aabb();
+        let (lo, hi) = (vec_from_glam(aabb.mins), vec_from_glam(aabb.maxs));
+        Self {
+            radius_m: shape.compute_local_bounding_sphere().radius,
+            center_m: (lo + hi) / 2.0,
+            half_extents_m: (hi - lo) / 2.0,
+        }
+    }
+
+    /// World AABB (mins, maxs) of the local AABB at `pose`: contains the
+    /// shape, at most sqrt(3) times wider than its tight world AABB.
+    pub fn world_aabb(&self, pose: &Isometry3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+        let c = pose * nalgebra::Point3::from(self.center_m);
+        let half = pose.rotation.to_rotation_matrix().matrix().abs() * self.half_extents_m;
+        (c.coords - half, c.coords + half)
+    }
+}
+
 /// A rigid shape moving with a constant twist over one step.
 #[derive(Clone)]
 pub struct Obstacle {
@@ -19,8 +53,8 @@ pub struct Obstacle {
     pub linear_velocity: Vector3<f64>,
     /// Angular velocity, rad/s.
     pub angular_velocity: Vector3<f64>,
-    /// Radius of a sphere around the shape origin that contains it, m.
-    pub bounding_radius_m: f64,
+    /// The shape's bounding volumes ([`ShapeBounds::of`] the shape).
+    pub bounds: ShapeBounds,
 }
 
 impl Obstacle {
@@ -70,18 +104,13 @@ impl Obstacle {
     /// World AABB of the shape over the step (swept by its motion), grown by
     /// `margin`.
     pub fn swept_aabb(&self, dt_s: f64, margin: f64) -> (Vector3<f64>, Vector3<f64>) {
-        let aabb = self
-            .shape
-            .compute_aabb(&iso_to_pose(&self.world_from_shape));
+        let (lo, hi) = self.bounds.world_aabb(&self.world_from_shape);
         let c = self.world_from_shape.translation.vector;
         let sweep = (self.linear_velocity.norm()
-            + self.angular_velocity.norm() * ((c - self.center_m).norm() + self.bounding_radius_m))
+            + self.angular_velocity.norm() * ((c - self.center_m).norm() + self.bounds.radius_m))
             * dt_s;
         let grow = Vector3::repeat(margin + sweep);
-        (
-            vec_from_glam(aabb.mins) - grow,
-            vec_from_glam(aabb.maxs) + grow,
-        )
+        (lo - grow, hi + grow)
     }
 }
 

@@ -8,7 +8,7 @@ pub mod mesh;
 pub mod robot;
 pub mod sponge;
 
-use contact::{Obstacle, ObstacleWrench};
+use contact::{Obstacle, ObstacleWrench, ShapeBounds};
 use convert::{iso_from_pose, iso_to_pose, vec_from_glam, vec_to_glam};
 use nalgebra::{Isometry3, Vector3};
 use rapier3d_f64::prelude::*;
@@ -104,7 +104,7 @@ struct ObstacleRef {
     body: RigidBodyHandle,
     collider: ColliderHandle,
     shape: SharedShape,
-    bounding_radius_m: f64,
+    bounds: ShapeBounds,
 }
 
 /// The physics world and what lives in it.
@@ -208,12 +208,11 @@ impl Plant {
                 obstacle_of[ci] = Some(self.obstacles.len());
                 let col = &self.world.colliders[c.handle];
                 let shape = col.shared_shape().clone();
-                let radius = shape.compute_local_bounding_sphere().radius;
                 self.obstacles.push(ObstacleRef {
                     body: c.body,
                     collider: c.handle,
+                    bounds: ShapeBounds::of(&shape),
                     shape,
-                    bounding_radius_m: radius,
                 });
             }
         }
@@ -289,12 +288,11 @@ impl Plant {
                 .colliders
                 .insert_with_parent(collider, body, &mut self.world.bodies);
         let shape = self.world.colliders[collider].shared_shape().clone();
-        let radius = shape.compute_local_bounding_sphere().radius;
         self.obstacles.push(ObstacleRef {
             body,
             collider,
+            bounds: ShapeBounds::of(&shape),
             shape,
-            bounding_radius_m: radius,
         });
         self.wrenches = vec![ObstacleWrench::default(); self.obstacles.len()];
         self.objects.push(RigidObject {
@@ -363,7 +361,7 @@ impl Plant {
                     center_m: com,
                     linear_velocity: lin,
                     angular_velocity: ang,
-                    bounding_radius_m: o.bounding_radius_m,
+                    bounds: o.bounds,
                 }
             }));
             let t0 = self.profile.then(std::time::Instant::now);
