@@ -7,15 +7,17 @@
 use coteleop::bench::{bench_scene, header, render_row, scaling_tables};
 use std::path::Path;
 
-const SIM_S: f64 = 5.0;
 const REPEATS: usize = 3;
 
 fn main() {
     // `cargo bench` passes flags such as --bench; nothing to parse.
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let sets = vec![format!("sim.duration_s={SIM_S}")];
+    // Each scene for its own duration: the recorder's first flushes touch
+    // fresh memory (~40 ms once), which a 5 s run would spread over too few
+    // steps.
+    let sets: Vec<String> = Vec::new();
     println!(
-        "closed loop, dt = 1 ms, {SIM_S} s simulated, median of {REPEATS} runs; phases in us per step; errors in mm"
+        "closed loop, dt = 1 ms, each scene for its own duration, median of {REPEATS} runs; phases in us per step; errors in mm"
     );
     println!("{}", header());
     for name in ["paper_sim", "paper_experiment"] {
@@ -26,5 +28,11 @@ fn main() {
             println!("{}", render_row(&row));
         }
     }
-    scaling_tables(&root.join("scenes"), SIM_S, REPEATS, &[]).expect("scaling runs");
+    scaling_tables(
+        &root.join("scenes"),
+        coteleop::bench::SCALING_DURATION_S,
+        REPEATS,
+        &[],
+    )
+    .expect("scaling runs");
 }

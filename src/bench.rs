@@ -8,6 +8,10 @@ use crate::runner::{RunError, RunOptions, Simulation};
 use crate::timing::PhaseTimes;
 use std::path::Path;
 
+/// Simulated seconds per run of the scaling tables (they run many
+/// configurations; the main rows run each scene for its own duration).
+pub const SCALING_DURATION_S: f64 = 5.0;
+
 /// One benchmarked configuration.
 #[derive(Debug, Clone)]
 pub struct BenchRow {

@@ -80,9 +80,10 @@ enum Command {
     Bench {
         /// Scenes (default: scenes/paper_sim.toml and scenes/paper_experiment.toml).
         scenes: Vec<PathBuf>,
-        /// Simulated seconds per run.
-        #[arg(long, default_value_t = 5.0)]
-        duration: f64,
+        /// Simulated seconds per run (default: each scene's own
+        /// sim.duration_s; 5 s for the scaling tables).
+        #[arg(long)]
+        duration: Option<f64>,
         /// Runs per configuration (the median is shown).
         #[arg(long, default_value_t = 3)]
         repeats: usize,
@@ -352,7 +353,7 @@ fn run_check(
 
 fn run_bench(
     mut scenes: Vec<PathBuf>,
-    duration: f64,
+    duration: Option<f64>,
     repeats: usize,
     set: Vec<String>,
     scaling: bool,
@@ -366,9 +367,13 @@ fn run_bench(
         ];
     }
     let mut sets = set.clone();
-    sets.push(format!("sim.duration_s={duration}"));
+    sets.extend(duration.map(|d| format!("sim.duration_s={d}")));
+    let span = match duration {
+        Some(d) => format!("{d} s simulated per run"),
+        None => "each scene for its own duration".to_string(),
+    };
     println!(
-        "closed loop, {duration} s simulated per run, median of {repeats}; phases in us per step; errors in mm"
+        "closed loop, {span}, median of {repeats}; phases in us per step; errors in mm"
     );
     println!("{}", header());
     for scene in &scenes {
@@ -383,7 +388,8 @@ fn run_bench(
         }
     }
     if scaling {
-        coteleop::bench::scaling_tables(Path::new("scenes"), duration, repeats, &set)?;
+        let d = duration.unwrap_or(coteleop::bench::SCALING_DURATION_S);
+        coteleop::bench::scaling_tables(Path::new("scenes"), d, repeats, &set)?;
     }
     Ok(())
 }
