@@ -372,9 +372,7 @@ fn run_bench(
         Some(d) => format!("{d} s simulated per run"),
         None => "each scene for its own duration".to_string(),
     };
-    println!(
-        "closed loop, {span}, median of {repeats}; phases in us per step; errors in mm"
-    );
+    println!("closed loop, {span}, median of {repeats}; phases in us per step; errors in mm");
     println!("{}", header());
     for scene in &scenes {
         let name = scene
