@@ -185,7 +185,8 @@ struct Series {
     robots: Vec<RobotSeries>,
     objects: Vec<PoseId>,
     sponge: Option<[SeriesId; 5]>,
-    sponge_nodes: Option<(BatchId, BatchId)>,
+    /// Sponge nodes, spring polylines and the node path of each polyline.
+    sponge_nodes: Option<(BatchId, BatchId, Vec<Vec<usize>>)>,
 }
 
 /// A built simulation, ready to run.
@@ -991,10 +992,11 @@ impl Simulation {
             .iter()
             .map(|o| rec.pose_series(layout::object(&o.name)))
             .collect();
-        let sponge_nodes = self.plant.sponge.is_some().then(|| {
+        let sponge_nodes = self.plant.sponge.as_ref().map(|sim| {
             (
                 rec.batch_series(layout::SPONGE_NODES, BatchKind::Points),
-                rec.batch_series(layout::SPONGE_SPRINGS, BatchKind::Segments),
+                rec.batch_series(layout::SPONGE_SPRINGS, BatchKind::Strips),
+                sim.model.spring_paths(),
             )
         });
         let teleop = self.teleop.as_ref().map(|tp| {
@@ -1138,14 +1140,15 @@ impl Simulation {
         for (o, &id) in self.plant.objects.iter().zip(&ids.objects) {
             rec.pose(id, &self.plant.body_pose(o.body));
         }
-        if let (Some(sim), Some((nodes, springs))) = (&self.plant.sponge, ids.sponge_nodes) {
+        if let (Some(sim), Some((nodes, springs, paths))) = (&self.plant.sponge, &ids.sponge_nodes)
+        {
             let p = |v: &Vector3<f64>| [v.x as f32, v.y as f32, v.z as f32];
-            rec.batch(nodes, sim.state.pos.iter().map(p), []);
+            rec.batch(*nodes, sim.state.pos.iter().map(p), []);
             let pos = &sim.state.pos;
-            rec.batch(
-                springs,
-                sim.model.springs.iter().map(|s| p(&pos[s.a])),
-                sim.model.springs.iter().map(|s| p(&pos[s.b])),
+            rec.strips(
+                *springs,
+                paths.iter().flatten().map(|&v| p(&pos[v])),
+                paths.iter().map(Vec::len),
             );
         }
         Ok(())

@@ -1,7 +1,8 @@
 //! The sponge lattice: its static stiffness against a closed form, a
 //! quasi-static squeeze between plates matching the stiffness the
 //! parameters set (10 %), return to the rest shape, settling on the ground,
-//! and no energy growth over 60 s at dt = 1 ms.
+//! no energy growth over 60 s at dt = 1 ms, and the recording's spring
+//! polylines drawing every spring exactly once.
 
 use coteleop::plant::contact::{Obstacle, ObstacleWrench, ShapeBounds};
 use coteleop::plant::sponge::{SpongeModel, SpongeParams, Spring, static_stiffness};
@@ -306,4 +307,32 @@ fn bad_parameters_name_the_field() {
             .to_string()
             .contains("sponge.mass")
     );
+}
+
+#[test]
+fn spring_paths_draw_every_spring_once() {
+    for resolution in [[4, 4, 4], [2, 3, 5], [6, 2, 2]] {
+        let mut p = params(200.0, 1.0, 0.0);
+        p.resolution = resolution;
+        let model = SpongeModel::new(p).unwrap();
+        let paths = model.spring_paths();
+        let mut segments: Vec<(usize, usize)> = paths
+            .iter()
+            .flat_map(|path| path.windows(2).map(|w| (w[0].min(w[1]), w[0].max(w[1]))))
+            .collect();
+        segments.sort_unstable();
+        let mut springs: Vec<(usize, usize)> = model
+            .springs
+            .iter()
+            .map(|s| (s.a.min(s.b), s.a.max(s.b)))
+            .collect();
+        springs.sort_unstable();
+        assert_eq!(segments, springs, "{resolution:?}: segments != springs");
+        let points: usize = paths.iter().map(Vec::len).sum();
+        assert!(
+            points * 3 < model.springs.len() * 2 * 2,
+            "{resolution:?}: {points} points for {} springs: lattice lines not joined",
+            model.springs.len()
+        );
+    }
 }

@@ -333,6 +333,55 @@ impl SpongeModel {
         })
     }
 
+    /// The springs as polylines through the nodes (node indices), each
+    /// spring exactly one segment of one polyline: a greedy path cover that
+    /// goes straight on where it can, so lattice lines become one polyline
+    /// each. Drawing these instead of one two-point strip per spring halves
+    /// the points a recording stores for the same picture.
+    pub fn spring_paths(&self) -> Vec<Vec<usize>> {
+        let n = self.num_nodes();
+        let mut adjacent: Vec<Vec<(usize, usize)>> = vec![Vec::new(); n];
+        for (i, s) in self.springs.iter().enumerate() {
+            adjacent[s.a].push((i, s.b));
+            adjacent[s.b].push((i, s.a));
+        }
+        let mut used = vec![false; self.springs.len()];
+        let dir =
+            |from: usize, to: usize| (self.rest_local[to] - self.rest_local[from]).normalize();
+        // From the path's last two nodes, the unused spring that turns least.
+        let extend = |path: &mut Vec<usize>, used: &mut Vec<bool>| {
+            while let [.., prev, last] = path[..] {
+                let heading = dir(prev, last);
+                let next = adjacent[last]
+                    .iter()
+                    .filter(|(i, _)| !used[*i])
+                    .max_by(|x, y| {
+                        heading
+                            .dot(&dir(last, x.1))
+                            .total_cmp(&heading.dot(&dir(last, y.1)))
+                    });
+                let Some(&(i, to)) = next else { break };
+                used[i] = true;
+                path.push(to);
+            }
+        };
+        let mut paths = Vec::new();
+        for (i, s) in self.springs.iter().enumerate() {
+            if used[i] {
+                continue;
+            }
+            used[i] = true;
+            let mut forward = vec![s.a, s.b];
+            extend(&mut forward, &mut used);
+            let mut backward = vec![s.b, s.a];
+            extend(&mut backward, &mut used);
+            backward.reverse();
+            backward.extend_from_slice(&forward[2..]);
+            paths.push(backward);
+        }
+        paths
+    }
+
     /// Number of nodes.
     pub fn num_nodes(&self) -> usize {
         self.rest_local.len()

@@ -47,8 +47,8 @@ pub struct PoseId(usize);
 pub enum BatchKind {
     /// Points3D positions.
     Points,
-    /// LineStrips3D of two-point strips.
-    Segments,
+    /// LineStrips3D: polylines, their point counts given per row.
+    Strips,
     /// Arrows3D (origins, vectors).
     Arrows,
 }
@@ -62,7 +62,10 @@ struct Batch {
     kind: BatchKind,
     a: Vec<[f32; 3]>,
     b: Vec<[f32; 3]>,
+    /// Instances per row.
     lengths: Vec<usize>,
+    /// Points per strip (Strips only).
+    strip_points: Vec<usize>,
 }
 
 /// Rows buffered at the pose rate: poses (translation, quaternion xyzw) and
@@ -189,12 +192,28 @@ impl Recorder {
             a: Vec::new(),
             b: Vec::new(),
             lengths: Vec::new(),
+            strip_points: Vec::new(),
         });
         BatchId(self.poses.batches.len() - 1)
     }
 
-    /// The row of batch `id`: points (`b` empty), segments (`a` start, `b`
-    /// end) or arrows (`a` origin, `b` vector).
+    /// The row of a Strips batch: the strips' points one after the other,
+    /// and the number of points of each strip.
+    pub fn strips(
+        &mut self,
+        id: BatchId,
+        points: impl IntoIterator<Item = [f32; 3]>,
+        points_per_strip: impl IntoIterator<Item = usize>,
+    ) {
+        let batch = &mut self.poses.batches[id.0];
+        let before = batch.strip_points.len();
+        batch.a.extend(points);
+        batch.strip_points.extend(points_per_strip);
+        batch.lengths.push(batch.strip_points.len() - before);
+    }
+
+    /// The row of batch `id`: points (`b` empty) or arrows (`a` origin, `b`
+    /// vector).
     pub fn batch(
         &mut self,
         id: BatchId,
@@ -243,10 +262,17 @@ impl Recorder {
                     .with_positions(batch.a.iter().copied())
                     .columns(lengths)
                     .map(|c| c.collect()),
-                BatchKind::Segments => rerun::LineStrips3D::update_fields()
-                    .with_strips(batch.a.iter().zip(&batch.b).map(|(p, q)| [*p, *q]))
-                    .columns(lengths)
-                    .map(|c| c.collect()),
+                BatchKind::Strips => {
+                    let mut start = 0;
+                    let strips = batch.strip_points.iter().map(|&n| {
+                        start += n;
+                        batch.a[start - n..start].to_vec()
+                    });
+                    rerun::LineStrips3D::update_fields()
+                        .with_strips(strips)
+                        .columns(lengths)
+                        .map(|c| c.collect())
+                }
                 BatchKind::Arrows => rerun::Arrows3D::update_fields()
                     .with_origins(batch.a.iter().copied())
                     .with_vectors(batch.b.iter().copied())
@@ -260,6 +286,7 @@ impl Recorder {
             batch.a.clear();
             batch.b.clear();
             batch.lengths.clear();
+            batch.strip_points.clear();
         }
         self.poses.times_s.clear();
         self.poses.steps.clear();
