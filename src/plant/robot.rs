@@ -252,10 +252,14 @@ impl PlantRobot {
             mb.forward_kinematics(&world.bodies, true);
             mb.update_rigid_bodies(&mut world.bodies, true);
         }
-        // Colliders.
+        // Colliders, for a robot that touches the world only: one that
+        // touches nothing (the master) would still have its colliders'
+        // bounding boxes refit by the broad phase every step, and they carry
+        // no mass (density 0; the URDF inertials give it).
         let groups = robot_groups(b.touches_world);
         let mut colliders = Vec::new();
-        for (li, link) in model.links.iter().enumerate() {
+        let links = if b.touches_world { &model.links[..] } else { &[] };
+        for (li, link) in links.iter().enumerate() {
             let body = link.body.map(|k| bodies[k]).unwrap_or(base);
             let is_pad = li == model.ee_link;
             let mut shapes: Vec<(SharedShape, Isometry3<f64>)> = Vec::new();
