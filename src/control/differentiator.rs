@@ -23,6 +23,10 @@ const GAINS_FROM_TOP: [f64; 6] = [1.1, 1.5, 2.0, 3.0, 5.0, 8.0];
 pub struct Differentiator {
     order: usize,
     lipschitz: f64,
+    /// l_i L^(1/(n+1-i)) and the exponent (n-i)/(n+1-i) of each row i < n,
+    /// fixed by (n, L): computed once, not per sample.
+    row_gain: Vec<f64>,
+    row_power: Vec<f64>,
     z: Vec<f64>,
     v: Vec<f64>,
     out: Vec<f64>,
@@ -41,9 +45,16 @@ impl Differentiator {
                 "differentiator Lipschitz constant must be > 0, got {lipschitz}"
             ));
         }
+        let n = order;
         Ok(Self {
             order,
             lipschitz,
+            row_gain: (0..n)
+                .map(|i| GAINS_FROM_TOP[n - i] * lipschitz.powf(1.0 / (n + 1 - i) as f64))
+                .collect(),
+            row_power: (0..n)
+                .map(|i| (n - i) as f64 / (n + 1 - i) as f64)
+                .collect(),
             z: vec![0.0; order + 1],
             v: vec![0.0; order + 1],
             out: vec![0.0; order + 1],
@@ -61,16 +72,19 @@ impl Differentiator {
             self.z[0] = f;
         }
         let n = self.order;
-        let l = self.lipschitz;
-        let gain = |i: usize| GAINS_FROM_TOP[n - i];
         let mut err = self.z[0] - f;
         for i in 0..n {
-            let p = (n - i) as f64 / (n + 1 - i) as f64;
-            let k = gain(i) * l.powf(1.0 / (n + 1 - i) as f64);
-            self.v[i] = -k * err.abs().powf(p) * err.signum() + self.z[i + 1];
+            let p = self.row_power[i];
+            // sqrt for the 1/2 power of the last row: several times cheaper.
+            let mag = if p == 0.5 {
+                err.abs().sqrt()
+            } else {
+                err.abs().powf(p)
+            };
+            self.v[i] = -self.row_gain[i] * mag * err.signum() + self.z[i + 1];
             err = self.z[i + 1] - self.v[i];
         }
-        self.v[n] = -gain(n) * l * err.signum();
+        self.v[n] = -GAINS_FROM_TOP[0] * self.lipschitz * err.signum();
         self.out.copy_from_slice(&self.z);
         for i in 0..=n {
             self.z[i] += dt_s * self.v[i];
