@@ -258,7 +258,11 @@ impl PlantRobot {
         // no mass (density 0; the URDF inertials give it).
         let groups = robot_groups(b.touches_world);
         let mut colliders = Vec::new();
-        let links = if b.touches_world { &model.links[..] } else { &[] };
+        let links = if b.touches_world {
+            &model.links[..]
+        } else {
+            &[]
+        };
         for (li, link) in links.iter().enumerate() {
             let body = link.body.map(|k| bodies[k]).unwrap_or(base);
             let is_pad = li == model.ee_link;
