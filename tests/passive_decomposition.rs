@@ -1,8 +1,9 @@
-//! Passive decomposition (paper eq. 6-15) on real arm models, N = 2 and 3:
+//! Passive decomposition (paper eq. 6-15) on real arm models, N = 2, 3, 5:
 //! S^-T M_x S^-1 is block diagonal, Mdot_L - 2 C_L and Mdot_S - 2 C_S are
 //! skew-symmetric (Mdot by finite differences along the motion),
 //! C_LS + C_SL^T = 0, Psi sums to I, power is conserved, the closed-form
-//! S^-1 inverts S, and an in-place update equals a fresh decomposition.
+//! S^-1 inverts S, every closed-form block equals the dense products of
+//! eq. 11-13, and an in-place update equals a fresh decomposition.
 
 mod common;
 
@@ -86,7 +87,7 @@ fn slaves(n: usize) -> Vec<Slave> {
 
 #[test]
 fn decomposition_identities_hold() {
-    for n in [2usize, 3] {
+    for n in [2usize, 3, 5] {
         let sl = slaves(n);
         let (d, mx) = decompose(&sl, 0.0);
         let m = d.m;
@@ -99,6 +100,37 @@ fn decomposition_identities_hold() {
         assert!(
             (&d.s * &d.s_inv - DMatrix::<f64>::identity(nn, nn)).amax() < 1e-12,
             "N = {n}: S S^-1 != I"
+        );
+        // Every block against the dense products of eq. 11-13, with S^-1 a
+        // numeric inverse of S and d/dt S^-1 = -S^-1 Sdot S^-1.
+        let parts: Vec<Task> = sl.iter().map(|s| task(s, 0.0)).collect();
+        let (mut cx, mut gx) = (DMatrix::zeros(nn, nn), DVector::zeros(nn));
+        for (i, (_, c, g, _)) in parts.iter().enumerate() {
+            cx.view_mut((i * m, i * m), (m, m)).copy_from(c);
+            gx.rows_mut(i * m, m).copy_from(g);
+        }
+        let s_inv = d.s.clone().try_inverse().unwrap();
+        let s_inv_dot = -(&s_inv * &d.s_dot * &s_inv);
+        let m_dense = s_inv.transpose() * &mx * &s_inv;
+        let c_dense = s_inv.transpose() * &mx * &s_inv_dot + s_inv.transpose() * &cx * &s_inv;
+        let g_dense = s_inv.transpose() * &gx;
+        let same = |dense: DMatrix<f64>, closed: &DMatrix<f64>, what: &str| {
+            let e = (&dense - closed).amax();
+            assert!(
+                e < 1e-10 * (1.0 + dense.amax()),
+                "N = {n}: {what} differs from the dense product by {e:e}"
+            );
+        };
+        same(m_dense.view((0, 0), (m, m)).into_owned(), &d.m_l, "M_L");
+        same(m_dense.view((m, m), (k, k)).into_owned(), &d.m_s, "M_S");
+        same(c_dense.view((0, 0), (m, m)).into_owned(), &d.c_l, "C_L");
+        same(c_dense.view((0, m), (m, k)).into_owned(), &d.c_ls, "C_LS");
+        same(c_dense.view((m, 0), (k, m)).into_owned(), &d.c_sl, "C_SL");
+        same(c_dense.view((m, m), (k, k)).into_owned(), &d.c_s, "C_S");
+        let g_closed = DVector::from_iterator(nn, d.g_l.iter().chain(d.g_s.iter()).copied());
+        assert!(
+            (&g_dense - &g_closed).amax() < 1e-10 * (1.0 + g_dense.amax()),
+            "N = {n}: G differs from S^-T G_x"
         );
         // Block diagonal (eq. 11).
         let blocks = d.inertia_blocks(&mx);

@@ -91,15 +91,21 @@ struct Workspace {
     sum: DMatrix<f64>,
     sum_dot: DMatrix<f64>,
     sum_inv: DMatrix<f64>,
-    /// S^-1 and d/dt S^-1 (n x n).
-    s_inv_dot: DMatrix<f64>,
-    m_dec: DMatrix<f64>,
-    c_dec: DMatrix<f64>,
-    g_dec: DVector<f64>,
-    /// m x n and m x m temporaries.
-    row: DMatrix<f64>,
-    row2: DMatrix<f64>,
+    /// Sums of C_i and G_i over all slaves.
+    c_sum: DMatrix<f64>,
+    g_sum: DVector<f64>,
+    /// Tail sums over slaves i > k, per shape index k: R_k (of Psi_i),
+    /// Rdot_k, T_k (of M_i), U_k (of C_i), of G_i; and P_k = S Rdot_k +
+    /// C_sum R_k - U_k, the (L, k) block of C.
+    r: Vec<DMatrix<f64>>,
+    r_dot: Vec<DMatrix<f64>>,
+    t_m: Vec<DMatrix<f64>>,
+    t_c: Vec<DMatrix<f64>>,
+    t_g: Vec<DVector<f64>>,
+    p: Vec<DMatrix<f64>>,
+    /// m x m temporaries.
     block: DMatrix<f64>,
+    block2: DMatrix<f64>,
 }
 
 impl Decomposition {
@@ -151,13 +157,16 @@ impl Decomposition {
                 sum: z(m, m),
                 sum_dot: z(m, m),
                 sum_inv: z(m, m),
-                s_inv_dot: z(n, n),
-                m_dec: z(n, n),
-                c_dec: z(n, n),
-                g_dec: DVector::zeros(n),
-                row: z(m, n),
-                row2: z(m, n),
+                c_sum: z(m, m),
+                g_sum: DVector::zeros(m),
+                r: vec![z(m, m); count - 1],
+                r_dot: vec![z(m, m); count - 1],
+                t_m: vec![z(m, m); count - 1],
+                t_c: vec![z(m, m); count - 1],
+                t_g: vec![DVector::zeros(m); count - 1],
+                p: vec![z(m, m); count - 1],
                 block: z(m, m),
+                block2: z(m, m),
             },
         }
     }
@@ -167,9 +176,20 @@ impl Decomposition {
     ///
     /// S^-1 in closed form: X_i = X_L + sum_k (R_k - [k < i] I) X_Sk with
     /// R_k = sum_{j > k} Psi_j (from X_L = sum Psi_i X_i, sum Psi_i = I), so
-    /// its row block i is V_i = [I, R_0 - [0 < i] I, ...] and
-    /// d/dt V_i = [0, Rdot_0, ...]. Then S^-T A S^-1 = sum_i V_i^T A_i V_i
-    /// for the block-diagonal M_x, C_x, and no n x n inverse is needed.
+    /// its row block i is V_i = [I, B_i0, ...], B_ik = R_k - [k < i] I, and
+    /// d/dt V_i = [0, Rdot_0, ...]. S^-T A S^-1 = sum_i V_i^T A_i V_i for
+    /// the block-diagonal M_x, C_x then sums in closed form with the tail
+    /// sums T_k, U_k of M_i, C_i over i > k (and S R_k = T_k):
+    ///
+    /// ```text
+    /// M_L = S,  M_S(k,l) = T_max(k,l) - T_k R_l          (off-diagonal 0)
+    /// C_L = sum C_i,  C_LS(l) = P_l = S Rdot_l + C_sum R_l - U_l,
+    /// C_SL(k) = R_k^T C_sum - U_k,
+    /// C_S(k,l) = R_k^T P_l - T_k Rdot_l - U_k R_l + U_max(k,l)
+    /// G_L = sum G_i,  G_S(k) = R_k^T G_sum - sum_{i>k} G_i
+    /// ```
+    ///
+    /// O(N^2) blocks of m x m work, no n x n product or inverse.
     pub fn update(&mut self, slaves: &[SlaveTask<'_>]) -> Result<(), DecompositionError> {
         let count = slaves.len();
         if count < 2 {
@@ -185,7 +205,6 @@ impl Decomposition {
         if count != self.slaves || m != self.m {
             *self = Self::zeros(m, count);
         }
-        let n = count * m;
         let w = &mut self.work;
         w.sum.fill(0.0);
         w.sum_dot.fill(0.0);
@@ -210,58 +229,95 @@ impl Decomposition {
                 .view_mut((0, i * m), (m, m))
                 .copy_from(&w.psi_dot[i]);
         }
-        // S^-1 and its derivative, shape columns from the tail sums R_k.
+        // Tail sums over i > k, from the last shape index down.
+        let shapes = count - 1;
+        for kk in (0..shapes).rev() {
+            let i = kk + 1;
+            let (psi, sl) = (&self.psi[i], &slaves[i]);
+            if kk + 1 < shapes {
+                let (lo, hi) = w.r.split_at_mut(kk + 1);
+                lo[kk].copy_from(&hi[0]);
+                let (lo, hi) = w.r_dot.split_at_mut(kk + 1);
+                lo[kk].copy_from(&hi[0]);
+                let (lo, hi) = w.t_m.split_at_mut(kk + 1);
+                lo[kk].copy_from(&hi[0]);
+                let (lo, hi) = w.t_c.split_at_mut(kk + 1);
+                lo[kk].copy_from(&hi[0]);
+                let (lo, hi) = w.t_g.split_at_mut(kk + 1);
+                lo[kk].copy_from(&hi[0]);
+            } else {
+                w.r[kk].fill(0.0);
+                w.r_dot[kk].fill(0.0);
+                w.t_m[kk].fill(0.0);
+                w.t_c[kk].fill(0.0);
+                w.t_g[kk].fill(0.0);
+            }
+            w.r[kk] += psi;
+            w.r_dot[kk] += &w.psi_dot[i];
+            w.t_m[kk] += sl.inertia;
+            w.t_c[kk] += sl.coriolis;
+            w.t_g[kk] += sl.gravity;
+        }
+        w.c_sum.fill(0.0);
+        w.g_sum.fill(0.0);
+        for sl in slaves {
+            w.c_sum += sl.coriolis;
+            w.g_sum += sl.gravity;
+        }
+        // S^-1 (for the force maps and checks): row block i = [I, B_i0, ...].
         self.s_inv.fill(0.0);
-        w.s_inv_dot.fill(0.0);
-        w.block.fill(0.0); // R_k
-        let mut r_dot = std::mem::take(&mut w.sum_dot); // reused as Rdot_k
-        r_dot.fill(0.0);
-        for kk in (0..count - 1).rev() {
-            w.block += &self.psi[kk + 1];
-            r_dot += &w.psi_dot[kk + 1];
-            for i in 0..count {
+        for i in 0..count {
+            for a in 0..m {
+                self.s_inv[(i * m + a, a)] = 1.0;
+            }
+            for kk in 0..shapes {
                 let mut b = self.s_inv.view_mut((i * m, m + kk * m), (m, m));
-                b.copy_from(&w.block);
+                b.copy_from(&w.r[kk]);
                 if kk < i {
                     for a in 0..m {
                         b[(a, a)] -= 1.0;
                     }
                 }
-                w.s_inv_dot
-                    .view_mut((i * m, m + kk * m), (m, m))
-                    .copy_from(&r_dot);
             }
         }
-        w.sum_dot = r_dot;
-        for i in 0..count {
-            for a in 0..m {
-                self.s_inv[(i * m + a, a)] = 1.0;
+        // The blocks (eq. 11, 13).
+        self.m_l.copy_from(&w.sum);
+        self.c_l.copy_from(&w.c_sum);
+        self.g_l.copy_from(&w.g_sum);
+        for l in 0..shapes {
+            // P_l = S Rdot_l + C_sum R_l - U_l.
+            let p = &mut w.p[l];
+            p.copy_from(&w.t_c[l]);
+            p.gemm(1.0, &w.sum, &w.r_dot[l], -1.0);
+            p.gemm(1.0, &w.c_sum, &w.r[l], 1.0);
+            self.c_ls.view_mut((0, l * m), (m, m)).copy_from(p);
+        }
+        for kk in 0..shapes {
+            // C_SL(k) = R_k^T C_sum - U_k; G_S(k) = R_k^T G_sum - sum_{i>k} G_i.
+            w.block.copy_from(&w.t_c[kk]);
+            w.block.gemm_tr(1.0, &w.r[kk], &w.c_sum, -1.0);
+            self.c_sl.view_mut((kk * m, 0), (m, m)).copy_from(&w.block);
+            let mut g = self.g_s.rows_mut(kk * m, m);
+            g.copy_from(&w.t_g[kk]);
+            g.gemv_tr(1.0, &w.r[kk], &w.g_sum, -1.0);
+            for l in 0..shapes {
+                let far = kk.max(l);
+                // M_S(k,l) = T_max(k,l) - T_k R_l.
+                w.block.copy_from(&w.t_m[far]);
+                w.block.gemm(-1.0, &w.t_m[kk], &w.r[l], 1.0);
+                self.m_s
+                    .view_mut((kk * m, l * m), (m, m))
+                    .copy_from(&w.block);
+                // C_S(k,l) = R_k^T P_l - T_k Rdot_l - U_k R_l + U_max(k,l).
+                w.block2.copy_from(&w.t_c[far]);
+                w.block2.gemm_tr(1.0, &w.r[kk], &w.p[l], 1.0);
+                w.block2.gemm(-1.0, &w.t_m[kk], &w.r_dot[l], 1.0);
+                w.block2.gemm(-1.0, &w.t_c[kk], &w.r[l], 1.0);
+                self.c_s
+                    .view_mut((kk * m, l * m), (m, m))
+                    .copy_from(&w.block2);
             }
         }
-        // M_dec = sum V_i^T M_i V_i, C_dec = sum V_i^T (M_i Vdot_i + C_i V_i),
-        // G_dec = sum V_i^T G_i (eq. 11, 13).
-        w.m_dec.fill(0.0);
-        w.c_dec.fill(0.0);
-        w.g_dec.fill(0.0);
-        for (i, s) in slaves.iter().enumerate() {
-            let v = self.s_inv.rows(i * m, m);
-            let v_dot = w.s_inv_dot.rows(i * m, m);
-            w.row.gemm(1.0, s.inertia, &v, 0.0);
-            w.m_dec.gemm_tr(1.0, &v, &w.row, 1.0);
-            w.row2.gemm(1.0, s.inertia, &v_dot, 0.0);
-            w.row2.gemm(1.0, s.coriolis, &v, 1.0);
-            w.c_dec.gemm_tr(1.0, &v, &w.row2, 1.0);
-            w.g_dec.gemv_tr(1.0, &v, s.gravity, 1.0);
-        }
-        let k = n - m;
-        self.m_l.copy_from(&w.m_dec.view((0, 0), (m, m)));
-        self.m_s.copy_from(&w.m_dec.view((m, m), (k, k)));
-        self.c_l.copy_from(&w.c_dec.view((0, 0), (m, m)));
-        self.c_ls.copy_from(&w.c_dec.view((0, m), (m, k)));
-        self.c_sl.copy_from(&w.c_dec.view((m, 0), (k, m)));
-        self.c_s.copy_from(&w.c_dec.view((m, m), (k, k)));
-        self.g_l.copy_from(&w.g_dec.rows(0, m));
-        self.g_s.copy_from(&w.g_dec.rows(m, k));
         // Xdot_L = sum Psi_i Xdot_i, Xdot_Sk = Xdot_k - Xdot_{k+1} (eq. 7).
         self.xd_l.fill(0.0);
         for (p, s) in self.psi.iter().zip(slaves) {
