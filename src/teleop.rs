@@ -8,7 +8,7 @@
 
 use crate::channel::{DelayLine, DelayModel};
 use crate::control::cooperative::{Cooperative, CooperativeParams, SlaveState};
-use crate::control::master::{MasterGains, MasterInput, master_force};
+use crate::control::master::{MasterGains, MasterInput, MasterOutput, master_force_into};
 use crate::control::subsystem::SubsystemLaw;
 use crate::control::trajectory::Waypoints;
 use crate::metrics::{TeleopErrors, TeleopMetrics};
@@ -77,12 +77,28 @@ pub struct Teleop {
     /// Tracking, chattering and effort.
     pub metrics: TeleopMetrics,
     backward_buf: Vec<f64>,
+    /// Buffers of one step, reused.
+    work: StepWork,
     align_workspaces: bool,
     started: bool,
     /// Measure the delay lines' time into `channel_s`.
     pub profile: bool,
     /// Seconds in the delay lines (when profiling).
     pub channel_s: f64,
+}
+
+/// Per-step vectors of [`Teleop::control`], kept to reuse their buffers.
+#[derive(Debug, Clone, Default)]
+struct StepWork {
+    /// X_m + offset, sent forward; X_d received.
+    x_m_sent: Vec<f64>,
+    x_d: Vec<f64>,
+    x_m: DVector<f64>,
+    xd_m: DVector<f64>,
+    x_l_delayed: DVector<f64>,
+    xd_l_delayed: DVector<f64>,
+    master: MasterOutput,
+    scratch: DVector<f64>,
 }
 
 /// A vector of `m` gains from a scene list: one value for every axis, or
@@ -130,8 +146,8 @@ fn gains(
 pub fn task_to_joint(robot: &RobotView<'_>, u: &DVector<f64>, rate_per_s: f64, tau: &mut [f64]) {
     let j = &robot.task.jacobian;
     let n = tau.len();
-    let jt_u = j.transpose() * u;
-    tau.copy_from_slice(jt_u.as_slice());
+    // tau = J^T U, written in place.
+    nalgebra::DVectorViewMut::from_slice(tau, n).gemv_tr(1.0, j, u, 0.0);
     if n > j.nrows() {
         let k = 0.25 * rate_per_s * rate_per_s;
         let acc = DVector::from_iterator(
@@ -443,6 +459,7 @@ impl Teleop {
             },
             metrics: TeleopMetrics::new(sc.metrics.settle_s, dofs),
             backward_buf: vec![0.0; 2 * m],
+            work: StepWork::default(),
             align_workspaces: coop.align_workspaces,
             started: false,
             profile: false,
@@ -491,47 +508,57 @@ impl Teleop {
             self.backward_buf[a] = x_l[a] - self.offset[a];
             self.backward_buf[m + a] = xd_l[a];
         }
-        let x_m_plus_offset: Vec<f64> = (0..m).map(|a| mv.x[a] + self.offset[a]).collect();
+        let w = &mut self.work;
+        w.x_m_sent.clear();
+        w.x_m_sent.extend((0..m).map(|a| mv.x[a] + self.offset[a]));
         if !self.started {
             // Before the first sample arrives each receiver holds the other
             // side's initial value (a real receiver's last known value).
             self.backward.hold_until_first_arrival(&self.backward_buf);
-            self.forward.hold_until_first_arrival(&x_m_plus_offset);
+            self.forward.hold_until_first_arrival(&w.x_m_sent);
             self.started = true;
         }
         let t0 = self.profile.then(std::time::Instant::now);
         self.backward.send(t_s, &self.backward_buf);
-        self.forward.send(t_s, &x_m_plus_offset);
+        self.forward.send(t_s, &w.x_m_sent);
         // Slaves get X_d = X_m(t - T_f) + offset, the master X_L(t - T_b)
         // and Xdot_L(t - T_b).
-        let x_d = self.forward.receive(t_s).to_vec();
+        w.x_d.clear();
+        w.x_d.extend_from_slice(self.forward.receive(t_s));
         let received = self.backward.receive(t_s);
-        let x_l_delayed = DVector::from_column_slice(&received[..m]);
-        let xd_l_delayed = DVector::from_column_slice(&received[m..]);
+        w.x_l_delayed.resize_vertically_mut(m, 0.0);
+        w.xd_l_delayed.resize_vertically_mut(m, 0.0);
+        w.x_l_delayed.copy_from_slice(&received[..m]);
+        w.xd_l_delayed.copy_from_slice(&received[m..]);
         if let Some(t0) = t0 {
             self.channel_s += t0.elapsed().as_secs_f64();
         }
 
-        let u = self.cooperative.control(t_s, &x_d, dt_s);
+        let u = self.cooperative.control(t_s, &w.x_d, dt_s);
         for (&i, ui) in self.slaves.iter().zip(u) {
             task_to_joint(&robots[i], ui, self.null_space_rate, &mut taus[i]);
         }
 
         // Master: eq. 21-22.
-        let x_m = DVector::from_column_slice(mv.x);
-        let xd_m = DVector::from_column_slice(mv.xd);
-        let out = master_force(
+        w.x_m.resize_vertically_mut(m, 0.0);
+        w.xd_m.resize_vertically_mut(m, 0.0);
+        w.x_m.copy_from_slice(mv.x);
+        w.xd_m.copy_from_slice(mv.xd);
+        let out = &mut w.master;
+        master_force_into(
             &self.master_gains,
             &MasterInput {
                 inertia: &mv.task.inertia,
                 coriolis: &mv.task.coriolis,
                 gravity: &mv.task.gravity,
-                x_m: &x_m,
-                xd_m: &xd_m,
-                x_l_delayed: &x_l_delayed,
-                xd_l_delayed: &xd_l_delayed,
+                x_m: &w.x_m,
+                xd_m: &w.xd_m,
+                x_l_delayed: &w.x_l_delayed,
+                xd_l_delayed: &w.xd_l_delayed,
                 rate_bound: self.master_rate_bound,
             },
+            out,
+            &mut w.scratch,
         );
         task_to_joint(mv, &out.force, self.null_space_rate, &mut taus[self.master]);
 
@@ -541,7 +568,7 @@ impl Teleop {
             None => sig.f_h.iter_mut().for_each(|f| *f = 0.0),
         }
         sig.x_m.copy_from_slice(mv.x);
-        sig.x_l_received.copy_from_slice(x_l_delayed.as_slice());
+        sig.x_l_received.copy_from_slice(w.x_l_delayed.as_slice());
         sig.e_m.copy_from_slice(out.error.as_slice());
         sig.delay_forward_s = self.forward.model().delay_at(t_s);
         sig.delay_backward_s = self.backward.model().delay_at(t_s);

@@ -109,21 +109,23 @@ fn runtime_form_equals_the_integrated_rate_law() {
             let e = &s.x[0] - &s.d[0];
             let e1 = &s.x[1] - &s.d[1];
             let e2 = &s.x[2] - &s.d[2];
-            let t_runtime = ctrl.force(
-                &SubsystemInput {
-                    inertia: &s.m,
-                    coriolis: &s.c,
-                    gravity: &s.g,
-                    force: &s.f,
-                    xd: &s.x[1],
-                    xdd: &s.x[2],
-                    e: &e,
-                    e_dot: &e1,
-                    desired_vel: &s.d[1],
-                    desired_acc: &s.d[2],
-                },
-                dt,
-            );
+            let t_runtime = ctrl
+                .force(
+                    &SubsystemInput {
+                        inertia: &s.m,
+                        coriolis: &s.c,
+                        gravity: &s.g,
+                        force: &s.f,
+                        xd: &s.x[1],
+                        xdd: &s.x[2],
+                        e: &e,
+                        e_dot: &e1,
+                        desired_vel: &s.d[1],
+                        desired_acc: &s.d[2],
+                    },
+                    dt,
+                )
+                .clone();
             // T(0) = G(0) for both; then explicit Euler of the rate law.
             let tr = t_rate.get_or_insert_with(|| s.g.clone());
             worst = worst.max((&t_runtime - &*tr).amax());
@@ -179,7 +181,7 @@ fn smc_closes_the_first_order_loop_and_pd_is_a_pd() {
         lambda: lambda.clone(),
         k: k.clone(),
     });
-    let t = smc.force(&input, 1e-3);
+    let t = smc.force(&input, 1e-3).clone();
     // M Xdd + C Xd + G = T + F gives Xdd; then s = e' + lambda e, and
     // s' = Xdd - X_d'' + lambda e' must satisfy M s' + C s + k sign(s) = 0.
     let xdd_closed = m.clone().lu().solve(&(&t + &f - &c * &xd - &g)).unwrap();
@@ -196,10 +198,10 @@ fn smc_closes_the_first_order_loop_and_pd_is_a_pd() {
         kd: kd.clone(),
         ki: ki.clone(),
     });
-    let t0 = pd.force(&input, 0.5);
+    let t0 = pd.force(&input, 0.5).clone();
     let expected0 = &g - kp.component_mul(&e) - kd.component_mul(&e1);
     assert!((t0 - expected0).amax() < 1e-12);
-    let t1 = pd.force(&input, 0.5);
+    let t1 = pd.force(&input, 0.5).clone();
     let expected1 =
         &g - kp.component_mul(&e) - kd.component_mul(&e1) - ki.component_mul(&(&e * 0.5));
     assert!((t1 - expected1).amax() < 1e-12, "the PID integrates e");

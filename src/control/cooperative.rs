@@ -96,8 +96,27 @@ pub struct Cooperative {
     started: bool,
     /// U_i of the last step, one per slave.
     slave_forces: Vec<DVector<f64>>,
+    /// Per-step quantities that are not signals, kept to reuse their buffers.
+    work: ControlWork,
     /// Signals of the last step.
     pub signals: CooperativeSignals,
+}
+
+/// Buffers of [`Cooperative::control`].
+#[derive(Debug, Clone, Default)]
+struct ControlWork {
+    /// X_d', X_d'' (the differentiator's estimates).
+    xd_d: DVector<f64>,
+    xdd_d: DVector<f64>,
+    /// Xddot_L, Xddot_S (estimated).
+    xdd_l: DVector<f64>,
+    xdd_s: DVector<f64>,
+    /// X_S^d' and X_S^d''.
+    xs_v: DVector<f64>,
+    xs_a: DVector<f64>,
+    /// e_L', e_S'.
+    e_l_dot: DVector<f64>,
+    e_s_dot: DVector<f64>,
 }
 
 impl Cooperative {
@@ -119,6 +138,7 @@ impl Cooperative {
             decomposition: None,
             started: false,
             slave_forces: Vec::new(),
+            work: ControlWork::default(),
             signals: CooperativeSignals {
                 x_l: DVector::zeros(m),
                 xd_l: DVector::zeros(m),
@@ -181,47 +201,55 @@ impl Cooperative {
         let m = dec.m;
         let k = dec.xd_s.len();
         let sig = &mut self.signals;
-        // X_d and its derivatives (order-2 differentiator per axis).
-        let mut d = [DVector::zeros(m), DVector::zeros(m), DVector::zeros(m)];
+        let w = &mut self.work;
+        for v in [
+            &mut w.xd_d,
+            &mut w.xdd_d,
+            &mut w.xdd_l,
+            &mut w.e_l_dot,
+            &mut sig.x_d,
+            &mut sig.e_l,
+        ] {
+            v.resize_vertically_mut(m, 0.0);
+        }
+        for v in [
+            &mut w.xdd_s,
+            &mut w.xs_v,
+            &mut w.xs_a,
+            &mut w.e_s_dot,
+            &mut sig.x_s_desired,
+            &mut sig.e_s,
+        ] {
+            v.resize_vertically_mut(k, 0.0);
+        }
+        // X_d and its derivatives (order-2 differentiator per axis); X_d
+        // itself is the measured position, not the differentiator's estimate.
         for (a, diff) in self.desired.iter_mut().enumerate() {
             let z = diff.update(x_d[a], dt_s);
-            for (o, v) in d.iter_mut().zip(z) {
-                o[a] = *v;
-            }
+            w.xd_d[a] = z[1];
+            w.xdd_d[a] = z[2];
         }
-        // The measured position, not the differentiator's estimate.
-        d[0] = DVector::from_column_slice(x_d);
-        let xdd_l = DVector::from_iterator(
-            m,
-            self.locked_acc
-                .iter_mut()
-                .zip(dec.xd_l.iter())
-                .map(|(f, &v)| f.update(v, dt_s)[1]),
-        );
-        let xdd_s = DVector::from_iterator(
-            k,
-            self.shape_acc
-                .iter_mut()
-                .zip(dec.xd_s.iter())
-                .map(|(f, &v)| f.update(v, dt_s)[1]),
-        );
-        let (mut xs_d, mut xs_v, mut xs_a) = (vec![0.0; k], vec![0.0; k], vec![0.0; k]);
+        sig.x_d.copy_from_slice(x_d);
+        for (a, f) in self.locked_acc.iter_mut().enumerate() {
+            w.xdd_l[a] = f.update(dec.xd_l[a], dt_s)[1];
+        }
+        for (a, f) in self.shape_acc.iter_mut().enumerate() {
+            w.xdd_s[a] = f.update(dec.xd_s[a], dt_s)[1];
+        }
         self.params.shape_target.sample_with_acceleration(
             t_s,
-            &mut xs_d,
-            &mut xs_v,
-            Some(&mut xs_a),
+            sig.x_s_desired.as_mut_slice(),
+            w.xs_v.as_mut_slice(),
+            Some(w.xs_a.as_mut_slice()),
         );
-        let xs_d = DVector::from_vec(xs_d);
-        let xs_v = DVector::from_vec(xs_v);
-        let xs_a = DVector::from_vec(xs_a);
-
-        sig.x_d = d[0].clone();
-        sig.e_l = &sig.x_l - &d[0];
-        let e_l_dot = &dec.xd_l - &d[1];
-        sig.x_s_desired = xs_d.clone();
-        sig.e_s = &sig.x_s - &xs_d;
-        let e_s_dot = &dec.xd_s - &xs_v;
+        for a in 0..m {
+            sig.e_l[a] = sig.x_l[a] - x_d[a];
+            w.e_l_dot[a] = dec.xd_l[a] - w.xd_d[a];
+        }
+        for a in 0..k {
+            sig.e_s[a] = sig.x_s[a] - sig.x_s_desired[a];
+            w.e_s_dot[a] = dec.xd_s[a] - w.xs_v[a];
+        }
 
         let t_l = self.locked.force(
             &SubsystemInput {
@@ -230,11 +258,11 @@ impl Cooperative {
                 gravity: &dec.g_l,
                 force: &sig.f_l,
                 xd: &dec.xd_l,
-                xdd: &xdd_l,
+                xdd: &w.xdd_l,
                 e: &sig.e_l,
-                e_dot: &e_l_dot,
-                desired_vel: &d[1],
-                desired_acc: &d[2],
+                e_dot: &w.e_l_dot,
+                desired_vel: &w.xd_d,
+                desired_acc: &w.xdd_d,
             },
             dt_s,
         );
@@ -245,18 +273,20 @@ impl Cooperative {
                 gravity: &dec.g_s,
                 force: &sig.f_s,
                 xd: &dec.xd_s,
-                xdd: &xdd_s,
+                xdd: &w.xdd_s,
                 e: &sig.e_s,
-                e_dot: &e_s_dot,
-                desired_vel: &xs_v,
-                desired_acc: &xs_a,
+                e_dot: &w.e_s_dot,
+                desired_vel: &w.xs_v,
+                desired_acc: &w.xs_a,
             },
             dt_s,
         );
         // Eq. 26: cancel the coupling of eq. 14-15 (it neither creates nor
         // dissipates power, C_LS + C_SL^T = 0).
-        sig.u_l = &dec.c_ls * &dec.xd_s + t_l;
-        sig.u_s = &dec.c_sl * &dec.xd_l + t_s_force;
+        sig.u_l.clone_from(t_l);
+        sig.u_l.gemv(1.0, &dec.c_ls, &dec.xd_s, 1.0);
+        sig.u_s.clone_from(t_s_force);
+        sig.u_s.gemv(1.0, &dec.c_sl, &dec.xd_l, 1.0);
         self.started = true;
         self.slave_forces
             .resize_with(dec.slaves, || DVector::zeros(m));

@@ -50,7 +50,7 @@ pub struct MasterInput<'a> {
 }
 
 /// Output of the master law.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct MasterOutput {
     /// U_m, the task force on the master (tau_m = J_m^T U_m).
     pub force: DVector<f64>,
@@ -62,19 +62,45 @@ pub struct MasterOutput {
 
 /// Eq. 21-22.
 pub fn master_force(gains: &MasterGains, input: &MasterInput<'_>) -> MasterOutput {
-    let lam = &gains.lambda;
-    let e = input.x_m - input.x_l_delayed;
-    let xd_mr = input.xd_m + lam.component_mul(&e);
-    let tb = input.rate_bound;
-    let inner = -lam.component_mul(&(input.xd_m - input.xd_l_delayed * (1.0 - tb)));
-    let psi = lam.component_mul(&input.xd_l_delayed.map(|v| (1.0 + v.signum()) * v));
-    let force = input.inertia * (inner + psi * tb)
-        + input.coriolis * (-lam.component_mul(&e))
-        + input.gravity
-        - gains.k_m.component_mul(&xd_mr);
-    MasterOutput {
-        force,
-        error: e,
-        sync_velocity: xd_mr,
+    let mut out = MasterOutput::default();
+    master_force_into(gains, input, &mut out, &mut DVector::zeros(0));
+    out
+}
+
+/// [`master_force`] into `out`, with `acc` an n-vector of scratch: no
+/// allocation once the buffers are sized.
+pub fn master_force_into(
+    gains: &MasterGains,
+    input: &MasterInput<'_>,
+    out: &mut MasterOutput,
+    acc: &mut DVector<f64>,
+) {
+    let n = input.x_m.len();
+    for v in [
+        &mut out.force,
+        &mut out.error,
+        &mut out.sync_velocity,
+        &mut *acc,
+    ] {
+        v.resize_vertically_mut(n, 0.0);
+    }
+    let (lam, tb) = (&gains.lambda, input.rate_bound);
+    // acc = -lambda (Xdot_m - (1 - Tbar) Xdot_L(t - T_b)) + Tbar psi_m.
+    for r in 0..n {
+        let e = input.x_m[r] - input.x_l_delayed[r];
+        let xl = input.xd_l_delayed[r];
+        out.error[r] = e;
+        out.sync_velocity[r] = input.xd_m[r] + lam[r] * e;
+        let psi = lam[r] * (1.0 + xl.signum()) * xl;
+        acc[r] = -lam[r] * (input.xd_m[r] - xl * (1.0 - tb)) + psi * tb;
+    }
+    // U_m = M acc + C (-lambda e) + G - K_m Xdot_mr.
+    out.force.copy_from(input.gravity);
+    out.force.gemv(1.0, input.inertia, acc, 1.0);
+    for r in 0..n {
+        for c in 0..n {
+            out.force[r] -= input.coriolis[(r, c)] * lam[c] * out.error[c];
+        }
+        out.force[r] -= gains.k_m[r] * out.sync_velocity[r];
     }
 }

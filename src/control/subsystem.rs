@@ -86,6 +86,12 @@ pub struct SubsystemController {
     integral: Option<DVector<f64>>,
     /// The sliding variable (or, for PD, e) of the last step.
     pub surface: DVector<f64>,
+    /// T of the last step.
+    output: DVector<f64>,
+    /// The reference acceleration (HOSMC) or velocity (SMC).
+    reference: DVector<f64>,
+    /// The reference acceleration of SMC.
+    reference_acc: DVector<f64>,
 }
 
 impl SubsystemController {
@@ -95,48 +101,75 @@ impl SubsystemController {
             law,
             integral: None,
             surface: DVector::zeros(0),
+            output: DVector::zeros(0),
+            reference: DVector::zeros(0),
+            reference_acc: DVector::zeros(0),
         }
     }
 
-    /// T at this instant; then advances the law's state by `dt_s`.
-    pub fn force(&mut self, i: &SubsystemInput<'_>, dt_s: f64) -> DVector<f64> {
-        match &self.law {
-            SubsystemLaw::Hosmc { lambda, k } => {
-                let lam2 = lambda.component_mul(lambda);
-                let a_r =
-                    i.desired_acc - (lambda * 2.0).component_mul(i.e_dot) - lam2.component_mul(i.e);
-                let s = i.xdd - &a_r;
-                let exact = i.inertia * &a_r + i.coriolis * i.xd + i.gravity - i.force;
-                // I(0) = G - exact, so T(0) = G.
-                let integral = self.integral.get_or_insert_with(|| i.gravity - &exact);
-                let t = &exact + &*integral;
-                let rate = i.coriolis.transpose() * &s - k.component_mul(&s.map(f64::signum));
-                *integral += rate * dt_s;
-                self.surface = s;
-                t
-            }
-            SubsystemLaw::Smc { lambda, k } => {
-                let s = i.e_dot + lambda.component_mul(i.e);
-                let vel_r = i.desired_vel - lambda.component_mul(i.e);
-                let acc_r = i.desired_acc - lambda.component_mul(i.e_dot);
-                let t = i.inertia * acc_r + i.coriolis * vel_r + i.gravity
-                    - i.force
-                    - k.component_mul(&s.map(f64::signum));
-                self.surface = s;
-                t
-            }
-            SubsystemLaw::Pd { kp, kd, ki } => {
-                let integral = self
-                    .integral
-                    .get_or_insert_with(|| DVector::zeros(i.e.len()));
-                let t = i.gravity
-                    - kp.component_mul(i.e)
-                    - kd.component_mul(i.e_dot)
-                    - ki.component_mul(integral);
-                *integral += i.e * dt_s;
-                self.surface = i.e.clone();
-                t
+    /// T at this instant; then advances the law's state by `dt_s`. The
+    /// buffers are reused from step to step (no allocation once sized).
+    pub fn force(&mut self, i: &SubsystemInput<'_>, dt_s: f64) -> &DVector<f64> {
+        let n = i.e.len();
+        for v in [
+            &mut self.output,
+            &mut self.surface,
+            &mut self.reference,
+            &mut self.reference_acc,
+        ] {
+            if v.len() != n {
+                *v = DVector::zeros(n);
             }
         }
+        let t = &mut self.output;
+        match &self.law {
+            SubsystemLaw::Hosmc { lambda, k } => {
+                // a_r = X_d'' - 2 lambda e' - lambda^2 e; s = Xddot - a_r.
+                let a_r = &mut self.reference;
+                for r in 0..n {
+                    a_r[r] = i.desired_acc[r]
+                        - 2.0 * lambda[r] * i.e_dot[r]
+                        - lambda[r] * lambda[r] * i.e[r];
+                    self.surface[r] = i.xdd[r] - a_r[r];
+                }
+                // exact = M a_r + C Xdot + G - F.
+                t.copy_from(i.gravity);
+                *t -= i.force;
+                t.gemv(1.0, i.inertia, a_r, 1.0);
+                t.gemv(1.0, i.coriolis, i.xd, 1.0);
+                // I(0) = G - exact, so T(0) = G.
+                let integral = self.integral.get_or_insert_with(|| i.gravity - &*t);
+                *t += &*integral;
+                // I' = C^T s - k sign(s).
+                integral.gemv_tr(dt_s, i.coriolis, &self.surface, 1.0);
+                for r in 0..n {
+                    integral[r] -= dt_s * k[r] * self.surface[r].signum();
+                }
+            }
+            SubsystemLaw::Smc { lambda, k } => {
+                let (vel_r, acc_r) = (&mut self.reference, &mut self.reference_acc);
+                for r in 0..n {
+                    self.surface[r] = i.e_dot[r] + lambda[r] * i.e[r];
+                    vel_r[r] = i.desired_vel[r] - lambda[r] * i.e[r];
+                    acc_r[r] = i.desired_acc[r] - lambda[r] * i.e_dot[r];
+                }
+                t.copy_from(i.gravity);
+                *t -= i.force;
+                t.gemv(1.0, i.inertia, acc_r, 1.0);
+                t.gemv(1.0, i.coriolis, vel_r, 1.0);
+                for r in 0..n {
+                    t[r] -= k[r] * self.surface[r].signum();
+                }
+            }
+            SubsystemLaw::Pd { kp, kd, ki } => {
+                let integral = self.integral.get_or_insert_with(|| DVector::zeros(n));
+                for r in 0..n {
+                    t[r] = i.gravity[r] - kp[r] * i.e[r] - kd[r] * i.e_dot[r] - ki[r] * integral[r];
+                    integral[r] += i.e[r] * dt_s;
+                }
+                self.surface.copy_from(i.e);
+            }
+        }
+        &self.output
     }
 }
