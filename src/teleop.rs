@@ -8,6 +8,7 @@
 
 use crate::channel::{DelayLine, DelayModel};
 use crate::control::cooperative::{Cooperative, CooperativeParams, SlaveState};
+use crate::control::ensure_len;
 use crate::control::master::{MasterGains, MasterInput, MasterOutput, master_force_into};
 use crate::control::subsystem::SubsystemLaw;
 use crate::control::trajectory::Waypoints;
@@ -526,8 +527,8 @@ impl Teleop {
         w.x_d.clear();
         w.x_d.extend_from_slice(self.forward.receive(t_s));
         let received = self.backward.receive(t_s);
-        w.x_l_delayed.resize_vertically_mut(m, 0.0);
-        w.xd_l_delayed.resize_vertically_mut(m, 0.0);
+        ensure_len(&mut w.x_l_delayed, m);
+        ensure_len(&mut w.xd_l_delayed, m);
         w.x_l_delayed.copy_from_slice(&received[..m]);
         w.xd_l_delayed.copy_from_slice(&received[m..]);
         if let Some(t0) = t0 {
@@ -540,8 +541,8 @@ impl Teleop {
         }
 
         // Master: eq. 21-22.
-        w.x_m.resize_vertically_mut(m, 0.0);
-        w.xd_m.resize_vertically_mut(m, 0.0);
+        ensure_len(&mut w.x_m, m);
+        ensure_len(&mut w.xd_m, m);
         w.x_m.copy_from_slice(mv.x);
         w.xd_m.copy_from_slice(mv.xd);
         let out = &mut w.master;

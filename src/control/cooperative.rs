@@ -20,6 +20,7 @@
 
 use super::decomposition::{Decomposition, DecompositionError, SlaveTask};
 use super::differentiator::Differentiator;
+use super::ensure_len;
 use super::subsystem::{SubsystemController, SubsystemInput, SubsystemLaw};
 use super::trajectory::Waypoints;
 use nalgebra::{DMatrix, DVector};
@@ -179,7 +180,7 @@ impl Cooperative {
             }
         }
         sig.xd_l.copy_from(&dec.xd_l);
-        sig.x_s.resize_vertically_mut(dec.xd_s.len(), 0.0);
+        ensure_len(&mut sig.x_s, dec.xd_s.len());
         for (p, w) in slaves.windows(2).enumerate() {
             for a in 0..m {
                 sig.x_s[p * m + a] = w[0].x[a] - w[1].x[a];
@@ -210,7 +211,7 @@ impl Cooperative {
             &mut sig.x_d,
             &mut sig.e_l,
         ] {
-            v.resize_vertically_mut(m, 0.0);
+            ensure_len(v, m);
         }
         for v in [
             &mut w.xdd_s,
@@ -220,7 +221,7 @@ impl Cooperative {
             &mut sig.x_s_desired,
             &mut sig.e_s,
         ] {
-            v.resize_vertically_mut(k, 0.0);
+            ensure_len(v, k);
         }
         // X_d and its derivatives (order-2 differentiator per axis); X_d
         // itself is the measured position, not the differentiator's estimate.
@@ -283,9 +284,11 @@ impl Cooperative {
         );
         // Eq. 26: cancel the coupling of eq. 14-15 (it neither creates nor
         // dissipates power, C_LS + C_SL^T = 0).
-        sig.u_l.clone_from(t_l);
+        ensure_len(&mut sig.u_l, m);
+        sig.u_l.copy_from(t_l);
         sig.u_l.gemv(1.0, &dec.c_ls, &dec.xd_s, 1.0);
-        sig.u_s.clone_from(t_s_force);
+        ensure_len(&mut sig.u_s, k);
+        sig.u_s.copy_from(t_s_force);
         sig.u_s.gemv(1.0, &dec.c_sl, &dec.xd_l, 1.0);
         self.started = true;
         self.slave_forces

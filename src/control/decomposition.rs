@@ -18,6 +18,7 @@
 //! [U_L; U_S] = S^-T U, so U = S^T [U_L; U_S]. The decomposition conserves
 //! power: Xdot^T U = Xdot_L^T U_L + Xdot_S^T U_S.
 
+use super::ensure_len;
 use nalgebra::{DMatrix, DVector};
 
 /// Why a decomposition could not be formed.
@@ -362,8 +363,8 @@ impl Decomposition {
     /// (eq. 12) = sum_i V_i^T F_i (see [`Decomposition::update`]).
     pub fn decompose_forces(&self, f: &[&[f64]], f_l: &mut DVector<f64>, f_s: &mut DVector<f64>) {
         let (m, n) = (self.m, self.m * self.slaves);
-        f_l.resize_vertically_mut(m, 0.0);
-        f_s.resize_vertically_mut(n - m, 0.0);
+        ensure_len(f_l, m);
+        ensure_len(f_s, n - m);
         f_l.fill(0.0);
         f_s.fill(0.0);
         for (i, fi) in f.iter().enumerate().take(self.slaves) {

@@ -17,6 +17,7 @@
 //! into eq. 19 with eq. 18 gives it), and eq. 48 picks psi_m to dominate that
 //! term; with the lambda restored, psi_m carries it too.
 
+use super::ensure_len;
 use nalgebra::{DMatrix, DVector};
 
 /// Gains of the master controller (diagonal matrices as vectors).
@@ -82,7 +83,7 @@ pub fn master_force_into(
         &mut out.sync_velocity,
         &mut *acc,
     ] {
-        v.resize_vertically_mut(n, 0.0);
+        ensure_len(v, n);
     }
     let (lam, tb) = (&gains.lambda, input.rate_bound);
     // acc = -lambda (Xdot_m - (1 - Tbar) Xdot_L(t - T_b)) + Tbar psi_m.

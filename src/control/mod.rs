@@ -12,3 +12,13 @@ pub mod master;
 pub mod pd;
 pub mod subsystem;
 pub mod trajectory;
+
+use nalgebra::DVector;
+
+/// Makes `v` an `n`-vector, reallocating only when its length differs
+/// (nalgebra's `resize_vertically_mut` reallocates every time).
+pub(crate) fn ensure_len(v: &mut DVector<f64>, n: usize) {
+    if v.len() != n {
+        *v = DVector::zeros(n);
+    }
+}

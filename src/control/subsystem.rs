@@ -22,6 +22,7 @@
 //! - **PD** (refs. 7, 10-12): T = G - kp e - kd e' - ki int e, no model of
 //!   the inertia, no force feedforward.
 
+use super::ensure_len;
 use nalgebra::{DMatrix, DVector};
 
 /// Which law, with its gains (diagonals as vectors).
@@ -117,9 +118,7 @@ impl SubsystemController {
             &mut self.reference,
             &mut self.reference_acc,
         ] {
-            if v.len() != n {
-                *v = DVector::zeros(n);
-            }
+            ensure_len(v, n);
         }
         let t = &mut self.output;
         match &self.law {
