@@ -92,17 +92,15 @@ struct Workspace {
     sum: DMatrix<f64>,
     sum_dot: DMatrix<f64>,
     sum_inv: DMatrix<f64>,
-    /// Sums of C_i and G_i over all slaves.
+    /// Sum of C_i over all slaves.
     c_sum: DMatrix<f64>,
-    g_sum: DVector<f64>,
     /// Tail sums over slaves i > k, per shape index k: R_k (of Psi_i),
-    /// Rdot_k, T_k (of M_i), U_k (of C_i), of G_i; and P_k = S Rdot_k +
-    /// C_sum R_k - U_k, the (L, k) block of C.
+    /// Rdot_k, T_k (of M_i), U_k (of C_i); and P_k = S Rdot_k + C_sum R_k -
+    /// U_k, the (L, k) block of C.
     r: Vec<DMatrix<f64>>,
     r_dot: Vec<DMatrix<f64>>,
     t_m: Vec<DMatrix<f64>>,
     t_c: Vec<DMatrix<f64>>,
-    t_g: Vec<DVector<f64>>,
     p: Vec<DMatrix<f64>>,
     /// m x m temporaries.
     block: DMatrix<f64>,
@@ -159,12 +157,10 @@ impl Decomposition {
                 sum_dot: z(m, m),
                 sum_inv: z(m, m),
                 c_sum: z(m, m),
-                g_sum: DVector::zeros(m),
                 r: vec![z(m, m); count - 1],
                 r_dot: vec![z(m, m); count - 1],
                 t_m: vec![z(m, m); count - 1],
                 t_c: vec![z(m, m); count - 1],
-                t_g: vec![DVector::zeros(m); count - 1],
                 p: vec![z(m, m); count - 1],
                 block: z(m, m),
                 block2: z(m, m),
@@ -187,8 +183,9 @@ impl Decomposition {
     /// C_L = sum C_i,  C_LS(l) = P_l = S Rdot_l + C_sum R_l - U_l,
     /// C_SL(k) = R_k^T C_sum - U_k,
     /// C_S(k,l) = R_k^T P_l - T_k Rdot_l - U_k R_l + U_max(k,l)
-    /// G_L = sum G_i,  G_S(k) = R_k^T G_sum - sum_{i>k} G_i
     /// ```
+    ///
+    /// and [G_L; G_S] = S^-T G_x as for the forces.
     ///
     /// O(N^2) blocks of m x m work, no n x n product or inverse.
     pub fn update(&mut self, slaves: &[SlaveTask<'_>]) -> Result<(), DecompositionError> {
@@ -244,26 +241,20 @@ impl Decomposition {
                 lo[kk].copy_from(&hi[0]);
                 let (lo, hi) = w.t_c.split_at_mut(kk + 1);
                 lo[kk].copy_from(&hi[0]);
-                let (lo, hi) = w.t_g.split_at_mut(kk + 1);
-                lo[kk].copy_from(&hi[0]);
             } else {
                 w.r[kk].fill(0.0);
                 w.r_dot[kk].fill(0.0);
                 w.t_m[kk].fill(0.0);
                 w.t_c[kk].fill(0.0);
-                w.t_g[kk].fill(0.0);
             }
             w.r[kk] += psi;
             w.r_dot[kk] += &w.psi_dot[i];
             w.t_m[kk] += sl.inertia;
             w.t_c[kk] += sl.coriolis;
-            w.t_g[kk] += sl.gravity;
         }
         w.c_sum.fill(0.0);
-        w.g_sum.fill(0.0);
         for sl in slaves {
             w.c_sum += sl.coriolis;
-            w.g_sum += sl.gravity;
         }
         // S^-1 (for the force maps and checks): row block i = [I, B_i0, ...].
         self.s_inv.fill(0.0);
@@ -284,7 +275,15 @@ impl Decomposition {
         // The blocks (eq. 11, 13).
         self.m_l.copy_from(&w.sum);
         self.c_l.copy_from(&w.c_sum);
-        self.g_l.copy_from(&w.g_sum);
+        // [G_L; G_S] = S^-T G_x, the map of the measured forces.
+        apply_s_inv_t(
+            &self.s_inv,
+            m,
+            count,
+            |i| slaves[i].gravity.as_slice(),
+            &mut self.g_l,
+            &mut self.g_s,
+        );
         for l in 0..shapes {
             // P_l = S Rdot_l + C_sum R_l - U_l.
             let p = &mut w.p[l];
@@ -294,13 +293,10 @@ impl Decomposition {
             self.c_ls.view_mut((0, l * m), (m, m)).copy_from(p);
         }
         for kk in 0..shapes {
-            // C_SL(k) = R_k^T C_sum - U_k; G_S(k) = R_k^T G_sum - sum_{i>k} G_i.
+            // C_SL(k) = R_k^T C_sum - U_k.
             w.block.copy_from(&w.t_c[kk]);
             w.block.gemm_tr(1.0, &w.r[kk], &w.c_sum, -1.0);
             self.c_sl.view_mut((kk * m, 0), (m, m)).copy_from(&w.block);
-            let mut g = self.g_s.rows_mut(kk * m, m);
-            g.copy_from(&w.t_g[kk]);
-            g.gemv_tr(1.0, &w.r[kk], &w.g_sum, -1.0);
             for l in 0..shapes {
                 let far = kk.max(l);
                 // M_S(k,l) = T_max(k,l) - T_k R_l.
@@ -359,18 +355,31 @@ impl Decomposition {
         }
     }
 
-    /// Locked and shape forces from slave forces, [F_L; F_S] = S^-T F
-    /// (eq. 12) = sum_i V_i^T F_i (see [`Decomposition::update`]).
+    /// Locked and shape forces from slave forces, [F_L; F_S] = S^-T F (eq. 12).
     pub fn decompose_forces(&self, f: &[&[f64]], f_l: &mut DVector<f64>, f_s: &mut DVector<f64>) {
-        let (m, n) = (self.m, self.m * self.slaves);
-        ensure_len(f_l, m);
-        ensure_len(f_s, n - m);
-        f_l.fill(0.0);
-        f_s.fill(0.0);
-        for (i, fi) in f.iter().enumerate().take(self.slaves) {
-            let fi = nalgebra::DVectorView::from_slice(fi, m);
-            *f_l += &fi;
-            f_s.gemv_tr(1.0, &self.s_inv.view((i * m, m), (m, n - m)), &fi, 1.0);
-        }
+        apply_s_inv_t(&self.s_inv, self.m, self.slaves, |i| f[i], f_l, f_s);
+    }
+}
+
+/// [V_L; V_S] = S^-T [v_0; ...; v_N-1] for per-slave m-vectors `v(i)`:
+/// sum_i V_i^T v_i with V_i the row block i of `s_inv` (see
+/// [`Decomposition::update`]).
+fn apply_s_inv_t<'a>(
+    s_inv: &DMatrix<f64>,
+    m: usize,
+    count: usize,
+    v: impl Fn(usize) -> &'a [f64],
+    out_l: &mut DVector<f64>,
+    out_s: &mut DVector<f64>,
+) {
+    let n = m * count;
+    ensure_len(out_l, m);
+    ensure_len(out_s, n - m);
+    out_l.fill(0.0);
+    out_s.fill(0.0);
+    for i in 0..count {
+        let vi = nalgebra::DVectorView::from_slice(v(i), m);
+        *out_l += &vi;
+        out_s.gemv_tr(1.0, &s_inv.view((i * m, m), (m, n - m)), &vi, 1.0);
     }
 }
