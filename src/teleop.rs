@@ -8,7 +8,6 @@
 
 use crate::channel::{DelayLine, DelayModel};
 use crate::control::cooperative::{Cooperative, CooperativeParams, SlaveState};
-use crate::control::ensure_len;
 use crate::control::master::{MasterGains, MasterInput, MasterOutput, master_force_into};
 use crate::control::subsystem::SubsystemLaw;
 use crate::control::trajectory::Waypoints;
@@ -33,9 +32,9 @@ pub struct RobotView<'a> {
     pub mass_matrix: &'a DMatrix<f64>,
     /// Joint gravity torques of the controller's model.
     pub gravity: &'a DVector<f64>,
-    /// Joint positions now and the posture the null space holds.
+    /// Joint positions now.
     pub q: &'a [f64],
-    /// The initial joint positions.
+    /// The initial joint positions: the posture the null space holds.
     pub q0: &'a [f64],
     /// Measured environment force on the end effector along the task axes, N.
     pub force: &'a [f64],
@@ -91,13 +90,8 @@ pub struct Teleop {
 /// Per-step vectors of [`Teleop::control`], kept to reuse their buffers.
 #[derive(Debug, Clone, Default)]
 struct StepWork {
-    /// X_m + offset, sent forward; X_d received.
+    /// X_m + offset, sent forward.
     x_m_sent: Vec<f64>,
-    x_d: Vec<f64>,
-    x_m: DVector<f64>,
-    xd_m: DVector<f64>,
-    x_l_delayed: DVector<f64>,
-    xd_l_delayed: DVector<f64>,
     master: MasterOutput,
     scratch: DVector<f64>,
 }
@@ -524,27 +518,19 @@ impl Teleop {
         self.forward.send(t_s, &w.x_m_sent);
         // Slaves get X_d = X_m(t - T_f) + offset, the master X_L(t - T_b)
         // and Xdot_L(t - T_b).
-        w.x_d.clear();
-        w.x_d.extend_from_slice(self.forward.receive(t_s));
+        let x_d = self.forward.receive(t_s);
         let received = self.backward.receive(t_s);
-        ensure_len(&mut w.x_l_delayed, m);
-        ensure_len(&mut w.xd_l_delayed, m);
-        w.x_l_delayed.copy_from_slice(&received[..m]);
-        w.xd_l_delayed.copy_from_slice(&received[m..]);
+        let (x_l_delayed, xd_l_delayed) = received.split_at(m);
         if let Some(t0) = t0 {
             self.channel_s += t0.elapsed().as_secs_f64();
         }
 
-        let u = self.cooperative.control(t_s, &w.x_d, dt_s);
+        let u = self.cooperative.control(t_s, x_d, dt_s);
         for (&i, ui) in self.slaves.iter().zip(u) {
             task_to_joint(&robots[i], ui, self.null_space_rate, &mut taus[i]);
         }
 
         // Master: eq. 21-22.
-        ensure_len(&mut w.x_m, m);
-        ensure_len(&mut w.xd_m, m);
-        w.x_m.copy_from_slice(mv.x);
-        w.xd_m.copy_from_slice(mv.xd);
         let out = &mut w.master;
         master_force_into(
             &self.master_gains,
@@ -552,10 +538,10 @@ impl Teleop {
                 inertia: &mv.task.inertia,
                 coriolis: &mv.task.coriolis,
                 gravity: &mv.task.gravity,
-                x_m: &w.x_m,
-                xd_m: &w.xd_m,
-                x_l_delayed: &w.x_l_delayed,
-                xd_l_delayed: &w.xd_l_delayed,
+                x_m: mv.x,
+                xd_m: mv.xd,
+                x_l_delayed,
+                xd_l_delayed,
                 rate_bound: self.master_rate_bound,
             },
             out,
@@ -569,7 +555,7 @@ impl Teleop {
             None => sig.f_h.iter_mut().for_each(|f| *f = 0.0),
         }
         sig.x_m.copy_from_slice(mv.x);
-        sig.x_l_received.copy_from_slice(w.x_l_delayed.as_slice());
+        sig.x_l_received.copy_from_slice(x_l_delayed);
         sig.e_m.copy_from_slice(out.error.as_slice());
         sig.delay_forward_s = self.forward.model().delay_at(t_s);
         sig.delay_backward_s = self.backward.model().delay_at(t_s);

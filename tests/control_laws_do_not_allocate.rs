@@ -129,10 +129,10 @@ fn master_law_allocates_nothing() {
         inertia: &inertia,
         coriolis: &coriolis,
         gravity: &gravity,
-        x_m: &v,
-        xd_m: &v,
-        x_l_delayed: &gravity,
-        xd_l_delayed: &v,
+        x_m: v.as_slice(),
+        xd_m: v.as_slice(),
+        x_l_delayed: gravity.as_slice(),
+        xd_l_delayed: v.as_slice(),
         rate_bound: 0.1,
     };
     let (mut out, mut scratch) = (MasterOutput::default(), DVector::zeros(0));

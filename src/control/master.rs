@@ -39,13 +39,13 @@ pub struct MasterInput<'a> {
     /// Task gravity G_m.
     pub gravity: &'a DVector<f64>,
     /// X_m.
-    pub x_m: &'a DVector<f64>,
+    pub x_m: &'a [f64],
     /// Xdot_m.
-    pub xd_m: &'a DVector<f64>,
+    pub xd_m: &'a [f64],
     /// X_L(t - T_b), received.
-    pub x_l_delayed: &'a DVector<f64>,
+    pub x_l_delayed: &'a [f64],
     /// Xdot_L(t - T_b), received.
-    pub xd_l_delayed: &'a DVector<f64>,
+    pub xd_l_delayed: &'a [f64],
     /// Tbar_b, the bound on |dT_b/dt|.
     pub rate_bound: f64,
 }
