@@ -53,17 +53,14 @@ pub struct PlantRobot {
 }
 
 /// Collision groups: robots' colliders are in group 1, the ground in 2,
-/// free objects in 3; the master is in none and filters everything out.
-pub fn robot_groups(touches_world: bool) -> InteractionGroups {
-    if touches_world {
-        InteractionGroups::new(
-            Group::GROUP_1,
-            Group::GROUP_2 | Group::GROUP_3,
-            InteractionTestMode::And,
-        )
-    } else {
-        InteractionGroups::none()
-    }
+/// free objects in 3. A robot that touches nothing (the master) has no
+/// colliders at all (see [`PlantRobot::build`]).
+pub fn robot_groups() -> InteractionGroups {
+    InteractionGroups::new(
+        Group::GROUP_1,
+        Group::GROUP_2 | Group::GROUP_3,
+        InteractionTestMode::And,
+    )
 }
 
 /// A rotation taking the x axis onto `axis` (unit).
@@ -147,7 +144,7 @@ pub struct RobotBuild<'a> {
     pub model: &'a RobotModel,
     /// Initial joint positions.
     pub q0: &'a [f64],
-    /// Whether its colliders touch the world (false for the master).
+    /// Whether it touches the world; false (the master) builds no colliders.
     pub touches_world: bool,
     /// An extra box pad on the end-effector link: full size and pose in the
     /// link frame.
@@ -256,7 +253,7 @@ impl PlantRobot {
         // touches nothing (the master) would still have its colliders'
         // bounding boxes refit by the broad phase every step, and they carry
         // no mass (density 0; the URDF inertials give it).
-        let groups = robot_groups(b.touches_world);
+        let groups = robot_groups();
         let mut colliders = Vec::new();
         let links = if b.touches_world {
             &model.links[..]
