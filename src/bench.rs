@@ -173,7 +173,7 @@ pub fn scaling_tables(
         .cloned()
         .chain([format!("sim.duration_s={duration_s}")])
         .collect();
-    substeps_table(scenes_dir, duration_s, repeats, sets)?;
+    substeps_table(scenes_dir, &base, repeats)?;
     println!();
     println!("sponge resolution (paper_sim, no recording)");
     println!(
@@ -185,12 +185,10 @@ pub fn scaling_tables(
         "sponge/node"
     );
     for n in [3usize, 4, 6, 8, 12] {
-        let mut s = base.clone();
-        s.push(format!("sponge.resolution=[{n},{n},{n}]"));
-        let r = bench_scene(
-            &scenes_dir.join("paper_sim.toml"),
-            &s,
-            false,
+        let r = paper_sim_variant(
+            scenes_dir,
+            &base,
+            format!("sponge.resolution=[{n},{n},{n}]"),
             repeats,
             &format!("{n}^3 nodes"),
         )?;
@@ -434,33 +432,38 @@ pub fn free_motion_error(robots_dir: &Path, dt_s: f64, substeps: usize) -> Resul
     Ok((q[0] - x[0]).abs().max((q[1] - x[1]).abs()))
 }
 
-/// The accuracy price of the solver substeps: paper_sim's time and tracking
-/// errors next to the plant-vs-model free-motion error, for 1, 2 and 4
-/// rapier substeps.
-pub fn substeps_table(
+/// paper_sim unrecorded with the overrides `base` plus `extra`.
+fn paper_sim_variant(
     scenes_dir: &Path,
-    duration_s: f64,
+    base: &[String],
+    extra: String,
     repeats: usize,
-    sets: &[String],
-) -> Result<(), RunError> {
+    label: &str,
+) -> Result<BenchRow, RunError> {
+    let sets: Vec<String> = base.iter().cloned().chain([extra]).collect();
+    bench_scene(
+        &scenes_dir.join("paper_sim.toml"),
+        &sets,
+        false,
+        repeats,
+        label,
+    )
+}
+
+/// The accuracy price of the solver substeps: paper_sim's time and tracking
+/// errors (with the overrides `base`) next to the plant-vs-model
+/// free-motion error, for 1, 2 and 4 rapier substeps.
+pub fn substeps_table(scenes_dir: &Path, base: &[String], repeats: usize) -> Result<(), RunError> {
     println!();
     println!(
         "rapier substeps (paper_sim, no recording; free-motion error of the two-link vs RK4 over 1 s)"
     );
     println!("{}  {:>12}", header(), "q err (rad)");
     for sub in [1usize, 2, 4] {
-        let s: Vec<String> = sets
-            .iter()
-            .cloned()
-            .chain([
-                format!("sim.duration_s={duration_s}"),
-                format!("sim.substeps={sub}"),
-            ])
-            .collect();
-        let r = bench_scene(
-            &scenes_dir.join("paper_sim.toml"),
-            &s,
-            false,
+        let r = paper_sim_variant(
+            scenes_dir,
+            base,
+            format!("sim.substeps={sub}"),
             repeats,
             &format!("{sub} substep(s)"),
         )?;
