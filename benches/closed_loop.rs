@@ -4,7 +4,7 @@
 //! `coteleop bench --scaling`: medians of microseconds per step, the
 //! real-time factor, the time per phase, and the tracking errors.
 
-use coteleop::bench::{bench_scene, header, render_row, scaling_tables};
+use coteleop::bench::{closed_loop_table, scaling_tables};
 use std::path::Path;
 
 const REPEATS: usize = 3;
@@ -19,15 +19,8 @@ fn main() {
     println!(
         "closed loop, dt = 1 ms, each scene for its own duration, median of {REPEATS} runs; phases in us per step; errors in mm"
     );
-    println!("{}", header());
-    for name in ["paper_sim", "paper_experiment"] {
-        let scene = root.join(format!("scenes/{name}.toml"));
-        for record in [false, true] {
-            let label = format!("{name}{}", if record { ", recorded" } else { "" });
-            let row = bench_scene(&scene, &sets, record, REPEATS, &label).expect("scene runs");
-            println!("{}", render_row(&row));
-        }
-    }
+    let scenes = ["paper_sim", "paper_experiment"].map(|n| root.join(format!("scenes/{n}.toml")));
+    closed_loop_table(&scenes, &sets, REPEATS).expect("scenes run");
     scaling_tables(
         &root.join("scenes"),
         coteleop::bench::SCALING_DURATION_S,

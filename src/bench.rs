@@ -159,6 +159,30 @@ pub fn render_row(r: &BenchRow) -> String {
     )
 }
 
+/// Prints the closed-loop table: every scene (label: its file stem) run
+/// without and with recording, with the overrides `sets`.
+pub fn closed_loop_table(
+    scenes: &[std::path::PathBuf],
+    sets: &[String],
+    repeats: usize,
+) -> Result<(), RunError> {
+    println!("{}", header());
+    for scene in scenes {
+        let name = scene
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        for record in [false, true] {
+            let label = format!("{name}{}", if record { ", recorded" } else { "" });
+            println!(
+                "{}",
+                render_row(&bench_scene(scene, sets, record, repeats, &label)?)
+            );
+        }
+    }
+    Ok(())
+}
+
 /// Prints the scaling tables: sponge resolution on paper_sim (nodes and
 /// springs; cost per node per step) and slave count on an RRPR ring
 /// ([`ring_scene`]).

@@ -75,8 +75,8 @@ enum Command {
     },
     /// Time the closed loop of scenes, with and without recording: median
     /// microseconds per step, real-time factor, time per phase, and the
-    /// tracking errors of the run; `--scaling` adds the sponge-resolution
-    /// and slave-count tables.
+    /// tracking errors of the run; `--scaling` adds the substeps,
+    /// sponge-resolution and slave-count tables.
     Bench {
         /// Scenes (default: scenes/paper_sim.toml and scenes/paper_experiment.toml).
         scenes: Vec<PathBuf>,
@@ -90,8 +90,8 @@ enum Command {
         /// Override any scene value, TOML syntax.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
-        /// Also run the scaling tables (sponge resolution on paper_sim,
-        /// slave count on four_slaves).
+        /// Also run the scaling tables (substeps and sponge resolution on
+        /// paper_sim, slave count on an RRPR ring).
         #[arg(long)]
         scaling: bool,
     },
@@ -358,7 +358,6 @@ fn run_bench(
     set: Vec<String>,
     scaling: bool,
 ) -> std::result::Result<(), Failure> {
-    use coteleop::bench::{bench_scene, header, render_row};
     let here = |p: &str| PathBuf::from(p);
     if scenes.is_empty() {
         scenes = vec![
@@ -373,18 +372,7 @@ fn run_bench(
         None => "each scene for its own duration".to_string(),
     };
     println!("closed loop, {span}, median of {repeats}; phases in us per step; errors in mm");
-    println!("{}", header());
-    for scene in &scenes {
-        let name = scene
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        for record in [false, true] {
-            let label = format!("{name}{}", if record { ", recorded" } else { "" });
-            let row = bench_scene(scene, &sets, record, repeats, &label)?;
-            println!("{}", render_row(&row));
-        }
-    }
+    coteleop::bench::closed_loop_table(&scenes, &sets, repeats)?;
     if scaling {
         let d = duration.unwrap_or(coteleop::bench::SCALING_DURATION_S);
         coteleop::bench::scaling_tables(Path::new("scenes"), d, repeats, &set)?;
