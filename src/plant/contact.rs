@@ -1,7 +1,7 @@
 //! Obstacles the sponge touches (robot colliders, test plates) and the
 //! wrenches it returns to them.
 
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 use parry3d_f64::shape::SharedShape;
 
 use super::convert::{iso_to_pose, vec_from_glam, vec_to_glam};
@@ -9,8 +9,12 @@ use super::convert::{iso_to_pose, vec_from_glam, vec_to_glam};
 /// Bounding volumes of a shape in its own frame, computed once per shape:
 /// the world AABB of a step is then a box transform (parry's AABB of a
 /// cylinder or convex mesh goes through support maps, ~0.3 us per call).
+/// For a box also its half extents, so closest points are found in closed
+/// form rather than through parry's shape dispatch and quaternion poses.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ShapeBounds {
+    /// Half extents of the shape if it is a cuboid, m.
+    pub cuboid_half_extents_m: Option<Vector3<f64>>,
     /// Radius of a sphere about the shape origin that contains it, m.
     pub radius_m: f64,
     /// Centre of the local AABB, m.
@@ -25,6 +29,7 @@ impl ShapeBounds {
         let aabb = shape.compute_local_aabb();
         let (lo, hi) = (vec_from_glam(aabb.mins), vec_from_glam(aabb.maxs));
         Self {
+            cuboid_half_extents_m: shape.as_cuboid().map(|c| vec_from_glam(c.half_extents)),
             radius_m: shape.compute_local_bounding_sphere().radius,
             center_m: (lo + hi) / 2.0,
             half_extents_m: (hi - lo) / 2.0,
@@ -38,6 +43,79 @@ impl ShapeBounds {
         let half = pose.rotation.to_rotation_matrix().matrix().abs() * self.half_extents_m;
         (c.coords - half, c.coords + half)
     }
+}
+
+/// A pose as a rotation matrix and a translation: transforms a point with 9
+/// multiplications where a unit quaternion takes about 30 (the sponge
+/// transforms several points per node contact).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Frame {
+    /// Rotation, world from local.
+    pub rotation: Matrix3<f64>,
+    /// Origin of the local frame in the world, m.
+    pub translation: Vector3<f64>,
+}
+
+impl Frame {
+    /// The frame of `pose`.
+    pub fn of(pose: &Isometry3<f64>) -> Self {
+        Self {
+            rotation: *pose.rotation.to_rotation_matrix().matrix(),
+            translation: pose.translation.vector,
+        }
+    }
+
+    /// The world frame.
+    pub fn identity() -> Self {
+        Self {
+            rotation: Matrix3::identity(),
+            translation: Vector3::zeros(),
+        }
+    }
+
+    /// A local point in the world.
+    pub fn to_world(&self, local: &Vector3<f64>) -> Vector3<f64> {
+        self.rotation * local + self.translation
+    }
+
+    /// A world point in the local frame.
+    pub fn to_local(&self, world: &Vector3<f64>) -> Vector3<f64> {
+        self.rotation.tr_mul(&(world - self.translation))
+    }
+}
+
+/// Closest point of the surface of a box centred on its frame's origin with
+/// `half` extents to the world point `x`: (surface point, outward normal
+/// towards `x`, signed distance, negative inside; inside, the nearest face),
+/// or None for a point on the surface (within 1e-12 m), as from parry's
+/// projection, which gives no direction there.
+fn cuboid_closest(
+    frame: &Frame,
+    half: &Vector3<f64>,
+    x: &Vector3<f64>,
+) -> Option<(Vector3<f64>, Vector3<f64>, f64)> {
+    let local = frame.to_local(x);
+    let clamped = local.zip_map(half, |p, h| p.clamp(-h, h));
+    if clamped != local {
+        let d = local - clamped;
+        let dist = d.norm();
+        if dist < 1e-12 {
+            return None;
+        }
+        let normal = frame.rotation * (d / dist);
+        return Some((frame.to_world(&clamped), normal, dist));
+    }
+    // Inside: leave through the face with the least depth.
+    let depth = half - local.abs();
+    let axis = depth.imin();
+    if depth[axis] < 1e-12 {
+        return None;
+    }
+    let sign = if local[axis] >= 0.0 { 1.0 } else { -1.0 };
+    let mut surface = local;
+    surface[axis] = sign * half[axis];
+    let normal = frame.rotation.column(axis) * sign;
+    Some((frame.to_world(&surface), normal, -depth[axis]))
 }
 
 /// A rigid shape moving with a constant twist over one step.
@@ -79,12 +157,17 @@ impl Obstacle {
     }
 
     /// Closest surface point to `x`, the outward normal there (towards `x`)
-    /// and the signed distance (negative inside).
+    /// and the signed distance (negative inside), the shape at `pose`
+    /// (`frame` is the same pose).
     pub fn closest(
         &self,
         pose: &Isometry3<f64>,
+        frame: &Frame,
         x: &Vector3<f64>,
     ) -> Option<(Vector3<f64>, Vector3<f64>, f64)> {
+        if let Some(half) = &self.bounds.cuboid_half_extents_m {
+            return cuboid_closest(frame, half, x);
+        }
         let proj = self
             .shape
             .project_point(&iso_to_pose(pose), vec_to_glam(x), false);

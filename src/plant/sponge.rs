@@ -26,7 +26,7 @@
 //! why the solve is needed. `damping_n_s_per_m` maps to the per-spring
 //! dashpot the same way (c = damping / K1).
 
-use super::contact::{Obstacle, ObstacleWrench};
+use super::contact::{Frame, Obstacle, ObstacleWrench};
 use nalgebra::{Isometry3, Matrix3, Point3, UnitQuaternion, Vector3};
 
 /// What a scene says about the sponge.
@@ -651,6 +651,7 @@ impl SpongeState {
         let inv_m = 1.0 / m_node;
         let m_half = 0.5 * m_node; // reduced mass of two equal nodes
         let damp_fraction = 1.0 - (-c * 2.0 * inv_m * h).exp();
+        let damp_gain = damp_fraction * m_half * inv_m;
         let r = model.node_radius_m;
         let contact = ContactLaw {
             k: model.contact_k_n_per_m,
@@ -692,30 +693,15 @@ impl SpongeState {
             // spring by spring (the relative speed along a spring decays by
             // exp(-c (1/ma + 1/mb) h); momentum is kept and no substep is too
             // long for it), applied to the velocities before the kick.
-            let last = sub + 1 == substeps;
-            let mut elastic = 0.0;
-            for s in &model.springs {
-                let d = self.pos[s.b] - self.pos[s.a];
-                let l = d.norm();
-                if l <= 1e-12 {
-                    continue;
-                }
-                let u = d / l;
-                let stretch = l - s.rest_m;
-                let f = u * (k * stretch);
-                self.force[s.a] += f;
-                self.force[s.b] -= f;
-                if c > 0.0 {
-                    let rate = (self.vel[s.b] - self.vel[s.a]).dot(&u);
-                    let dv = u * (rate * damp_fraction * m_half * inv_m);
-                    self.vel[s.a] += dv;
-                    self.vel[s.b] -= dv;
-                }
-                if last {
-                    elastic += 0.5 * k * stretch * stretch;
-                }
-            }
-            if last {
+            let elastic = spring_pass(
+                &model.springs,
+                &self.pos,
+                &mut self.vel,
+                &mut self.force,
+                k,
+                if c > 0.0 { damp_gain } else { 0.0 },
+            );
+            if sub + 1 == substeps {
                 self.elastic_energy_j = elastic;
             }
             for anchors in self.anchors.iter_mut() {
@@ -728,12 +714,13 @@ impl SpongeState {
                     continue;
                 };
                 let pose = o.pose_at(t);
+                let frame = Frame::of(&pose);
                 for v in 0..self.pos.len() {
                     let x = self.pos[v];
                     if (0..3).any(|a| x[a] < box_lo[a] || x[a] > box_hi[a]) {
                         continue;
                     }
-                    let Some((surface, normal, signed)) = o.closest(&pose, &x) else {
+                    let Some((surface, normal, signed)) = o.closest(&pose, &frame, &x) else {
                         continue;
                     };
                     let depth = r - signed;
@@ -744,7 +731,7 @@ impl SpongeState {
                     let f = contact.force(
                         &mut self.anchors[v],
                         oi,
-                        &pose,
+                        &frame,
                         &surface,
                         &normal,
                         &v_rel,
@@ -756,7 +743,7 @@ impl SpongeState {
                 }
             }
             if let Some(z0) = ground_z {
-                let identity = Isometry3::identity();
+                let identity = Frame::identity();
                 for v in 0..self.pos.len() {
                     let x = self.pos[v];
                     let depth = r - (x.z - z0);
@@ -809,6 +796,39 @@ impl SpongeState {
     }
 }
 
+/// One substep of the springs: adds their elastic forces to `force`, applies
+/// their dashpot impulses to `vel` spring after spring (each removes
+/// `damp_gain` of the relative speed along it), returns the elastic energy.
+/// On slices, so the compiler keeps the buffers' addresses in registers.
+fn spring_pass(
+    springs: &[Spring],
+    pos: &[Vector3<f64>],
+    vel: &mut [Vector3<f64>],
+    force: &mut [Vector3<f64>],
+    k: f64,
+    damp_gain: f64,
+) -> f64 {
+    let mut elastic = 0.0;
+    for s in springs {
+        let d = pos[s.b] - pos[s.a];
+        let l = d.norm();
+        if l <= 1e-12 {
+            continue;
+        }
+        let u = d * (1.0 / l);
+        let stretch = l - s.rest_m;
+        let f = u * (k * stretch);
+        force[s.a] += f;
+        force[s.b] -= f;
+        let rate = (vel[s.b] - vel[s.a]).dot(&u);
+        let dv = u * (rate * damp_gain);
+        vel[s.a] += dv;
+        vel[s.b] -= dv;
+        elastic += 0.5 * k * stretch * stretch;
+    }
+    elastic
+}
+
 /// The contact law of a node: penalty normal force plus stick-slip friction.
 struct ContactLaw {
     k: f64,
@@ -824,7 +844,7 @@ impl ContactLaw {
         &self,
         anchors: &mut [Option<Anchor>; MAX_CONTACTS_PER_NODE],
         obstacle: usize,
-        pose: &Isometry3<f64>,
+        frame: &Frame,
         surface: &Vector3<f64>,
         normal: &Vector3<f64>,
         v_rel: &Vector3<f64>,
@@ -832,7 +852,7 @@ impl ContactLaw {
     ) -> Vector3<f64> {
         let fnrm = (self.k * depth - self.c * v_rel.dot(normal)).max(0.0);
         let ft = friction(
-            anchors, obstacle, pose, surface, normal, v_rel, fnrm, self.k, self.c, self.mu,
+            anchors, obstacle, frame, surface, normal, v_rel, fnrm, self.k, self.c, self.mu,
         );
         normal * fnrm + ft
     }
@@ -845,7 +865,7 @@ impl ContactLaw {
 fn friction(
     anchors: &mut [Option<Anchor>; MAX_CONTACTS_PER_NODE],
     obstacle: usize,
-    pose: &Isometry3<f64>,
+    frame: &Frame,
     surface: &Vector3<f64>,
     normal: &Vector3<f64>,
     v_rel: &Vector3<f64>,
@@ -857,7 +877,7 @@ fn friction(
     if mu <= 0.0 || fnrm <= 0.0 {
         return Vector3::zeros();
     }
-    let local_of = |w: &Vector3<f64>| pose.inverse_transform_point(&Point3::from(*w)).coords;
+    let local_of = |w: &Vector3<f64>| frame.to_local(w);
     let slot = match anchors
         .iter()
         .position(|a| a.is_some_and(|a| a.obstacle == obstacle))
@@ -886,7 +906,7 @@ fn friction(
     };
     let a = anchors[slot].as_mut().expect("slot filled above");
     a.seen = true;
-    let anchor_world = pose.transform_point(&Point3::from(a.local)).coords;
+    let anchor_world = frame.to_world(&a.local);
     let d = surface - anchor_world;
     let dt = d - normal * d.dot(normal);
     let vt = v_rel - normal * v_rel.dot(normal);
