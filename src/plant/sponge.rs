@@ -672,7 +672,13 @@ impl SpongeState {
         // Per obstacle: its swept AABB grown by the node radius (a per-node
         // pre-filter), or None if it cannot reach any node this step (nodes
         // move at most max |v| dt from where they are).
-        let node_travel = self.vel.iter().map(|v| v.norm()).fold(0.0, f64::max) * dt_s;
+        let node_travel = self
+            .vel
+            .iter()
+            .map(|v| v.norm_squared())
+            .fold(0.0, f64::max)
+            .sqrt()
+            * dt_s;
         let (lo, hi) = (
             lo - Vector3::repeat(node_travel),
             hi + Vector3::repeat(node_travel),
