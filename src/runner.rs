@@ -153,26 +153,29 @@ pub struct RunOptions {
 /// Series of one robot in the recording.
 struct RobotSeries {
     links: Vec<PoseId>,
-    q: Vec<SeriesId>,
-    tau: Vec<SeriesId>,
-    ee: [SeriesId; 3],
+    /// Joint positions and torques (an instance per joint).
+    q: SeriesId,
+    tau: SeriesId,
+    /// End-effector position (x, y, z).
+    ee: SeriesId,
     grasp: Option<SeriesId>,
     arrows: Option<BatchId>,
 }
 
-/// Series of the teleoperation loop (the paper's figures).
+/// Series of the teleoperation loop (the paper's figures): an instance per
+/// task axis; the pair signals one series per adjacent slave pair.
 struct TeleopSeries {
-    f_h: Vec<SeriesId>,
-    x_m: Vec<SeriesId>,
-    x_l: Vec<SeriesId>,
-    x_d: Vec<SeriesId>,
-    x_l_received: Vec<SeriesId>,
+    f_h: SeriesId,
+    x_m: SeriesId,
+    x_l: SeriesId,
+    x_d: SeriesId,
+    x_l_received: SeriesId,
     x_s: Vec<SeriesId>,
     x_s_desired: Vec<SeriesId>,
-    e_l: Vec<SeriesId>,
+    e_l: SeriesId,
     e_s: Vec<SeriesId>,
-    e_m: Vec<SeriesId>,
-    s_l: Vec<SeriesId>,
+    e_m: SeriesId,
+    s_l: SeriesId,
     s_s: Vec<SeriesId>,
     delays: [SeriesId; 2],
 }
@@ -184,7 +187,8 @@ struct Series {
     teleop: Option<TeleopSeries>,
     robots: Vec<RobotSeries>,
     objects: Vec<PoseId>,
-    sponge: Option<[SeriesId; 5]>,
+    /// Compression, elastic energy, centroid.
+    sponge: Option<[SeriesId; 3]>,
     /// Sponge nodes, spring polylines and the node path of each polyline.
     sponge_nodes: Option<(BatchId, BatchId, Vec<Vec<usize>>)>,
 }
@@ -591,7 +595,10 @@ impl Simulation {
             Some(p) => Some(self.start_recording(p)?),
             None => None,
         };
-        let series = recorder.as_mut().map(|rec| self.register_series(rec));
+        let series = match recorder.as_mut() {
+            Some(rec) => Some(self.register_series(rec)?),
+            None => None,
+        };
         self.profile = opts.profile;
         self.plant.profile = opts.profile;
         self.plant.sponge_s = 0.0;
@@ -948,44 +955,36 @@ impl Simulation {
         Ok(rec)
     }
 
-    fn register_series(&self, rec: &mut Recorder) -> Series {
-        let robots = self
-            .robots
-            .iter()
-            .map(|r| RobotSeries {
+    fn register_series(&self, rec: &mut Recorder) -> Result<Series, RecordError> {
+        let mut robots = Vec::with_capacity(self.robots.len());
+        for r in &self.robots {
+            let joints: Vec<&str> = r.model.joints.iter().map(|j| j.name.as_str()).collect();
+            robots.push(RobotSeries {
                 links: r
                     .model
                     .links
                     .iter()
                     .map(|l| rec.pose_series(layout::link(&r.name, &l.name)))
                     .collect(),
-                q: r.model
-                    .joints
-                    .iter()
-                    .map(|j| rec.series(layout::joint_q(&r.name, &j.name)))
-                    .collect(),
-                tau: r
-                    .model
-                    .joints
-                    .iter()
-                    .map(|j| rec.series(layout::joint_tau(&r.name, &j.name)))
-                    .collect(),
-                ee: ["x", "y", "z"].map(|a| rec.series(layout::ee_position(&r.name, a))),
-                grasp: (r.role == Role::Slave && self.plant.sponge.is_some())
-                    .then(|| rec.series(layout::grasp_force(&r.name))),
+                q: rec.series(layout::joint_q(&r.name), &joints)?,
+                tau: rec.series(layout::joint_tau(&r.name), &joints)?,
+                ee: rec.series(layout::ee_position(&r.name), &["x", "y", "z"])?,
+                grasp: match r.role == Role::Slave && self.plant.sponge.is_some() {
+                    true => Some(rec.series(layout::grasp_force(&r.name), &["force_n"])?),
+                    false => None,
+                },
                 arrows: (r.role == Role::Slave)
                     .then(|| rec.batch_series(layout::contact_arrows(&r.name), BatchKind::Arrows)),
-            })
-            .collect();
-        let sponge = self.plant.sponge.is_some().then(|| {
-            [
-                rec.series(layout::SPONGE_COMPRESSION),
-                rec.series(layout::SPONGE_ELASTIC_ENERGY),
-                rec.series(layout::sponge_centroid("x")),
-                rec.series(layout::sponge_centroid("y")),
-                rec.series(layout::sponge_centroid("z")),
-            ]
-        });
+            });
+        }
+        let sponge = match self.plant.sponge.is_some() {
+            true => Some([
+                rec.series(layout::SPONGE_COMPRESSION, &["compression_m"])?,
+                rec.series(layout::SPONGE_ELASTIC_ENERGY, &["elastic_energy_j"])?,
+                rec.series(layout::SPONGE_CENTROID, &["x", "y", "z"])?,
+            ]),
+            false => None,
+        };
         let objects = self
             .plant
             .objects
@@ -999,67 +998,69 @@ impl Simulation {
                 sim.model.spring_paths(),
             )
         });
-        let teleop = self.teleop.as_ref().map(|tp| {
-            let axes: Vec<&str> = self.robots[tp.master]
-                .task
-                .axes
-                .rows()
-                .iter()
-                .map(|&r| AXIS_NAMES[r])
-                .collect();
-            let mut per_axis = |group: &str, name: &str| {
-                axes.iter()
-                    .map(|a| rec.series(layout::teleop(group, name, a)))
-                    .collect::<Vec<_>>()
-            };
-            let f_h = per_axis("operator", "force_n");
-            let x_m = per_axis("master", "x_m");
-            let x_l = per_axis("locked", "x_l");
-            let x_d = per_axis("locked", "x_d");
-            let x_l_received = per_axis("master", "x_l_received");
-            let e_l = per_axis("errors", "locked");
-            let e_m = per_axis("errors", "master");
-            let s_l = per_axis("control", "s_locked");
-            let pairs: Vec<String> = tp
-                .slaves
-                .windows(2)
-                .flat_map(|w| {
-                    let pair = format!("{}-{}", self.robots[w[0]].name, self.robots[w[1]].name);
-                    axes.iter().map(move |a| format!("{pair}/{a}"))
-                })
-                .collect();
-            let mut per_pair = |group: &str, name: &str| {
-                pairs
+        let teleop = match self.teleop.as_ref() {
+            None => None,
+            Some(tp) => {
+                let axes: Vec<&str> = self.robots[tp.master]
+                    .task
+                    .axes
+                    .rows()
                     .iter()
-                    .map(|p| rec.series(format!("{}/{group}/{name}/{p}", layout::SIGNALS)))
-                    .collect::<Vec<_>>()
-            };
-            TeleopSeries {
-                f_h,
-                x_m,
-                x_l,
-                x_d,
-                x_l_received,
-                x_s: per_pair("shape", "x_s"),
-                x_s_desired: per_pair("shape", "x_s_desired"),
-                e_l,
-                e_s: per_pair("errors", "shape"),
-                e_m,
-                s_l,
-                s_s: per_pair("control", "s_shape"),
-                delays: [
-                    rec.series(layout::DELAY_FORWARD),
-                    rec.series(layout::DELAY_BACKWARD),
-                ],
+                    .map(|&r| AXIS_NAMES[r])
+                    .collect();
+                let mut per_axis =
+                    |group: &str, name: &str| rec.series(layout::teleop(group, name), &axes);
+                let (f_h, x_m, x_l, x_d) = (
+                    per_axis("operator", "force_n")?,
+                    per_axis("master", "x_m")?,
+                    per_axis("locked", "x_l")?,
+                    per_axis("locked", "x_d")?,
+                );
+                let (x_l_received, e_l, e_m, s_l) = (
+                    per_axis("master", "x_l_received")?,
+                    per_axis("errors", "locked")?,
+                    per_axis("errors", "master")?,
+                    per_axis("control", "s_locked")?,
+                );
+                let pairs: Vec<String> = tp
+                    .slaves
+                    .windows(2)
+                    .map(|w| format!("{}-{}", self.robots[w[0]].name, self.robots[w[1]].name))
+                    .collect();
+                let mut per_pair =
+                    |group: &str, name: &str| -> Result<Vec<SeriesId>, RecordError> {
+                        pairs
+                            .iter()
+                            .map(|p| rec.series(layout::teleop_pair(group, name, p), &axes))
+                            .collect()
+                    };
+                Some(TeleopSeries {
+                    f_h,
+                    x_m,
+                    x_l,
+                    x_d,
+                    x_l_received,
+                    x_s: per_pair("shape", "x_s")?,
+                    x_s_desired: per_pair("shape", "x_s_desired")?,
+                    e_l,
+                    e_s: per_pair("errors", "shape")?,
+                    e_m,
+                    s_l,
+                    s_s: per_pair("control", "s_shape")?,
+                    delays: [
+                        rec.series(layout::DELAY_FORWARD, &["forward_delay_s"])?,
+                        rec.series(layout::DELAY_BACKWARD, &["backward_delay_s"])?,
+                    ],
+                })
             }
-        });
-        Series {
+        };
+        Ok(Series {
             teleop,
             robots,
             objects,
             sponge,
             sponge_nodes,
-        }
+        })
     }
 
     fn record_step(
@@ -1072,48 +1073,44 @@ impl Simulation {
     ) -> Result<(), RunError> {
         rec.begin_scalars(step, t)?;
         for (i, (r, s)) in self.robots.iter().zip(&ids.robots).enumerate() {
-            for k in 0..r.q.len() {
-                rec.scalar(s.q[k], r.q[k]);
-                rec.scalar(s.tau[k], r.tau[k]);
-            }
-            let p = r.data.world_from_ee.translation.vector;
-            for a in 0..3 {
-                rec.scalar(s.ee[a], p[a]);
-            }
+            rec.scalars(s.q, &r.q);
+            rec.scalars(s.tau, &r.tau);
+            rec.scalars(s.ee, r.data.world_from_ee.translation.vector.as_slice());
             if let Some(g) = s.grasp {
-                rec.scalar(g, self.plant.pad_contact(i).sponge_force_n.norm());
+                rec.scalars(g, &[self.plant.pad_contact(i).sponge_force_n.norm()]);
             }
         }
         if let (Some(tp), Some(ts)) = (&self.teleop, &ids.teleop) {
             let c = &tp.cooperative.signals;
             let sig = &tp.signals;
             let (s_l, s_s) = tp.cooperative.surfaces();
-            let mut put = |ids: &[SeriesId], values: &[f64]| {
-                for (&id, &v) in ids.iter().zip(values) {
-                    rec.scalar(id, v);
+            rec.scalars(ts.f_h, &sig.f_h);
+            rec.scalars(ts.x_m, &sig.x_m);
+            rec.scalars(ts.x_l, c.x_l.as_slice());
+            rec.scalars(ts.x_d, c.x_d.as_slice());
+            rec.scalars(ts.x_l_received, &sig.x_l_received);
+            rec.scalars(ts.e_l, c.e_l.as_slice());
+            rec.scalars(ts.e_m, &sig.e_m);
+            rec.scalars(ts.s_l, s_l.as_slice());
+            // Pair signals: the pairs' axes one after the other.
+            let m = sig.x_m.len();
+            let mut per_pair = |ids: &[SeriesId], values: &[f64]| {
+                for (&id, v) in ids.iter().zip(values.chunks(m)) {
+                    rec.scalars(id, v);
                 }
             };
-            put(&ts.f_h, &sig.f_h);
-            put(&ts.x_m, &sig.x_m);
-            put(&ts.x_l, c.x_l.as_slice());
-            put(&ts.x_d, c.x_d.as_slice());
-            put(&ts.x_l_received, &sig.x_l_received);
-            put(&ts.x_s, c.x_s.as_slice());
-            put(&ts.x_s_desired, c.x_s_desired.as_slice());
-            put(&ts.e_l, c.e_l.as_slice());
-            put(&ts.e_s, c.e_s.as_slice());
-            put(&ts.e_m, &sig.e_m);
-            put(&ts.s_l, s_l.as_slice());
-            put(&ts.s_s, s_s.as_slice());
-            put(&ts.delays, &[sig.delay_forward_s, sig.delay_backward_s]);
+            per_pair(&ts.x_s, c.x_s.as_slice());
+            per_pair(&ts.x_s_desired, c.x_s_desired.as_slice());
+            per_pair(&ts.e_s, c.e_s.as_slice());
+            per_pair(&ts.s_s, s_s.as_slice());
+            rec.scalars(ts.delays[0], &[sig.delay_forward_s]);
+            rec.scalars(ts.delays[1], &[sig.delay_backward_s]);
         }
         // The sponge's shape after this step, computed once by the metrics.
         if let (Some(o), Some(sp)) = (&self.last_shape, &ids.sponge) {
-            rec.scalar(sp[0], o.compression_m);
-            rec.scalar(sp[1], o.elastic_energy_j);
-            for a in 0..3 {
-                rec.scalar(sp[2 + a], o.centroid_m[a]);
-            }
+            rec.scalars(sp[0], &[o.compression_m]);
+            rec.scalars(sp[1], &[o.elastic_energy_j]);
+            rec.scalars(sp[2], o.centroid_m.as_slice());
         }
         if !poses {
             return Ok(());

@@ -20,6 +20,15 @@ fn rows(chunks: &[RrdChunk], entity: &str) -> usize {
         .sum()
 }
 
+/// The scalar rows of an entity, in time order (chunks are written in it).
+fn scalar_rows(chunks: &[RrdChunk], entity: &str) -> Vec<Vec<f64>> {
+    chunks
+        .iter()
+        .filter(|c| c.entity == entity && !c.blueprint && !c.is_static)
+        .flat_map(|c| c.scalars.iter().cloned())
+        .collect()
+}
+
 /// Runs a shipped scene for `duration` s recorded to `rrd`; it must succeed.
 fn record(scene: &str, duration: &str, rrd: &std::path::Path) {
     let out = coteleop()
@@ -44,10 +53,21 @@ fn normal_run_records_the_documented_entities() {
     assert!(!dir.join("run.rrd.partial").exists());
     let chunks = read_rrd(&rrd).unwrap();
     // Scalars at every step (1500), poses at 100 Hz (150 rows).
-    assert_eq!(rows(&chunks, "/signals/robots/slave1/tau/joint1"), 1500);
-    assert_eq!(rows(&chunks, "/signals/robots/master/q/joint2"), 1500);
+    assert_eq!(rows(&chunks, "/signals/robots/slave1/tau"), 1500);
+    assert_eq!(rows(&chunks, "/signals/robots/master/q"), 1500);
     assert_eq!(rows(&chunks, "/signals/grasp/slave2/force_n"), 1500);
-    assert_eq!(rows(&chunks, "/signals/robots/slave1/ee/z"), 1500);
+    assert_eq!(rows(&chunks, "/signals/robots/slave1/ee"), 1500);
+    // A value per joint or axis in every row.
+    let q = scalar_rows(&chunks, "/signals/robots/master/q");
+    let ee = scalar_rows(&chunks, "/signals/robots/slave1/ee");
+    assert_eq!(q.len(), 1500);
+    assert!(q.iter().all(|r| r.len() == 2), "two joints per row");
+    assert!(ee.iter().all(|r| r.len() == 3), "x, y, z per row");
+    assert!(
+        scalar_rows(&chunks, "/signals/grasp/slave2/force_n")
+            .iter()
+            .all(|r| r.len() == 1)
+    );
     assert_eq!(rows(&chunks, "/world/robots/slave1/link2"), 150);
     assert_eq!(rows(&chunks, "/world/sponge/nodes"), 150);
     assert_eq!(rows(&chunks, "/world/sponge/springs"), 150);
@@ -81,7 +101,7 @@ fn diverged_run_leaves_a_valid_recording_and_says_when() {
     assert!(stderr.contains("diverged at t ="), "{stderr}");
     assert!(stderr.contains("boom.rrd"), "names the recording: {stderr}");
     let chunks = read_rrd(&rrd).expect("the diverged run's recording decodes");
-    assert!(rows(&chunks, "/signals/robots/slave1/tau/joint1") > 0);
+    assert!(rows(&chunks, "/signals/robots/slave1/tau") > 0);
 }
 
 #[test]
@@ -112,7 +132,7 @@ fn ctrl_c_leaves_a_valid_recording() {
         String::from_utf8_lossy(&out.stderr)
     );
     let chunks = read_rrd(&rrd).expect("the interrupted run's recording decodes");
-    let n = rows(&chunks, "/signals/robots/slave1/tau/joint1");
+    let n = rows(&chunks, "/signals/robots/slave1/tau");
     assert!(n > 100, "only {n} rows recorded");
 }
 
@@ -123,10 +143,10 @@ fn a_panic_while_recording_still_finalizes_the_file() {
     let path = rrd.clone();
     let result = std::panic::catch_unwind(move || {
         let mut rec = coteleop::record::Recorder::create("coteleop-test", &path).unwrap();
-        let id = rec.series("signals/test/value");
+        let id = rec.series("signals/test/value", &["value"]).unwrap();
         for step in 0..50u64 {
             rec.begin_scalars(step, step as f64 * 0.001).unwrap();
-            rec.scalar(id, step as f64);
+            rec.scalars(id, &[step as f64]);
         }
         panic!("boom while the recorder is open");
     });
@@ -156,26 +176,47 @@ fn teleoperation_run_records_the_papers_figures() {
     let rrd = temp_dir("rec-teleop").join("sim.rrd");
     record("scenes/paper_sim.toml", "0.5", &rrd);
     let chunks = read_rrd(&rrd).unwrap();
-    for entity in [
-        "/signals/operator/force_n/x",
-        "/signals/operator/force_n/z",
-        "/signals/master/x_m/x",
-        "/signals/locked/x_l/z",
-        "/signals/locked/x_d/x",
-        "/signals/master/x_l_received/z",
-        "/signals/shape/x_s/slave1-slave2/z",
-        "/signals/shape/x_s_desired/slave1-slave2/z",
-        "/signals/errors/locked/x",
-        "/signals/errors/shape/slave1-slave2/x",
-        "/signals/errors/master/z",
-        "/signals/control/s_locked/x",
-        "/signals/control/s_shape/slave1-slave2/z",
-        "/signals/channel/forward_delay_s",
-        "/signals/channel/backward_delay_s",
-        "/signals/robots/master/tau/joint1",
-        "/signals/robots/slave2/tau/joint2",
-        "/signals/grasp/slave1/force_n",
+    // (entity, values per row: the task axes x, z, or one)
+    for (entity, width) in [
+        ("/signals/operator/force_n", 2),
+        ("/signals/master/x_m", 2),
+        ("/signals/locked/x_l", 2),
+        ("/signals/locked/x_d", 2),
+        ("/signals/master/x_l_received", 2),
+        ("/signals/shape/x_s/slave1-slave2", 2),
+        ("/signals/shape/x_s_desired/slave1-slave2", 2),
+        ("/signals/errors/locked", 2),
+        ("/signals/errors/shape/slave1-slave2", 2),
+        ("/signals/errors/master", 2),
+        ("/signals/control/s_locked", 2),
+        ("/signals/control/s_shape/slave1-slave2", 2),
+        ("/signals/channel/forward_delay_s", 1),
+        ("/signals/channel/backward_delay_s", 1),
+        ("/signals/robots/master/tau", 2),
+        ("/signals/robots/slave2/tau", 2),
+        ("/signals/grasp/slave1/force_n", 1),
     ] {
-        assert_eq!(rows(&chunks, entity), 500, "{entity}: one row per step");
+        let rows = scalar_rows(&chunks, entity);
+        assert_eq!(rows.len(), 500, "{entity}: one row per step");
+        assert!(
+            rows.iter().all(|r| r.len() == width),
+            "{entity}: {width} values per row"
+        );
+        // Each entity names its lines once, statically.
+        assert!(
+            chunks
+                .iter()
+                .any(|c| c.entity == entity && c.is_static && !c.blueprint),
+            "{entity}: static series names"
+        );
     }
+    // The shape set point is X_S^d = [0, 0.3] (eq. 61) from the first step.
+    let x_s_d = scalar_rows(&chunks, "/signals/shape/x_s_desired/slave1-slave2");
+    assert!(
+        x_s_d
+            .iter()
+            .all(|r| r[0].abs() < 1e-12 && (r[1] - 0.3).abs() < 1e-12),
+        "{:?}",
+        &x_s_d[..3]
+    );
 }

@@ -33,19 +33,22 @@ pub fn object(name: &str) -> String {
     format!("{WORLD}/objects/{name}")
 }
 
-/// Joint position of a robot's joint, rad or m.
-pub fn joint_q(robot: &str, joint: &str) -> String {
-    format!("{SIGNALS}/robots/{robot}/q/{joint}")
+// Scalar signals: one entity per signal, one instance per joint or axis,
+// named by the entity's static SeriesLines names.
+
+/// Joint positions of a robot, rad or m (an instance per joint).
+pub fn joint_q(robot: &str) -> String {
+    format!("{SIGNALS}/robots/{robot}/q")
 }
 
-/// Commanded (clamped) joint torque, N m or N.
-pub fn joint_tau(robot: &str, joint: &str) -> String {
-    format!("{SIGNALS}/robots/{robot}/tau/{joint}")
+/// Applied (clamped) joint torques, N m or N (an instance per joint).
+pub fn joint_tau(robot: &str) -> String {
+    format!("{SIGNALS}/robots/{robot}/tau")
 }
 
-/// End-effector position component (`x`, `y`, `z`), m.
-pub fn ee_position(robot: &str, axis: &str) -> String {
-    format!("{SIGNALS}/robots/{robot}/ee/{axis}")
+/// End-effector position (`x`, `y`, `z`), m.
+pub fn ee_position(robot: &str) -> String {
+    format!("{SIGNALS}/robots/{robot}/ee")
 }
 
 /// Magnitude of the sponge's force on a robot's pad, N.
@@ -55,18 +58,22 @@ pub fn grasp_force(robot: &str) -> String {
 
 /// Sponge compression along its grasp axis, m.
 pub const SPONGE_COMPRESSION: &str = "signals/sponge/compression_m";
-/// Sponge centroid component, m.
-pub fn sponge_centroid(axis: &str) -> String {
-    format!("{SIGNALS}/sponge/centroid/{axis}")
-}
+/// Sponge centroid (`x`, `y`, `z`), m.
+pub const SPONGE_CENTROID: &str = "signals/sponge/centroid";
 /// Sponge elastic energy, J.
 pub const SPONGE_ELASTIC_ENERGY: &str = "signals/sponge/elastic_energy_j";
 
-/// A teleoperation signal: `signals/<group>/<name>/<axis>` (operator force,
-/// master and locked positions, shape and its set point, errors, delays,
-/// sliding variables); see the README's table.
-pub fn teleop(group: &str, name: &str, axis: &str) -> String {
-    format!("{SIGNALS}/{group}/{name}/{axis}")
+/// A teleoperation signal with an instance per task axis:
+/// `signals/<group>/<name>` (operator force, master and locked positions,
+/// errors, sliding variables); see the README's table.
+pub fn teleop(group: &str, name: &str) -> String {
+    format!("{SIGNALS}/{group}/{name}")
+}
+
+/// A signal of a slave pair (shape, its set point and error, sliding
+/// variable) with an instance per task axis: `signals/<group>/<name>/<a>-<b>`.
+pub fn teleop_pair(group: &str, name: &str, pair: &str) -> String {
+    format!("{SIGNALS}/{group}/{name}/{pair}")
 }
 
 /// Forward delay T_f(t), s.

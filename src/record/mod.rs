@@ -1,5 +1,7 @@
 //! Rerun recording of a run: static geometry, poses at a configurable rate,
-//! scalar time series at every step written in column batches, an embedded
+//! scalar time series at every step written in column batches (one entity
+//! per signal, one named instance per component: a row per entity and step
+//! carries the row id and time columns once for all of them), an embedded
 //! blueprint. The file is written under a temporary name and renamed when
 //! complete, so the requested path never holds a half-written recording.
 
@@ -33,9 +35,16 @@ pub struct Recorder {
     temp_path: PathBuf,
     times_s: Vec<f64>,
     steps: Vec<i64>,
-    series: Vec<(String, Vec<f64>)>,
+    series: Vec<ScalarSeries>,
     poses: PoseBuffer,
     finished: bool,
+}
+
+/// A buffered scalar series: `width` values per row, row after row.
+struct ScalarSeries {
+    path: String,
+    width: usize,
+    values: Vec<f64>,
 }
 
 /// Handle of a pose (Transform3D) series registered with [`Recorder::pose_series`].
@@ -140,20 +149,50 @@ impl Recorder {
         Ok(())
     }
 
-    /// Registers a scalar time series at entity `path`.
-    pub fn series(&mut self, path: impl Into<String>) -> SeriesId {
-        self.series
-            .push((path.into(), Vec::with_capacity(SCALAR_BATCH_STEPS)));
-        SeriesId(self.series.len() - 1)
+    /// Registers a scalar time series at entity `path` with one value per
+    /// name in each row (the names label the plot's lines, stored once as
+    /// the entity's static `SeriesLines` names).
+    pub fn series(
+        &mut self,
+        path: impl Into<String>,
+        names: &[&str],
+    ) -> Result<SeriesId, RecordError> {
+        let path = path.into();
+        assert!(
+            !names.is_empty(),
+            "series {path} needs at least one value per row"
+        );
+        self.stream()
+            .log_static(
+                path.as_str(),
+                &rerun::SeriesLines::new().with_names(names.iter().copied()),
+            )
+            .map_err(|e| sdk_err(&self.final_path, e))?;
+        self.series.push(ScalarSeries {
+            path,
+            width: names.len(),
+            values: Vec::with_capacity(SCALAR_BATCH_STEPS * names.len()),
+        });
+        Ok(SeriesId(self.series.len() - 1))
     }
 
-    /// The value of series `id` in the current row. A series without a value
-    /// in a row gets NaN there (a gap in the plot).
-    pub fn scalar(&mut self, id: SeriesId, value: f64) {
+    /// The values of series `id` in the current row, one per name it was
+    /// registered with. A series without values in a row gets NaN there (a
+    /// gap in the plot).
+    pub fn scalars(&mut self, id: SeriesId, values: &[f64]) {
         let row = self.times_s.len();
-        let v = &mut self.series[id.0].1;
-        v.resize(row.saturating_sub(1), f64::NAN);
-        v.push(value);
+        let series = &mut self.series[id.0];
+        assert_eq!(
+            values.len(),
+            series.width,
+            "series {} takes {} values per row",
+            series.path,
+            series.width
+        );
+        series
+            .values
+            .resize(row.saturating_sub(1) * series.width, f64::NAN);
+        series.values.extend_from_slice(values);
     }
 
     /// Registers a pose series (a Transform3D over time) at entity `path`.
@@ -301,20 +340,20 @@ impl Recorder {
         let stream = self.stream.as_ref().expect("recorder used after finish");
         let n = self.times_s.len();
         let times = time_columns(&self.times_s, &self.steps);
-        for (path, values) in self.series.iter_mut() {
-            if values.is_empty() {
+        for series in self.series.iter_mut() {
+            if series.values.is_empty() {
                 continue;
             }
-            values.resize(n, f64::NAN);
+            series.values.resize(n * series.width, f64::NAN);
             let times = times.clone();
             let cols = rerun::Scalars::update_fields()
-                .with_scalars(values.iter().copied())
-                .columns_of_unit_batches()
+                .with_scalars(series.values.iter().copied())
+                .columns(std::iter::repeat_n(series.width, n))
                 .map_err(|e| sdk_err(&self.final_path, e))?;
             stream
-                .send_columns(path.as_str(), times, cols)
+                .send_columns(series.path.as_str(), times, cols)
                 .map_err(|e| sdk_err(&self.final_path, e))?;
-            values.clear();
+            series.values.clear();
         }
         self.times_s.clear();
         self.steps.clear();

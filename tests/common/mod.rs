@@ -202,6 +202,8 @@ pub struct RrdChunk {
     pub blueprint: bool,
     /// Static (no timeline).
     pub is_static: bool,
+    /// The `Scalars` values of each row (empty without that component).
+    pub scalars: Vec<Vec<f64>>,
 }
 
 /// Every chunk of a recording, decoded with Rerun's own decoder.
@@ -219,6 +221,10 @@ pub fn read_rrd(path: &std::path::Path) -> Result<Vec<RrdChunk>, String> {
                 rows: chunk.num_rows(),
                 blueprint: store.kind() == StoreKind::Blueprint,
                 is_static: chunk.is_static(),
+                scalars: chunk
+                    .iter_slices::<f64>(rerun::Scalars::descriptor_scalars().component)
+                    .map(<[f64]>::to_vec)
+                    .collect(),
             });
         }
     }
