@@ -45,9 +45,9 @@ impl ShapeBounds {
     }
 }
 
-/// A pose as a rotation matrix and a translation: transforms a point with 9
-/// multiplications where a unit quaternion takes about 30 (the sponge
-/// transforms several points per node contact).
+/// A pose as a rotation matrix and a translation: transforms a point in 15
+/// operations where a unit quaternion takes about 30 (the sponge transforms
+/// several points per node contact).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Frame {
     /// Rotation, world from local.

@@ -803,9 +803,9 @@ impl SpongeState {
 }
 
 /// One substep of the springs: adds their elastic forces to `force`, applies
-/// their dashpot impulses to `vel` spring after spring (each removes
-/// `damp_gain` of the relative speed along it), returns the elastic energy.
-/// On slices, so the compiler keeps the buffers' addresses in registers.
+/// their dashpot impulses to `vel` spring after spring (both ends move
+/// towards each other by `damp_gain` times their relative speed along the
+/// spring, so it falls by twice that), returns the elastic energy.
 fn spring_pass(
     springs: &[Spring],
     pos: &[Vector3<f64>],
