@@ -220,3 +220,31 @@ fn teleoperation_run_records_the_papers_figures() {
         &x_s_d[..3]
     );
 }
+
+#[test]
+fn direct_strips_column_equals_the_sdks_conversion() {
+    // Three rows of 2, 0 and 1 strips with 3, 2 and 4 points.
+    let points: Vec<[f32; 3]> = (0..9)
+        .map(|i| [i as f32, 0.5 * i as f32, -(i as f32)])
+        .collect();
+    let points_per_strip = [3, 2, 4];
+    let strips_per_row = vec![2, 0, 1];
+    let ours = coteleop::record::strips_column(&points, &points_per_strip, strips_per_row.clone())
+        .unwrap();
+    let mut start = 0;
+    let strips: Vec<Vec<[f32; 3]>> = points_per_strip
+        .iter()
+        .map(|&n| {
+            start += n;
+            points[start - n..start].to_vec()
+        })
+        .collect();
+    let sdk: Vec<_> = rerun::LineStrips3D::update_fields()
+        .with_strips(strips)
+        .columns(strips_per_row)
+        .unwrap()
+        .collect();
+    assert_eq!(sdk.len(), 1);
+    assert_eq!(ours.descriptor, sdk[0].descriptor);
+    assert_eq!(ours.list_array, sdk[0].list_array);
+}

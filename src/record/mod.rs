@@ -302,15 +302,7 @@ impl Recorder {
                     .columns(lengths)
                     .map(|c| c.collect()),
                 BatchKind::Strips => {
-                    let mut start = 0;
-                    let strips = batch.strip_points.iter().map(|&n| {
-                        start += n;
-                        batch.a[start - n..start].to_vec()
-                    });
-                    rerun::LineStrips3D::update_fields()
-                        .with_strips(strips)
-                        .columns(lengths)
-                        .map(|c| c.collect())
+                    strips_column(&batch.a, &batch.strip_points, lengths).map(|c| vec![c])
                 }
                 BatchKind::Arrows => rerun::Arrows3D::update_fields()
                     .with_origins(batch.a.iter().copied())
@@ -392,6 +384,39 @@ impl Drop for Recorder {
     fn drop(&mut self) {
         let _ = self.finish_inner();
     }
+}
+
+/// LineStrips3D strips of many rows as one column: `points` of all strips
+/// one after the other, `points_per_strip`, `strips_per_row`. Built as the
+/// arrow list the SDK would make, directly from the flat points: the SDK's
+/// per-strip conversion took ~0.7 us per step for paper_sim's 25 spring
+/// polylines at 100 Hz.
+pub fn strips_column(
+    points: &[[f32; 3]],
+    points_per_strip: &[usize],
+    strips_per_row: Vec<usize>,
+) -> rerun::SerializationResult<rerun::SerializedComponentColumn> {
+    use rerun::Loggable;
+    use rerun::external::arrow::array::{FixedSizeListArray, Float32Array, ListArray};
+    use rerun::external::arrow::buffer::OffsetBuffer;
+    use rerun::external::arrow::datatypes::DataType;
+    use std::sync::Arc;
+    let DataType::List(strip_field) = rerun::components::LineStrip3D::arrow_datatype() else {
+        unreachable!("a LineStrip3D is a list of points")
+    };
+    let DataType::FixedSizeList(point_field, 3) = strip_field.data_type().clone() else {
+        unreachable!("a LineStrip3D point is three floats")
+    };
+    let values = Float32Array::from_iter_values(points.iter().flatten().copied());
+    let points = FixedSizeListArray::new(point_field, 3, Arc::new(values), None);
+    let strips = ListArray::new(
+        strip_field,
+        OffsetBuffer::from_lengths(points_per_strip.iter().copied()),
+        Arc::new(points),
+        None,
+    );
+    rerun::SerializedComponentBatch::new(Arc::new(strips), rerun::LineStrips3D::descriptor_strips())
+        .partitioned(strips_per_row)
 }
 
 /// The `sim_time` and `step` columns of a batch of rows: the same for every
