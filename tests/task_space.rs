@@ -152,3 +152,37 @@ fn bad_axes_are_errors() {
     }
     assert_eq!(TaskAxes::parse("x,y,rz").unwrap().rows(), &[0, 1, 5]);
 }
+
+/// The reported condition number is sigma_max / sigma_min of the task
+/// Jacobian, from nalgebra's SVD, for one, two (closed form) and three or
+/// six task axes (Jacobi sweeps on J J^T).
+#[test]
+fn condition_number_is_the_jacobians_singular_value_ratio() {
+    for (path, axes) in [
+        ("robots/two_link.urdf", "x"),
+        ("robots/two_link.urdf", "xy"),
+        ("robots/rrpr.urdf", "xyz"),
+        ("tests/fixtures/ur_like.urdf", "x,y,z,rx,ry,rz"),
+    ] {
+        let model = load(path);
+        let n = model.dof();
+        let mut data = model.make_data();
+        for seed in 0..20 {
+            let q = pseudo_random(n, seed, 2.0);
+            let qd = vec![0.0; n];
+            dynamics::compute_all(&model, &mut data, &q, &qd).unwrap();
+            let mut ts = TaskSpace::new(&model, TaskAxes::parse(axes).unwrap()).unwrap();
+            ts.max_condition_number = f64::INFINITY;
+            let _ = ts.compute(&data);
+            let j = ts.jacobian.clone();
+            let sv = j.svd(false, false).singular_values;
+            let expected = sv.max() / sv.min();
+            let rel = (ts.condition_number - expected).abs() / expected;
+            assert!(
+                rel < 1e-6,
+                "{path} {axes} seed {seed}: {} vs SVD {expected}",
+                ts.condition_number
+            );
+        }
+    }
+}

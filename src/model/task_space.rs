@@ -210,29 +210,32 @@ fn symmetrize(m: &mut DMatrix<f64>) {
 }
 
 /// In-place Cholesky A = L L^T (lower triangle holds L, upper is zeroed).
-/// Returns false if A is not positive definite.
+/// Returns false if A is not positive definite. On the column-major slice
+/// (element (i, j) at i + j n): nalgebra's checked (i, j) indexing cost as
+/// much as the arithmetic for these 2 x 2 to 7 x 7 matrices.
 pub(crate) fn cholesky_in_place(a: &mut DMatrix<f64>) -> bool {
     let n = a.nrows();
-    let scale = (0..n).map(|i| a[(i, i)].abs()).fold(0.0, f64::max);
+    let a = a.as_mut_slice();
+    let scale = (0..n).map(|i| a[i + i * n].abs()).fold(0.0, f64::max);
     for j in 0..n {
-        let mut d = a[(j, j)];
+        let mut d = a[j + j * n];
         for p in 0..j {
-            d -= a[(j, p)] * a[(j, p)];
+            d -= a[j + p * n] * a[j + p * n];
         }
         if !(d > 1e-14 * scale) {
             return false;
         }
         let d = d.sqrt();
-        a[(j, j)] = d;
+        a[j + j * n] = d;
         for i in (j + 1)..n {
-            let mut s = a[(i, j)];
+            let mut s = a[i + j * n];
             for p in 0..j {
-                s -= a[(i, p)] * a[(j, p)];
+                s -= a[i + p * n] * a[j + p * n];
             }
-            a[(i, j)] = s / d;
+            a[i + j * n] = s / d;
         }
         for i in 0..j {
-            a[(i, j)] = 0.0;
+            a[i + j * n] = 0.0;
         }
     }
     true
@@ -241,20 +244,21 @@ pub(crate) fn cholesky_in_place(a: &mut DMatrix<f64>) -> bool {
 /// Solves L L^T X = B in place (B overwritten by X), L from [`cholesky_in_place`].
 pub(crate) fn cholesky_solve_in_place(l: &DMatrix<f64>, b: &mut DMatrix<f64>) {
     let n = l.nrows();
-    for c in 0..b.ncols() {
+    let l = l.as_slice();
+    for col in b.as_mut_slice().chunks_exact_mut(n) {
         for i in 0..n {
-            let mut s = b[(i, c)];
+            let mut s = col[i];
             for p in 0..i {
-                s -= l[(i, p)] * b[(p, c)];
+                s -= l[i + p * n] * col[p];
             }
-            b[(i, c)] = s / l[(i, i)];
+            col[i] = s / l[i + i * n];
         }
         for i in (0..n).rev() {
-            let mut s = b[(i, c)];
+            let mut s = col[i];
             for p in (i + 1)..n {
-                s -= l[(p, i)] * b[(p, c)];
+                s -= l[p + i * n] * col[p];
             }
-            b[(i, c)] = s / l[(i, i)];
+            col[i] = s / l[i + i * n];
         }
     }
 }
@@ -264,6 +268,22 @@ pub(crate) fn cholesky_solve_in_place(l: &DMatrix<f64>, b: &mut DMatrix<f64>) {
 fn condition_from_gram(g: &DMatrix<f64>) -> f64 {
     let k = g.nrows();
     assert!(k <= 6, "task space has at most 6 axes");
+    // One and two axes (planar arms) in closed form; the Jacobi sweeps
+    // below were a fifth of a two-link task-space update.
+    if k == 1 {
+        return if g[(0, 0)] > 0.0 { 1.0 } else { f64::INFINITY };
+    }
+    if k == 2 {
+        let (a, b, d) = (g[(0, 0)], g[(0, 1)], g[(1, 1)]);
+        let hi = 0.5 * (a + d) + (0.25 * (a - d) * (a - d) + b * b).sqrt();
+        // lambda_min = det / lambda_max, without the cancellation of m - r.
+        let lo = (a * d - b * b) / hi;
+        return if hi > 0.0 && lo > 0.0 {
+            (hi / lo).sqrt()
+        } else {
+            f64::INFINITY
+        };
+    }
     let mut a = [[0.0f64; 6]; 6];
     for i in 0..k {
         for j in 0..k {
