@@ -969,22 +969,25 @@ impl Simulation {
                 q: rec.series(layout::joint_q(&r.name), &joints)?,
                 tau: rec.series(layout::joint_tau(&r.name), &joints)?,
                 ee: rec.series(layout::ee_position(&r.name), &["x", "y", "z"])?,
-                grasp: match r.role == Role::Slave && self.plant.sponge.is_some() {
-                    true => Some(rec.series(layout::grasp_force(&r.name), &["force_n"])?),
-                    false => None,
-                },
+                grasp: (r.role == Role::Slave && self.plant.sponge.is_some())
+                    .then(|| rec.series(layout::grasp_force(&r.name), &["force_n"]))
+                    .transpose()?,
                 arrows: (r.role == Role::Slave)
                     .then(|| rec.batch_series(layout::contact_arrows(&r.name), BatchKind::Arrows)),
             });
         }
-        let sponge = match self.plant.sponge.is_some() {
-            true => Some([
-                rec.series(layout::SPONGE_COMPRESSION, &["compression_m"])?,
-                rec.series(layout::SPONGE_ELASTIC_ENERGY, &["elastic_energy_j"])?,
-                rec.series(layout::SPONGE_CENTROID, &["x", "y", "z"])?,
-            ]),
-            false => None,
-        };
+        let sponge = self
+            .plant
+            .sponge
+            .is_some()
+            .then(|| -> Result<_, RecordError> {
+                Ok([
+                    rec.series(layout::SPONGE_COMPRESSION, &["compression_m"])?,
+                    rec.series(layout::SPONGE_ELASTIC_ENERGY, &["elastic_energy_j"])?,
+                    rec.series(layout::SPONGE_CENTROID, &["x", "y", "z"])?,
+                ])
+            })
+            .transpose()?;
         let objects = self
             .plant
             .objects

@@ -172,7 +172,6 @@ fn decomposition_identities_hold() {
         );
         // An in-place update to another state equals a fresh decomposition.
         let mut reused = dm.clone();
-        let parts: Vec<_> = sl.iter().map(|s| task(s, 0.0)).collect();
         reused.update(&slave_tasks(&parts)).unwrap();
         assert_eq!(reused, d, "N = {n}: update in place differs from new");
         // Power: Xdot^T U = Xdot_L^T U_L + Xdot_S^T U_S, for random U_L, U_S.

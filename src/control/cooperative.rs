@@ -172,7 +172,10 @@ impl Cooperative {
         let m = dec.m;
         let sig = &mut self.signals;
         if self.started {
-            sig.x_l += (&sig.xd_l + &dec.xd_l) * (0.5 * dt_s);
+            // Trapezoid, in place (the vector expression allocated every step).
+            for a in 0..m {
+                sig.x_l[a] += (sig.xd_l[a] + dec.xd_l[a]) * (0.5 * dt_s);
+            }
         } else {
             sig.x_l = DVector::zeros(m);
             for (p, s) in dec.psi.iter().zip(slaves) {

@@ -231,26 +231,10 @@ impl Decomposition {
         let shapes = count - 1;
         for kk in (0..shapes).rev() {
             let i = kk + 1;
-            let (psi, sl) = (&self.psi[i], &slaves[i]);
-            if kk + 1 < shapes {
-                let (lo, hi) = w.r.split_at_mut(kk + 1);
-                lo[kk].copy_from(&hi[0]);
-                let (lo, hi) = w.r_dot.split_at_mut(kk + 1);
-                lo[kk].copy_from(&hi[0]);
-                let (lo, hi) = w.t_m.split_at_mut(kk + 1);
-                lo[kk].copy_from(&hi[0]);
-                let (lo, hi) = w.t_c.split_at_mut(kk + 1);
-                lo[kk].copy_from(&hi[0]);
-            } else {
-                w.r[kk].fill(0.0);
-                w.r_dot[kk].fill(0.0);
-                w.t_m[kk].fill(0.0);
-                w.t_c[kk].fill(0.0);
-            }
-            w.r[kk] += psi;
-            w.r_dot[kk] += &w.psi_dot[i];
-            w.t_m[kk] += sl.inertia;
-            w.t_c[kk] += sl.coriolis;
+            extend_tail_sum(&mut w.r, kk, &self.psi[i]);
+            extend_tail_sum(&mut w.r_dot, kk, &w.psi_dot[i]);
+            extend_tail_sum(&mut w.t_m, kk, slaves[i].inertia);
+            extend_tail_sum(&mut w.t_c, kk, slaves[i].coriolis);
         }
         w.c_sum.fill(0.0);
         for sl in slaves {
@@ -359,6 +343,17 @@ impl Decomposition {
     pub fn decompose_forces(&self, f: &[&[f64]], f_l: &mut DVector<f64>, f_s: &mut DVector<f64>) {
         apply_s_inv_t(&self.s_inv, self.m, self.slaves, |i| f[i], f_l, f_s);
     }
+}
+
+/// One step of a tail sum from the last index down: sums[k] = sums[k + 1]
+/// + x, or x for the last k.
+fn extend_tail_sum(sums: &mut [DMatrix<f64>], k: usize, x: &DMatrix<f64>) {
+    let (lo, hi) = sums.split_at_mut(k + 1);
+    match hi.first() {
+        Some(next) => lo[k].copy_from(next),
+        None => lo[k].fill(0.0),
+    }
+    lo[k] += x;
 }
 
 /// [V_L; V_S] = S^-T [v_0; ...; v_N-1] for per-slave m-vectors `v(i)`:

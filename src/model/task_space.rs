@@ -211,8 +211,8 @@ fn symmetrize(m: &mut DMatrix<f64>) {
 
 /// In-place Cholesky A = L L^T (lower triangle holds L, upper is zeroed).
 /// Returns false if A is not positive definite. On the column-major slice
-/// (element (i, j) at i + j n): nalgebra's checked (i, j) indexing cost as
-/// much as the arithmetic for these 2 x 2 to 7 x 7 matrices.
+/// (element (i, j) at i + j n): with nalgebra's (i, j) indexing the factor
+/// and solves made a two-link task-space update 10 % slower.
 pub(crate) fn cholesky_in_place(a: &mut DMatrix<f64>) -> bool {
     let n = a.nrows();
     let a = a.as_mut_slice();
