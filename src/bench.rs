@@ -21,6 +21,9 @@ pub struct BenchRow {
     pub us_per_step: f64,
     /// Simulated / wall time at the median.
     pub real_time_factor: f64,
+    /// Median CPU time of the whole process per step, us: all threads
+    /// (the recording SDK's encoders too), i.e. the cost on one core.
+    pub cpu_us_per_step: Option<f64>,
     /// Per-phase medians, us per step.
     pub phases_us: PhaseTimes,
     /// Locked and shape error RMS of the run, m (teleoperation scenes).
@@ -54,6 +57,7 @@ fn bench_loaded(
     label: &str,
 ) -> Result<BenchRow, RunError> {
     let mut walls = Vec::new();
+    let mut cpus = Vec::new();
     let mut phases: Vec<PhaseTimes> = Vec::new();
     let mut errors = None;
     let mut sponge = None;
@@ -75,12 +79,17 @@ fn bench_loaded(
             profile: true,
             ..Default::default()
         };
+        let cpu0 = crate::timing::process_cpu_time_s();
         let t0 = std::time::Instant::now();
         let s = sim.run(&opts)?;
         let wall = t0.elapsed().as_secs_f64();
+        let cpu = crate::timing::process_cpu_time_s()
+            .zip(cpu0)
+            .map(|(b, a)| b - a);
         let _ = std::fs::remove_file(&rrd);
         let steps = s.steps.max(1) as f64;
         walls.push(wall / steps * 1e6);
+        cpus.extend(cpu.map(|c| c / steps * 1e6));
         let t = sim.timings;
         let per = |x: f64| x / steps * 1e6;
         phases.push(PhaseTimes {
@@ -96,11 +105,13 @@ fn bench_loaded(
         errors = s.locked_error_rms_m.zip(s.shape_error_rms_m);
     }
     let us = median(walls);
+    let cpu_us = (cpus.len() == phases.len()).then(|| median(cpus));
     let m = |f: fn(&PhaseTimes) -> f64| median(phases.iter().map(f).collect());
     Ok(BenchRow {
         label: label.to_string(),
         us_per_step: us,
         real_time_factor: 1e3 / us,
+        cpu_us_per_step: cpu_us,
         phases_us: PhaseTimes {
             model_s: m(|p| p.model_s),
             channel_s: m(|p| p.channel_s),
@@ -119,10 +130,11 @@ fn bench_loaded(
 /// The table header of [`render_row`].
 pub fn header() -> String {
     format!(
-        "{:<44} {:>8} {:>7} | {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} | {:>8} {:>8}",
+        "{:<44} {:>8} {:>7} {:>7} | {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} | {:>8} {:>8}",
         "scenario",
         "us/step",
         "x real",
+        "cpu us",
         "model",
         "chan",
         "ctrl",
@@ -142,11 +154,13 @@ pub fn render_row(r: &BenchRow) -> String {
         .errors_m
         .map(|(l, s)| (format!("{:.3}", l * 1e3), format!("{:.3}", s * 1e3)))
         .unwrap_or(("-".into(), "-".into()));
+    let cpu = r.cpu_us_per_step.map_or("-".into(), |c| format!("{c:.1}"));
     format!(
-        "{:<44} {:>8.1} {:>7.1} | {:>6.1} {:>6.2} {:>6.1} {:>6.1} {:>6.1} {:>6.1} {:>6.1} | {:>8} {:>8}",
+        "{:<44} {:>8.1} {:>7.1} {:>7} | {:>6.1} {:>6.2} {:>6.1} {:>6.1} {:>6.1} {:>6.1} {:>6.1} | {:>8} {:>8}",
         r.label,
         r.us_per_step,
         r.real_time_factor,
+        cpu,
         p.model_s,
         p.channel_s,
         p.control_s,

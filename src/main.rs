@@ -371,7 +371,10 @@ fn run_bench(
         Some(d) => format!("{d} s simulated per run"),
         None => "each scene for its own duration".to_string(),
     };
-    println!("closed loop, {span}, median of {repeats}; phases in us per step; errors in mm");
+    println!("machine: {}", coteleop::timing::machine_description());
+    println!(
+        "closed loop, {span}, median of {repeats}; us/step wall time, cpu us all threads of the process (the cost on one core); phases in us per step; errors in mm"
+    );
     coteleop::bench::closed_loop_table(&scenes, &sets, repeats)?;
     if scaling {
         let d = duration.unwrap_or(coteleop::bench::SCALING_DURATION_S);

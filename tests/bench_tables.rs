@@ -71,3 +71,45 @@ fn ring_scenes_build_and_run_for_every_slave_count() {
         "scenes/four_slaves.toml = ring_scene(4) plus comments"
     );
 }
+
+#[test]
+fn process_cpu_clock_advances_with_work_and_counts_the_run() {
+    let cpus = std::thread::available_parallelism().map_or(1, |n| n.get()) as f64;
+    let (c0, w0) = (
+        coteleop::timing::process_cpu_time_s().expect("process CPU clock on this OS"),
+        std::time::Instant::now(),
+    );
+    // Spin until 20 ms of CPU time have passed (bounded by 10 s of wall time).
+    let mut x = 1.0f64;
+    while coteleop::timing::process_cpu_time_s().unwrap() - c0 < 0.02 {
+        for _ in 0..1000 {
+            x = std::hint::black_box(x * 1.000001 + 1e-9);
+        }
+        assert!(w0.elapsed().as_secs_f64() < 10.0, "CPU clock stuck");
+    }
+    let (dc, dw) = (
+        coteleop::timing::process_cpu_time_s().unwrap() - c0,
+        w0.elapsed().as_secs_f64(),
+    );
+    assert!(
+        dc >= 0.02 && dc <= dw * cpus + 1e-3,
+        "cpu {dc} s, wall {dw} s"
+    );
+
+    // A benchmark row's CPU time per step is measured and bounded by the
+    // wall time on every CPU the process may use.
+    let row = coteleop::bench::bench_scene(
+        &crate_path("scenes/paper_sim.toml"),
+        &["sim.duration_s=0.3".to_string()],
+        true,
+        1,
+        "paper_sim",
+    )
+    .unwrap();
+    let cpu = row.cpu_us_per_step.expect("CPU time measured");
+    assert!(
+        cpu > 0.0 && cpu <= row.us_per_step * cpus * 1.01 + 1.0,
+        "cpu {cpu} us, wall {} us per step",
+        row.us_per_step
+    );
+}
