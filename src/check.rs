@@ -127,13 +127,13 @@ impl Golden {
                 )
             })?;
             for (name, tol) in [("abs", e.abs), ("rel", e.rel)] {
-                if let Some(t) = tol {
-                    if !(t.is_finite() && t >= 0.0) {
-                        return Err(format_err(
-                            path,
-                            format!("metrics.{key}.{name}: a tolerance must be >= 0, got {t}"),
-                        ));
-                    }
+                if let Some(t) = tol
+                    && !(t.is_finite() && t >= 0.0)
+                {
+                    return Err(format_err(
+                        path,
+                        format!("metrics.{key}.{name}: a tolerance must be >= 0, got {t}"),
+                    ));
                 }
             }
             out.insert(key, e);

@@ -28,6 +28,9 @@
 //! assert!((data.gravity[0] + 0.5 * 9.81).abs() < 1e-12);
 //! ```
 #![warn(missing_docs)]
+// Index loops over parallel arrays (q, qdot, tau; rows of a matrix) read
+// like the equations they implement.
+#![allow(clippy::needless_range_loop)]
 
 pub mod bench;
 pub mod channel;

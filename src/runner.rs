@@ -646,11 +646,11 @@ impl Simulation {
                 }
             }
             step += 1;
-            if let Some(b) = &bar {
-                if step % 100 == 0 {
-                    b.set_position(step);
-                    b.set_message(format!("{:.1}/{:.1} s", t, self.total_steps as f64 * dt));
-                }
+            if let Some(b) = &bar
+                && step % 100 == 0
+            {
+                b.set_position(step);
+                b.set_message(format!("{:.1}/{:.1} s", t, self.total_steps as f64 * dt));
             }
         }
         if let Some(b) = bar {

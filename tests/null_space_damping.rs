@@ -18,7 +18,7 @@ fn null_space_torque_does_not_accelerate_the_task() {
         ("robots/two_link.urdf", "tip", "xy"),
     ] {
         let model =
-            RobotModel::from_urdf_file(&crate_path(file), (!ee.is_empty()).then_some(ee)).unwrap();
+            RobotModel::from_urdf_file(crate_path(file), (!ee.is_empty()).then_some(ee)).unwrap();
         let n = model.dof();
         let mut data = model.make_data();
         let mut task = TaskSpace::new(&model, TaskAxes::parse(axes).unwrap()).unwrap();

@@ -380,13 +380,13 @@ pub(crate) fn read_trace(path: &Path) -> Result<(Vec<f64>, Vec<f64>), ChannelErr
         };
         match parsed {
             Some(v) if v.len() == 2 && v.iter().all(|x| x.is_finite()) => {
-                if let Some(&last) = times.last() {
-                    if v[0] <= last {
-                        return Err(bad(format!(
-                            "time {} does not increase (after {last})",
-                            v[0]
-                        )));
-                    }
+                if let Some(&last) = times.last()
+                    && v[0] <= last
+                {
+                    return Err(bad(format!(
+                        "time {} does not increase (after {last})",
+                        v[0]
+                    )));
                 }
                 times.push(v[0]);
                 delays.push(v[1]);

@@ -6,6 +6,7 @@ use super::trajectory::Waypoints;
 use crate::model::{RobotData, TaskSpace};
 
 /// Joint PD: tau = kp (q_d - q) + kd (qd_d - qd) + g(q).
+#[allow(clippy::too_many_arguments)] // the law's inputs, each used once
 pub fn joint_pd(
     data: &RobotData,
     target: &Waypoints,

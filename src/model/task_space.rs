@@ -156,7 +156,8 @@ impl TaskSpace {
             }
         }
         self.condition_number = condition_from_gram(&self.tmp_kk);
-        if !(self.condition_number <= self.max_condition_number) {
+        // NaN (a non-finite Jacobian) fails too.
+        if self.condition_number.is_nan() || self.condition_number > self.max_condition_number {
             return Err(KernelError::Singular {
                 condition_number: self.condition_number,
                 limit: self.max_condition_number,
@@ -222,7 +223,7 @@ pub(crate) fn cholesky_in_place(a: &mut DMatrix<f64>) -> bool {
         for p in 0..j {
             d -= a[j + p * n] * a[j + p * n];
         }
-        if !(d > 1e-14 * scale) {
+        if d.is_nan() || d <= 1e-14 * scale {
             return false;
         }
         let d = d.sqrt();
@@ -328,7 +329,7 @@ fn condition_from_gram(g: &DMatrix<f64>) -> f64 {
         lo = lo.min(row[i]);
         hi = hi.max(row[i]);
     }
-    if !(lo > 0.0) || hi == 0.0 {
+    if lo.is_nan() || lo <= 0.0 || hi == 0.0 {
         return f64::INFINITY;
     }
     (hi / lo).sqrt()

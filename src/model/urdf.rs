@@ -604,10 +604,10 @@ pub fn resolve_mesh_path(filename: &str, urdf_dir: &Path) -> Option<PathBuf> {
         }
         dirs.extend(urdf_dir.ancestors().map(Path::to_path_buf));
         for d in dirs {
-            if d.file_name().is_some_and(|n| n == pkg) {
-                if let Some(p) = exists(d.join(rel)) {
-                    return Some(p);
-                }
+            if d.file_name().is_some_and(|n| n == pkg)
+                && let Some(p) = exists(d.join(rel))
+            {
+                return Some(p);
             }
             if let Some(p) = exists(d.join(pkg).join(rel)) {
                 return Some(p);

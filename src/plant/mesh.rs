@@ -114,10 +114,10 @@ fn dae_positions(text: &str) -> Result<Vec<[f64; 3]>, String> {
                 b"float_array" => in_array = true,
                 b"vertices" => in_vertices = true,
                 b"input" if in_vertices => {
-                    if attr(&e, b"semantic").as_deref() == Some("POSITION") {
-                        if let Some(src) = attr(&e, b"source") {
-                            positions.push(src.trim_start_matches('#').to_string());
-                        }
+                    if attr(&e, b"semantic").as_deref() == Some("POSITION")
+                        && let Some(src) = attr(&e, b"source")
+                    {
+                        positions.push(src.trim_start_matches('#').to_string());
                     }
                 }
                 b"unit" => {

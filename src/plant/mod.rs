@@ -107,6 +107,9 @@ struct ObstacleRef {
     bounds: ShapeBounds,
 }
 
+/// A force on a body this step: (body, force N, world point of application m).
+type ExternalForce = (RigidBodyHandle, Vector3<f64>, Vector3<f64>);
+
 /// The physics world and what lives in it.
 pub struct Plant {
     /// Rapier state; public for tests and advanced use.
@@ -129,7 +132,7 @@ pub struct Plant {
     /// Per robot and collider: its index in `obstacles`, if the sponge touches it.
     obstacle_of: Vec<Vec<Option<usize>>>,
     /// Per robot: an external force on a body at a world point this step.
-    external: Vec<Option<(RigidBodyHandle, Vector3<f64>, Vector3<f64>)>>,
+    external: Vec<Option<ExternalForce>>,
     obstacle_buf: Vec<Obstacle>,
     wrenches: Vec<ObstacleWrench>,
     pads: Vec<PadContact>,
@@ -258,9 +261,8 @@ impl Plant {
         pose: Isometry3<f64>,
         friction: f64,
     ) -> Result<usize, PlantError> {
-        if !(mass_kg.is_finite() && mass_kg > 0.0)
-            || !size_m.iter().all(|s| s.is_finite() && *s > 0.0)
-        {
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        if !positive(mass_kg) || !size_m.iter().all(|s| positive(*s)) {
             return Err(PlantError::Config {
                 field: format!("objects.{name}"),
                 message: "size and mass must be positive".into(),
@@ -414,10 +416,13 @@ impl Plant {
                 )));
             }
         }
-        if let Some(s) = &self.sponge {
-            if s.state.has_non_finite() || s.state.vel.iter().any(|v| v.norm() > 1e3) {
-                return Err(diverged("sponge node positions or velocities exploded (lower sponge.stiffness or sim.dt_s)".into()));
-            }
+        if let Some(s) = &self.sponge
+            && (s.state.has_non_finite() || s.state.vel.iter().any(|v| v.norm() > 1e3))
+        {
+            return Err(diverged(
+                "sponge node positions or velocities exploded (lower sponge.stiffness or sim.dt_s)"
+                    .into(),
+            ));
         }
         Ok(())
     }
@@ -466,10 +471,10 @@ impl Plant {
                 }
             }
             pad.force_n += pad.sponge_force_n;
-            if let Some(s) = &self.sponge {
-                if pad.sponge_force_n.norm() > 0.0 {
-                    pad.max_penetration_m = pad.max_penetration_m.max(s.state.max_penetration_m);
-                }
+            if let Some(s) = &self.sponge
+                && pad.sponge_force_n.norm() > 0.0
+            {
+                pad.max_penetration_m = pad.max_penetration_m.max(s.state.max_penetration_m);
             }
             self.pads[ri] = pad;
         }

@@ -379,12 +379,12 @@ impl PlantRobot {
     pub fn apply_torques(&mut self, world: &mut PhysicsWorld, tau: &mut [f64]) -> usize {
         let mut clamped = 0;
         for k in 0..self.dof() {
-            if let Some(limit) = self.effort_limits[k] {
-                if tau[k].abs() > limit {
-                    tau[k] = tau[k].clamp(-limit, limit);
-                    self.clamp_counts[k] += 1;
-                    clamped += 1;
-                }
+            if let Some(limit) = self.effort_limits[k]
+                && tau[k].abs() > limit
+            {
+                tau[k] = tau[k].clamp(-limit, limit);
+                self.clamp_counts[k] += 1;
+                clamped += 1;
             }
             let child = self.bodies[k];
             let parent = if k == 0 {

@@ -77,12 +77,15 @@ struct Batch {
     strip_points: Vec<usize>,
 }
 
+/// A pose series' entity path, translations and quaternions (xyzw) per row.
+type PoseSeries = (String, Vec<[f32; 3]>, Vec<[f32; 4]>);
+
 /// Rows buffered at the pose rate: poses (translation, quaternion xyzw) and
 /// variable-length batches, written with one `send_columns` per series.
 struct PoseBuffer {
     times_s: Vec<f64>,
     steps: Vec<i64>,
-    series: Vec<(String, Vec<[f32; 3]>, Vec<[f32; 4]>)>,
+    series: Vec<PoseSeries>,
     batches: Vec<Batch>,
 }
 
