@@ -177,6 +177,119 @@ fn inertia_not_positive_definite() {
 }
 
 #[test]
+fn unphysical_inertia_on_a_link_fixed_to_the_root_is_a_warning() {
+    // Public URDFs carry placeholder inertias on base and sensor links (a
+    // base with principal moments 3e-6, 0, 0); such a link never moves, so it
+    // is loaded with a warning, and the dynamics equal those of the same arm
+    // with a physical base inertia. The same tensor on the moving link is
+    // refused (inertia_not_positive_definite above).
+    let arm = |base: [&str; 3], sensor_iyy: &str| {
+        let [ixx, iyy, izz] = base;
+        format!(
+            r#"<robot name="r"><link name="a"><inertial><mass value="1"/><inertia ixx="{ixx}" ixy="0" ixz="0" iyy="{iyy}" iyz="0" izz="{izz}"/></inertial></link>
+<joint name="fix" type="fixed"><parent link="a"/><child link="sensor"/><origin xyz="0.1 0 0"/></joint>
+<link name="sensor"><inertial><mass value="0.1"/><inertia ixx="1e-6" ixy="0" ixz="0" iyy="{sensor_iyy}" iyz="0" izz="1e-6"/></inertial></link>
+<joint name="j" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+<link name="b"><inertial><origin xyz="0.5 0 0"/><mass value="1"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.02"/></inertial></link></robot>"#
+        )
+    };
+    let json = |path: &PathBuf| {
+        let out = bin()
+            .arg("inspect")
+            .arg(path)
+            .args(["--json", "--q", "0.4", "--qd", "0.7"])
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{:?}", out);
+        (
+            String::from_utf8(out.stdout).unwrap(),
+            String::from_utf8(out.stderr).unwrap(),
+        )
+    };
+    let placeholder = write_urdf("placeholder_base.urdf", &arm(["3e-6", "0", "0"], "-1e-6"));
+    let physical = write_urdf("physical_base.urdf", &arm(["1", "1", "1"], "1e-6"));
+    let (values, warnings) = json(&placeholder);
+    for link in ["'a'", "'sensor'"] {
+        assert!(
+            warnings
+                .lines()
+                .any(|l| l.contains(link) && l.contains("fixed to the root")),
+            "warns about {link}: {warnings}"
+        );
+    }
+    assert!(warnings.contains("triangle") && warnings.contains("not positive definite"));
+    let (reference, quiet) = json(&physical);
+    assert!(!quiet.contains("warning"), "{quiet}");
+    assert_eq!(values, reference, "the root's inertia enters no dynamics");
+}
+
+#[test]
+fn placeholder_inertia_on_a_link_fixed_to_a_moving_body_counts_the_body() {
+    // A foot link with a placeholder inertia fixed to a physical shank: the
+    // moving body (their sum) is physical, so it loads with a warning; a
+    // shank too light to make up for it leaves the body unphysical: refused,
+    // naming the foot and the body.
+    let leg = |shank: &str| {
+        format!(
+            r#"<robot name="r"><link name="a"/>
+<joint name="j" type="revolute"><parent link="a"/><child link="shank"/><axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+<link name="shank"><inertial><origin xyz="0.2 0 0"/><mass value="1"/><inertia ixx="{shank}" ixy="0" ixz="0" iyy="{shank}" iyz="0" izz="{shank}"/></inertial></link>
+<joint name="ankle" type="fixed"><parent link="shank"/><child link="foot"/><origin xyz="0.4 0 0"/></joint>
+<link name="foot"><inertial><mass value="0.01"/><inertia ixx="3e-3" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link></robot>"#
+        )
+    };
+    let ok = write_urdf("physical_leg.urdf", &leg("0.01"));
+    let out = bin().arg("inspect").arg(&ok).output().unwrap();
+    let stderr = String::from_utf8(out.stderr).unwrap();
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("'foot'") && stderr.contains("lumped"),
+        "warns about the foot: {stderr}"
+    );
+    let bad = write_urdf("unphysical_leg.urdf", &leg("1e-5"));
+    let e = expect_bad(&bad, &[], "triangle");
+    assert!(e.contains("'foot'") && e.contains("moving body"), "{e}");
+}
+
+#[test]
+fn empty_textures_and_rounding_residue_in_inertias_load() {
+    // iCub's URDF: materials with an empty <texture /> (the spec wants a
+    // filename; ROS ignores it) and a point-mass link whose tensor is
+    // rounding residue (off-diagonals of 1e-35).
+    let urdf = |texture: &str, ixy: &str| {
+        format!(
+            r#"<robot name="r"><link name="a"/>
+<joint name="j" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+<link name="b"><inertial><origin xyz="0.3 0 0"/><mass value="1"/><inertia ixx="0" ixy="{ixy}" ixz="0" iyy="0" iyz="0" izz="0"/></inertial>
+<visual><geometry><box size="0.1 0.1 0.1"/></geometry><material name="m"><color rgba="1 0 0 1"/>{texture}</material></visual></link></robot>"#
+        )
+    };
+    let run = |name: &str, text: String| {
+        let p = write_urdf(name, &text);
+        let out = bin()
+            .arg("inspect")
+            .arg(&p)
+            .args(["--json"])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8(out.stderr).unwrap();
+        assert!(out.status.success(), "{name}: {stderr}");
+        (String::from_utf8(out.stdout).unwrap(), stderr)
+    };
+    let (with_empty, warned) = run("empty_texture.urdf", urdf("<texture />", "2.4e-35"));
+    assert!(warned.contains("1 <texture>"), "{warned}");
+    assert!(!warned.contains("inertia"), "{warned}");
+    let (with_file, quiet) = run(
+        "file_texture.urdf",
+        urdf(r#"<texture filename="t.png"/>"#, "0"),
+    );
+    assert!(!quiet.contains("texture"), "{quiet}");
+    // A point mass of 1 kg at 0.3 m about z: M = 0.09 either way.
+    assert_eq!(with_empty, with_file);
+    assert!(with_file.contains("0.09"), "{with_file}");
+}
+
+#[test]
 fn floating_and_planar_joints_are_refused_by_name() {
     for kind in ["floating", "planar"] {
         let p = write_urdf(

@@ -83,7 +83,8 @@ pub(crate) fn build(
     file: &Path,
     ee_link: Option<&str>,
 ) -> Result<RobotModel, ModelError> {
-    let robot = parse(text, file)?;
+    let (text, dropped_textures) = drop_textures_without_file(text);
+    let robot = parse(&text, file)?;
     let tree_err = |message: String| ModelError::Tree {
         file: file.to_path_buf(),
         message,
@@ -223,6 +224,11 @@ pub(crate) fn build(
 
     // --- joints, bodies, link placements (walk the tree from the root) ----
     let mut warnings = Vec::new();
+    if dropped_textures > 0 {
+        warnings.push(format!(
+            "{dropped_textures} <texture> element(s) without a filename ignored (the URDF spec requires one; textures play no part here)"
+        ));
+    }
     let mut joints: Vec<Joint> = Vec::with_capacity(chain_joints_rev.len());
     // For every link: (body, body_from_link)
     let mut place: Vec<(Option<usize>, Isometry3<f64>)> =
@@ -260,8 +266,10 @@ pub(crate) fn build(
     // --- links --------------------------------------------------------------
     let base_dir = file.parent().unwrap_or(Path::new("")).to_path_buf();
     let mut links = Vec::with_capacity(robot.links.len());
+    let mut unphysical = Vec::with_capacity(robot.links.len());
     for (i, link) in robot.links.iter().enumerate() {
         let inertia = link_inertia(file, link)?;
+        unphysical.push(unphysical_inertia(&inertia.inertia_com));
         let mut shapes = |geoms: Vec<(&urdf_rs::Geometry, &urdf_rs::Pose)>, what: &str| {
             geoms
                 .into_iter()
@@ -292,6 +300,38 @@ pub(crate) fn build(
         });
     }
     let bodies = lump_bodies(&links, joints.len());
+    // What the dynamics use is each moving body's inertia, its links lumped:
+    // public URDFs carry placeholder inertias on base, sensor and foot links
+    // that no rigid body has alone. Refused only where the body's sum is not
+    // physical; a link fixed to the root never moves and enters no dynamics.
+    for (link, why) in links.iter().zip(unphysical) {
+        let Some(why) = why else { continue };
+        let lumped = link
+            .body
+            .map(|b| unphysical_inertia(&bodies[b].inertia_com));
+        match lumped {
+            Some(Some(body_why)) => {
+                let shared = links.iter().filter(|l| l.body == link.body).count() > 1;
+                return Err(ModelError::BadInertial {
+                    file: file.to_path_buf(),
+                    link: link.name.clone(),
+                    message: if shared {
+                        format!("{why}; the moving body it is fixed to has {body_why}")
+                    } else {
+                        why
+                    },
+                });
+            }
+            Some(None) => warnings.push(format!(
+                "link '{}': {why}; lumped with the links fixed to it the moving body is physical, so it is used as is",
+                link.name
+            )),
+            None => warnings.push(format!(
+                "link '{}' is fixed to the root, so its inertia is not used: {why}",
+                link.name
+            )),
+        }
+    }
     Ok(RobotModel {
         name: robot.name.clone(),
         urdf_path: file.to_path_buf(),
@@ -303,6 +343,49 @@ pub(crate) fn build(
         gravity: Vector3::from(super::DEFAULT_GRAVITY),
         warnings,
     })
+}
+
+/// `text` without its `<texture>` elements that name no file, and how many
+/// there were: some public URDFs (iCub, Romeo) carry an empty `<texture />`
+/// in their materials, which ROS's parser ignores and urdf-rs refuses.
+/// Malformed XML is left as it is, for the parser to report.
+fn drop_textures_without_file(text: &str) -> (std::borrow::Cow<'_, str>, usize) {
+    use quick_xml::events::{BytesStart, Event};
+    let is_bare_texture = |e: &BytesStart<'_>| {
+        e.local_name().as_ref() == b"texture"
+            && !matches!(e.try_get_attribute("filename"), Ok(Some(_)))
+    };
+    let mut reader = quick_xml::Reader::from_str(text);
+    let mut cuts: Vec<std::ops::Range<usize>> = Vec::new();
+    let mut open: Option<usize> = None;
+    loop {
+        let start = reader.buffer_position() as usize;
+        match reader.read_event() {
+            Ok(Event::Empty(e)) if open.is_none() && is_bare_texture(&e) => {
+                cuts.push(start..reader.buffer_position() as usize);
+            }
+            Ok(Event::Start(e)) if open.is_none() && is_bare_texture(&e) => open = Some(start),
+            Ok(Event::End(e)) if e.local_name().as_ref() == b"texture" => {
+                if let Some(from) = open.take() {
+                    cuts.push(from..reader.buffer_position() as usize);
+                }
+            }
+            Ok(Event::Eof) => break,
+            Err(_) => return (text.into(), 0),
+            Ok(_) => {}
+        }
+    }
+    if cuts.is_empty() {
+        return (text.into(), 0);
+    }
+    let mut out = String::with_capacity(text.len());
+    let mut at = 0;
+    for cut in &cuts {
+        out.push_str(&text[at..cut.start]);
+        at = cut.end;
+    }
+    out.push_str(&text[at..]);
+    (out.into(), cuts.len())
 }
 
 /// urdf-rs parse, with its (multi-line, sometimes panicking) errors made into
@@ -455,9 +538,10 @@ fn make_joint(
     })
 }
 
-/// Link inertia in the link frame, validated: mass >= 0 and a physical
-/// rotational inertia (no negative principal moment, triangle inequality).
-/// A zero tensor with positive mass is a point mass and is accepted.
+/// Link inertia in the link frame. Malformed values (non-finite, negative
+/// mass) are errors; whether a rigid body can have it is
+/// [`unphysical_inertia`]'s to say. A zero tensor with positive mass is a
+/// point mass.
 fn link_inertia(file: &Path, link: &urdf_rs::Link) -> Result<SpatialInertia, ModelError> {
     let bad = |message: String| ModelError::BadInertial {
         file: file.to_path_buf(),
@@ -484,22 +568,6 @@ fn link_inertia(file: &Path, link: &urdf_rs::Link) -> Result<SpatialInertia, Mod
     if !finite3(&inertial.origin.xyz.0) || !finite3(&inertial.origin.rpy.0) {
         return Err(bad("inertial origin xyz/rpy must be finite numbers".into()));
     }
-    let scale = tensor.abs().max();
-    if scale > 0.0 {
-        let eig = SymmetricEigen::new(tensor).eigenvalues;
-        let tol = 1e-9 * scale;
-        let (a, b, c) = (eig[0], eig[1], eig[2]);
-        if a.min(b).min(c) < -tol {
-            return Err(bad(format!(
-                "inertia is not positive definite (principal moments {a:.4e}, {b:.4e}, {c:.4e}); check ixx..izz and the signs of ixy, ixz, iyz"
-            )));
-        }
-        if a + b < c - tol || a + c < b - tol || b + c < a - tol {
-            return Err(bad(format!(
-                "inertia violates the triangle inequality (principal moments {a:.4e}, {b:.4e}, {c:.4e}): no rigid body has it"
-            )));
-        }
-    }
     let origin = pose_to_isometry(&inertial.origin);
     Ok(SpatialInertia {
         mass: m,
@@ -507,6 +575,32 @@ fn link_inertia(file: &Path, link: &urdf_rs::Link) -> Result<SpatialInertia, Mod
         inertia_com: tensor,
     }
     .transformed(&origin))
+}
+
+/// Why no rigid body has the rotational inertia `tensor` (about its centre
+/// of mass), or None: a negative principal moment, or one larger than the
+/// sum of the other two, beyond 1e-9 of the largest entry or 1e-15 kg m^2
+/// (rounding residue such as the 1e-35 off-diagonals of a point mass that
+/// some exporters write is no evidence against a body).
+fn unphysical_inertia(tensor: &Matrix3<f64>) -> Option<String> {
+    let scale = tensor.abs().max();
+    let tol = (1e-9 * scale).max(1e-15);
+    if scale <= tol {
+        return None;
+    }
+    let eig = SymmetricEigen::new(*tensor).eigenvalues;
+    let (a, b, c) = (eig[0], eig[1], eig[2]);
+    if a.min(b).min(c) < -tol {
+        Some(format!(
+            "inertia is not positive definite (principal moments {a:.4e}, {b:.4e}, {c:.4e}); check ixx..izz and the signs of ixy, ixz, iyz"
+        ))
+    } else if a + b < c - tol || a + c < b - tol || b + c < a - tol {
+        Some(format!(
+            "inertia violates the triangle inequality (principal moments {a:.4e}, {b:.4e}, {c:.4e}): no rigid body has it; each must be at most the sum of the other two"
+        ))
+    } else {
+        None
+    }
 }
 
 /// Sums the inertias of the links of every body, in the body frame.
