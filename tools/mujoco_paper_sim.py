@@ -5,7 +5,7 @@ Not part of the Rust build or the tests: it needs MuJoCo's Python package
 (`pip install mujoco`) and a built coteleop (`cargo build --release`). Run from
 the repository root:
 
-    python3 benches/mujoco_paper_sim.py [--repeats 3]
+    python3 tools/mujoco_paper_sim.py [--repeats 3]
 
 The MuJoCo model is the physics of scenes/paper_sim.toml only, built to match
 coteleop's plant where the two can match:
