@@ -377,6 +377,28 @@ impl Simulation {
                     ),
                 ));
             }
+            // Starting beyond a limit, the plant's limit constraint throws the
+            // arm within a few steps (seen on Kinova's URDF, whose limits
+            // exclude the zero posture).
+            for (k, (q, j)) in q0.iter().zip(&model.joints).enumerate() {
+                if *q < j.limits.lower || *q > j.limits.upper {
+                    return Err(verr(
+                        &field("q0"),
+                        format!(
+                            "q0[{k}] = {q}{} is outside the limits [{}, {}] of joint '{}' in '{}'; start inside them",
+                            if spec.q0.is_none() {
+                                " (q0 defaults to zeros)"
+                            } else {
+                                ""
+                            },
+                            j.limits.lower,
+                            j.limits.upper,
+                            j.name,
+                            urdf.display()
+                        ),
+                    ));
+                }
+            }
             let axes = TaskAxes::parse(&spec.task_axes)
                 .map_err(|e| verr(&field("task_axes"), e.to_string()))?;
             let task = TaskSpace::new(&model, axes)

@@ -107,6 +107,37 @@ fn out_of_range_values_name_the_field() {
 }
 
 #[test]
+fn a_start_outside_the_joint_limits_is_refused_naming_the_joint() {
+    // two_link's joints are limited to +-3.14159 rad.
+    let (code, _, err) = run(
+        &crate_path("scenes/grasp_lift.toml"),
+        &["--set", "robots.slave2.q0=[-0.6, 3.5]"],
+    );
+    assert_eq!(code, Some(2), "{err}");
+    for needle in [
+        "robots.slave2.q0",
+        "q0[1] = 3.5",
+        "'joint2'",
+        "3.14159",
+        "two_link.urdf",
+    ] {
+        assert!(err.contains(needle), "says {needle}: {err}");
+    }
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    // At the limit is inside.
+    let (code, _, err) = run(
+        &crate_path("scenes/grasp_lift.toml"),
+        &[
+            "--set",
+            "robots.slave2.q0=[-0.6, 3.14159]",
+            "--duration",
+            "0.01",
+        ],
+    );
+    assert_eq!(code, Some(0), "{err}");
+}
+
+#[test]
 fn set_overrides_values_and_swaps_urdfs() {
     let (code, out, err) = run(
         &crate_path("scenes/grasp_lift.toml"),

@@ -411,8 +411,8 @@ impl Plant {
         for r in &self.robots {
             if let Some((k, q, qd)) = r.first_bad_joint(&self.world) {
                 return Err(diverged(format!(
-                    "robot '{}' joint {k}: q = {q}, qdot = {qd}",
-                    r.name
+                    "robot '{}' joint '{}' (chain index {k}): q = {q}, qdot = {qd}; torques too large for what the joint moves at this step (a damping gain d on a joint of inertia M_kk needs d dt / M_kk < 2): lower the control gains, or sim.dt_s",
+                    r.name, r.joint_names[k]
                 )));
             }
         }

@@ -40,6 +40,8 @@ pub struct PlantRobot {
     pub bodies: Vec<RigidBodyHandle>,
     /// The multibody joints, chain order.
     pub joints: Vec<MultibodyJointHandle>,
+    /// URDF joint names, chain order.
+    pub joint_names: Vec<String>,
     /// Joint kinds, chain order.
     pub kinds: Vec<JointKind>,
     /// Joint axes in the child body frame.
@@ -311,6 +313,7 @@ impl PlantRobot {
             base,
             bodies,
             joints,
+            joint_names: model.joints.iter().map(|j| j.name.clone()).collect(),
             kinds: model.joints.iter().map(|j| j.kind).collect(),
             axes: model.joints.iter().map(|j| j.axis).collect(),
             effort_limits: model.joints.iter().map(|j| j.limits.effort).collect(),
