@@ -160,6 +160,13 @@ impl Plant {
         world.gravity = vec_to_glam(&config.gravity);
         world.integration_parameters.dt = config.dt_s;
         world.integration_parameters.num_solver_iterations = config.substeps;
+        // No automatic CCD sweeps: rapier sweeps every dynamic body it deems
+        // fast (motion per step above its thinnest collider) against fixed
+        // colliders, and for a convex-hull link it recomputes the hull's
+        // mass properties each sweep: SO-101's mesh arm ran at 1.2x real time,
+        // 3/4 of it in those sweeps. Rapier's contacts here are arms and boxes
+        // on the ground and pads at a few m/s, millimetres per step.
+        world.integration_parameters.max_ccd_substeps = 0;
         if config.ground {
             // A 1 km x 1 km slab with its top at z = 0 rather than a
             // halfspace: a halfspace's infinite bounding box pairs it in the
