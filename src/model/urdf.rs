@@ -316,7 +316,7 @@ pub(crate) fn build(
                     file: file.to_path_buf(),
                     link: link.name.clone(),
                     message: if shared {
-                        format!("{why}; the moving body it is fixed to has {body_why}")
+                        format!("{why}; lumped with the links fixed to it, the moving body's {body_why}")
                     } else {
                         why
                     },
