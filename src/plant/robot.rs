@@ -132,7 +132,14 @@ fn parry_shape(
                 link: link.to_string(),
                 message: format!("{}: no convex hull (degenerate mesh)", file.display()),
             })?;
-            (hull, Isometry3::identity())
+            // As the one child of a compound: a hull's world AABB is taken
+            // over all its vertices every step (SO-101's 35 000 hull
+            // vertices were 40 % of its run), a compound's is its local AABB
+            // moved (a looser box, the same contacts and projections).
+            (
+                SharedShape::compound(vec![(Default::default(), hull)]),
+                Isometry3::identity(),
+            )
         }
     }))
 }
