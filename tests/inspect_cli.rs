@@ -57,6 +57,14 @@ fn two_link_joint(axis: &str, mass: &str, ixx: &str, ixy: &str) -> String {
     )
 }
 
+/// Runs inspect, expects success; returns stdout and stderr.
+fn expect_ok(path: &PathBuf, extra: &[&str]) -> (String, String) {
+    let out = bin().arg("inspect").arg(path).args(extra).output().unwrap();
+    let stderr = String::from_utf8(out.stderr).unwrap();
+    assert!(out.status.success(), "{path:?}: {stderr}");
+    (String::from_utf8(out.stdout).unwrap(), stderr)
+}
+
 #[test]
 fn malformed_xml() {
     let p = write_urdf(
@@ -193,19 +201,7 @@ fn unphysical_inertia_on_a_link_fixed_to_the_root_is_a_warning() {
 <link name="b"><inertial><origin xyz="0.5 0 0"/><mass value="1"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.02"/></inertial></link></robot>"#
         )
     };
-    let json = |path: &PathBuf| {
-        let out = bin()
-            .arg("inspect")
-            .arg(path)
-            .args(["--json", "--q", "0.4", "--qd", "0.7"])
-            .output()
-            .unwrap();
-        assert!(out.status.success(), "{:?}", out);
-        (
-            String::from_utf8(out.stdout).unwrap(),
-            String::from_utf8(out.stderr).unwrap(),
-        )
-    };
+    let json = |path: &PathBuf| expect_ok(path, &["--json", "--q", "0.4", "--qd", "0.7"]);
     let placeholder = write_urdf("placeholder_base.urdf", &arm(["3e-6", "0", "0"], "-1e-6"));
     let physical = write_urdf("physical_base.urdf", &arm(["1", "1", "1"], "1e-6"));
     let (values, warnings) = json(&placeholder);
@@ -239,9 +235,7 @@ fn placeholder_inertia_on_a_link_fixed_to_a_moving_body_counts_the_body() {
         )
     };
     let ok = write_urdf("physical_leg.urdf", &leg("0.01"));
-    let out = bin().arg("inspect").arg(&ok).output().unwrap();
-    let stderr = String::from_utf8(out.stderr).unwrap();
-    assert!(out.status.success(), "{stderr}");
+    let (_, stderr) = expect_ok(&ok, &[]);
     assert!(
         stderr.contains("'foot'") && stderr.contains("lumped"),
         "warns about the foot: {stderr}"
@@ -264,18 +258,7 @@ fn empty_textures_and_rounding_residue_in_inertias_load() {
 <visual><geometry><box size="0.1 0.1 0.1"/></geometry><material name="m"><color rgba="1 0 0 1"/>{texture}</material></visual></link></robot>"#
         )
     };
-    let run = |name: &str, text: String| {
-        let p = write_urdf(name, &text);
-        let out = bin()
-            .arg("inspect")
-            .arg(&p)
-            .args(["--json"])
-            .output()
-            .unwrap();
-        let stderr = String::from_utf8(out.stderr).unwrap();
-        assert!(out.status.success(), "{name}: {stderr}");
-        (String::from_utf8(out.stdout).unwrap(), stderr)
-    };
+    let run = |name: &str, text: String| expect_ok(&write_urdf(name, &text), &["--json"]);
     let (with_empty, warned) = run("empty_texture.urdf", urdf("<texture />", "2.4e-35"));
     assert!(warned.contains("1 <texture>"), "{warned}");
     assert!(!warned.contains("inertia"), "{warned}");

@@ -75,19 +75,15 @@ def load_mujoco(urdf):
         os.remove(path)
 
 
-def inspect_warnings(urdf):
-    return subprocess.run(["./target/release/coteleop", "inspect", urdf, "--json"],
-                          capture_output=True, text=True, check=True).stderr
-
-
-def inspect(urdf, q, qd):
+def inspect(urdf, q=(), qd=()):
+    """`coteleop inspect --json` at (q, qd) (its default state if empty): the
+    parsed values and the warnings it printed."""
     arg = lambda v: ",".join(repr(float(x)) for x in v)
     cmd = ["./target/release/coteleop", "inspect", urdf, "--json"]
     if len(q):
         cmd += ["--q", arg(q), "--qd", arg(qd)]
-    out = subprocess.run(cmd,
-                         capture_output=True, text=True, check=True).stdout
-    return json.loads(out)
+    out = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout), out.stderr
 
 
 def check(urdf, states, rng):
@@ -95,24 +91,23 @@ def check(urdf, states, rng):
     m.opt.gravity[:] = (0.0, 0.0, -9.81)  # coteleop inspect's default
     d = mujoco.MjData(m)
     worst = dict.fromkeys(["M", "bias", "C qd + g", "g", "x", "R", "J"], 0.0)
-    names = None
+    first, warnings = inspect(urdf)
+    names = first["joint_names"]
+    if not names:
+        raise ValueError("no movable joint on the chain, nothing to compare")
+    # coteleop's chain joints among MuJoCo's (which also has every off-chain
+    # joint; coteleop holds those fixed at 0, so they stay 0 here and the
+    # chain's block of MuJoCo's quantities is compared).
+    jnt = [m.joint(j).id for j in names]
+    qadr = [int(m.jnt_qposadr[j]) for j in jnt]
+    dadr = [int(m.jnt_dofadr[j]) for j in jnt]
+    lo = np.where(m.jnt_limited[jnt], m.jnt_range[jnt, 0], -np.pi)
+    hi = np.where(m.jnt_limited[jnt], m.jnt_range[jnt, 1], np.pi)
+    n = len(names)
     for _ in range(states):
-        if names is None:
-            names = inspect(urdf, [], [])["joint_names"]
-            if not names:
-                raise ValueError("no movable joint on the chain, nothing to compare")
-            # coteleop's chain joints among MuJoCo's (which also has every
-            # off-chain joint; coteleop holds those fixed at 0, so they stay 0
-            # here and the chain's block of MuJoCo's quantities is compared).
-            jnt = [m.joint(j).id for j in names]
-            qadr = [int(m.jnt_qposadr[j]) for j in jnt]
-            dadr = [int(m.jnt_dofadr[j]) for j in jnt]
-            lo = np.where(m.jnt_limited[jnt], m.jnt_range[jnt, 0], -np.pi)
-            hi = np.where(m.jnt_limited[jnt], m.jnt_range[jnt, 1], np.pi)
-        n = len(names)
         q = rng.uniform(lo, hi)
         qd = rng.uniform(-1.0, 1.0, n)
-        ours = inspect(urdf, q, qd)
+        ours, _ = inspect(urdf, q, qd)
         ee = m.body(ours["ee_link"]).id
         d.qpos[:] = m.qpos0
         d.qvel[:] = 0.0
@@ -138,7 +133,7 @@ def check(urdf, states, rng):
     # Links whose own inertia no rigid body has but whose moving body (the
     # links lumped) is physical: coteleop uses them as given, MuJoCo's
     # balanceinertia changes them, so the two models differ there.
-    balanced = sum("lumped with the links fixed to it" in l for l in inspect_warnings(urdf).splitlines())
+    balanced = sum("lumped with the links fixed to it" in l for l in warnings.splitlines())
     return n, worst, balanced
 
 

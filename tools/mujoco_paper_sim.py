@@ -161,7 +161,7 @@ def time_mujoco(cone, steps, repeats):
         data.qpos[model.joint(f"{a[0]}_j1").qposadr[0]] = q1
         data.qpos[model.joint(f"{a[0]}_j2").qposadr[0]] = q2
     data.ctrl[:] = squeeze_posture()
-    nodes = [model.body(f"node{v}").id for v in range(len(lattice()[0]))]
+    nodes = [model.body(f"node{v}").id for v in range(math.prod(SPONGE["res"]))]
     mujoco.mj_step(model, data, nstep=2000)  # 2 s: close the grasp
     z0, ncon0 = np.mean(data.xpos[nodes, 2]), data.ncon
     walls = []

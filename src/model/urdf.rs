@@ -266,10 +266,8 @@ pub(crate) fn build(
     // --- links --------------------------------------------------------------
     let base_dir = file.parent().unwrap_or(Path::new("")).to_path_buf();
     let mut links = Vec::with_capacity(robot.links.len());
-    let mut unphysical = Vec::with_capacity(robot.links.len());
     for (i, link) in robot.links.iter().enumerate() {
         let inertia = link_inertia(file, link)?;
-        unphysical.push(unphysical_inertia(&inertia.inertia_com));
         let mut shapes = |geoms: Vec<(&urdf_rs::Geometry, &urdf_rs::Pose)>, what: &str| {
             geoms
                 .into_iter()
@@ -304,8 +302,10 @@ pub(crate) fn build(
     // public URDFs carry placeholder inertias on base, sensor and foot links
     // that no rigid body has alone. Refused only where the body's sum is not
     // physical; a link fixed to the root never moves and enters no dynamics.
-    for (link, why) in links.iter().zip(unphysical) {
-        let Some(why) = why else { continue };
+    for link in &links {
+        let Some(why) = unphysical_inertia(&link.inertia.inertia_com) else {
+            continue;
+        };
         let lumped = link
             .body
             .map(|b| unphysical_inertia(&bodies[b].inertia_com));

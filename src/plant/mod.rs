@@ -164,7 +164,7 @@ impl Plant {
         // fast (motion per step above its thinnest collider) against fixed
         // colliders, and for a convex-hull link it recomputes the hull's
         // mass properties each sweep: SO-101's mesh arm ran at 1.2x real time,
-        // 3/4 of it in those sweeps. Rapier's contacts here are arms and boxes
+        // over half of it in those sweeps. Rapier's contacts here are arms and boxes
         // on the ground and pads at a few m/s, millimetres per step.
         world.integration_parameters.max_ccd_substeps = 0;
         if config.ground {
