@@ -3,7 +3,7 @@
 
 use crate::control::pd;
 use crate::control::trajectory::Waypoints;
-use crate::metrics::{GraspMetrics, Summary};
+use crate::metrics::{GraspMetrics, RippleMetrics, RippleRobot, RippleSpec, Summary};
 use crate::model::MassPerturbation;
 use crate::model::{RobotData, RobotModel, TaskAxes, TaskSpace, dynamics};
 use crate::plant::robot::RobotBuild;
@@ -126,13 +126,28 @@ impl SimRobot {
         if with_task_dynamics {
             self.task.compute(&self.data)?;
         }
+        self.task_from_kinematics();
+        Ok(())
+    }
+
+    /// Reads robot `i`'s joint state and its end effector's pose and task
+    /// position and velocity (kinematics only: the dynamics kept are those
+    /// of the last control update).
+    fn sense(&mut self, plant: &Plant, i: usize) -> Result<(), crate::model::KernelError> {
+        plant.read_state(i, &mut self.q, &mut self.qd);
+        crate::model::kinematics::jacobian(&self.ctrl_model, &mut self.data, &self.q)?;
+        self.task_from_kinematics();
+        Ok(())
+    }
+
+    /// X and Xdot = J qdot on the task axes from the current kinematics.
+    fn task_from_kinematics(&mut self) {
         task_position(&self.data, &self.task.axes, &mut self.x);
         for (o, &row) in self.xd.iter_mut().zip(self.task.axes.rows()) {
             *o = (0..self.qd.len())
                 .map(|k| self.data.jacobian[(row, k)] * self.qd[k])
                 .sum();
         }
-        Ok(())
     }
 }
 
@@ -204,6 +219,9 @@ pub struct Simulation {
     /// Steps to simulate.
     pub total_steps: u64,
     metrics: GraspMetrics,
+    ripple: RippleMetrics,
+    /// Physics steps per control update (`control.rate_hz`).
+    control_every: u64,
     taus: Vec<Vec<f64>>,
     /// The sponge's shape after the last step (metrics and recording share it).
     last_shape: Option<crate::plant::sponge::SpongeShape>,
@@ -299,6 +317,83 @@ pub fn task_position(data: &RobotData, axes: &TaskAxes, out: &mut [f64]) {
     for (o, &row) in out.iter_mut().zip(axes.rows()) {
         *o = if row < 3 { p[row] } else { r[row - 3] };
     }
+}
+
+/// Physics steps per control update: `control.rate_hz` must divide the
+/// physics rate 1 / `sim.dt_s` (default: every step).
+fn control_every(loaded: &LoadedScene) -> Result<u64, RunError> {
+    let sc = &loaded.scene;
+    let Some(rate) = sc.control.rate_hz else {
+        return Ok(1);
+    };
+    let dt = sc.sim.dt_s;
+    let verr = |msg: String| RunError::Scene(loaded.value_error("control.rate_hz", msg));
+    if !(rate.is_finite() && rate > 0.0) {
+        return Err(verr(format!("must be > 0 Hz, got {rate}")));
+    }
+    let ratio = 1.0 / (rate * dt);
+    let every = ratio.round();
+    if every < 1.0 || (ratio - every).abs() > 1e-6 * ratio {
+        let physics_hz = 1.0 / dt;
+        return Err(verr(format!(
+            "{rate} Hz is not the physics rate ({physics_hz} Hz, sim.dt_s = {dt} s) divided by a whole number; use {physics_hz} / n Hz, e.g. {}",
+            physics_hz / every.max(1.0)
+        )));
+    }
+    Ok(every as u64)
+}
+
+/// Ripple meters of every robot's joints and every slave's grasp force.
+fn ripple_metrics(
+    loaded: &LoadedScene,
+    robots: &[SimRobot],
+    with_sponge: bool,
+) -> Result<RippleMetrics, RunError> {
+    let sc = &loaded.scene;
+    let m = &sc.metrics;
+    let dt = sc.sim.dt_s;
+    let verr = |field: &str, msg: String| RunError::Scene(loaded.value_error(field, msg));
+    let nyquist = 0.5 / dt;
+    if !(m.ripple_cutoff_hz.is_finite() && m.ripple_cutoff_hz > 0.0 && m.ripple_cutoff_hz < nyquist)
+    {
+        return Err(verr(
+            "metrics.ripple_cutoff_hz",
+            format!(
+                "must be between 0 and the Nyquist frequency {nyquist} Hz (1 / (2 sim.dt_s)), got {}",
+                m.ripple_cutoff_hz
+            ),
+        ));
+    }
+    let shortest = (2.0 / m.ripple_cutoff_hz).max(8.0 * dt);
+    if !(m.ripple_window_s.is_finite() && m.ripple_window_s >= shortest) {
+        return Err(verr(
+            "metrics.ripple_window_s",
+            format!(
+                "must hold two periods of the cutoff and 8 steps, >= {shortest} s, got {}",
+                m.ripple_window_s
+            ),
+        ));
+    }
+    let names: Vec<Vec<&str>> = robots.iter().map(|r| r.model.joint_names()).collect();
+    let views: Vec<RippleRobot<'_>> = robots
+        .iter()
+        .zip(&names)
+        .map(|(r, joints)| RippleRobot {
+            name: &r.name,
+            slave: r.role == Role::Slave,
+            joints,
+        })
+        .collect();
+    Ok(RippleMetrics::new(
+        RippleSpec {
+            dt_s: dt,
+            cutoff_hz: m.ripple_cutoff_hz,
+            window_s: m.ripple_window_s,
+            start_s: m.settle_s,
+        },
+        &views,
+        with_sponge,
+    ))
 }
 
 impl Simulation {
@@ -582,13 +677,23 @@ impl Simulation {
                 }
             }
         }
+        let control_every = control_every(&loaded)?;
+        let ripple = ripple_metrics(&loaded, &robots, plant.sponge.is_some())?;
         let teleop = if sc.control.kind.is_teleoperation() {
             let names: Vec<String> = robots.iter().map(|r| r.name.clone()).collect();
             let roles: Vec<Role> = robots.iter().map(|r| r.role).collect();
             let dims: Vec<usize> = robots.iter().map(|r| r.task.axes.len()).collect();
             let x0: Vec<Vec<f64>> = robots.iter().map(|r| r.x.clone()).collect();
             let dofs: Vec<usize> = robots.iter().map(|r| r.q.len()).collect();
-            Some(Teleop::build(&loaded, &names, &roles, &dims, &x0, &dofs)?)
+            Some(Teleop::build(
+                &loaded,
+                &names,
+                &roles,
+                &dims,
+                &x0,
+                &dofs,
+                control_every as f64 * sc.sim.dt_s,
+            )?)
         } else {
             None
         };
@@ -601,6 +706,8 @@ impl Simulation {
             plant,
             total_steps,
             metrics,
+            ripple,
+            control_every,
             taus,
             last_shape: None,
             interrupted: false,
@@ -711,8 +818,15 @@ impl Simulation {
     pub fn advance(&mut self, step: u64) -> Result<(), StepError> {
         let dt = self.plant.config.dt_s;
         let t = step as f64 * dt;
-        self.observe_and_control(t)
-            .map_err(|message| StepError::Control { time_s: t, message })?;
+        if step % self.control_every == 0 {
+            self.observe_and_control(t)
+                .map_err(|message| StepError::Control { time_s: t, message })?;
+        } else {
+            // Between control updates the torques are held; the state is
+            // still read for the metrics and the recording.
+            self.sense()
+                .map_err(|message| StepError::Control { time_s: t, message })?;
+        }
         self.plant.step(&mut self.taus)?;
         for (tau, r) in self.taus.iter().zip(self.robots.iter_mut()) {
             r.tau.copy_from_slice(tau);
@@ -721,6 +835,15 @@ impl Simulation {
         if let Some(tp) = self.teleop.as_mut() {
             tp.update_metrics(t, &self.taus);
         }
+        let plant = &self.plant;
+        self.ripple.update(
+            &self.taus,
+            self.robots
+                .iter()
+                .enumerate()
+                .filter(|(_, r)| r.role == Role::Slave)
+                .map(|(i, _)| plant.pad_contact(i).sponge_force_n.norm()),
+        );
         self.update_metrics(t + dt);
         if self.profile {
             self.timings.metrics_s += lap.lap();
@@ -742,6 +865,20 @@ impl Simulation {
                 .as_ref()
                 .map(|s| s.state.observe_shape(&s.model)),
         )
+    }
+
+    /// Reads every robot's joint state and end-effector pose and velocity
+    /// (kinematics only), for a step without a control update.
+    fn sense(&mut self) -> Result<(), String> {
+        let mut lap = crate::timing::Lap::start();
+        for (i, r) in self.robots.iter_mut().enumerate() {
+            r.sense(&self.plant, i)
+                .map_err(|e| format!("robot '{}': {e}", r.name))?;
+        }
+        if self.profile {
+            self.timings.model_s += lap.lap();
+        }
+        Ok(())
     }
 
     /// Reads the plant, updates every controller model and computes torques
@@ -805,7 +942,7 @@ impl Simulation {
     /// into `self.taus`); the operator's force goes on the master's end
     /// effector.
     fn teleoperate(&mut self, t: f64) -> Result<(), String> {
-        let dt = self.plant.config.dt_s;
+        let dt = self.control_every as f64 * self.plant.config.dt_s;
         let mut lap = crate::timing::Lap::start();
         self.forces.resize(self.robots.len(), Vec::new());
         for (i, r) in self.robots.iter_mut().enumerate() {
@@ -919,6 +1056,7 @@ impl Simulation {
             ..Default::default()
         };
         self.metrics.write(&mut s);
+        self.ripple.write(&mut s);
         s.controller = self.loaded.scene.control.kind.name().to_string();
         if let Some(tp) = &self.teleop {
             let names: Vec<String> = self.robots.iter().map(|r| r.name.clone()).collect();

@@ -8,13 +8,17 @@
 
 use crate::channel::{DelayLine, DelayModel};
 use crate::control::cooperative::{Cooperative, CooperativeParams, SlaveState};
+use crate::control::differentiator::DifferentiatorDiscretization;
 use crate::control::master::{MasterGains, MasterInput, MasterOutput, master_force_into};
-use crate::control::subsystem::SubsystemLaw;
+use crate::control::subsystem::{HosmcDiscretization, SubsystemLaw};
 use crate::control::trajectory::Waypoints;
 use crate::metrics::{TeleopErrors, TeleopMetrics};
 use crate::model::TaskSpace;
 use crate::operator::{ForceProfile, Operator, OperatorError, read_force_trace};
-use crate::scene::{ControlKind, LoadedScene, Role, SceneError};
+use crate::scene::{
+    ControlKind, DifferentiatorDiscretizationSpec, HosmcDiscretizationSpec, LoadedScene, Role,
+    SceneError,
+};
 use nalgebra::{DMatrix, DVector};
 
 /// The minimal view of a robot the loop needs (filled by the runner).
@@ -170,6 +174,7 @@ impl Teleop {
         dims: &[usize],
         x0: &[Vec<f64>],
         dofs: &[usize],
+        control_dt_s: f64,
     ) -> Result<Self, SceneError> {
         let sc = &loaded.scene;
         let control = &sc.control;
@@ -227,15 +232,45 @@ impl Teleop {
         };
         let (locked, shape) = match kind {
             ControlKind::Hosmc => {
-                let (kl, ks) = law("control.hosmc", &control.hosmc.k_l, &control.hosmc.k_s)?;
+                let h = &control.hosmc;
+                let (kl, ks) = law("control.hosmc", &h.k_l, &h.k_s)?;
+                let discretization = match (h.discretization, h.boundary_layer_m_s2) {
+                    (HosmcDiscretizationSpec::Implicit, None) => HosmcDiscretization::Implicit,
+                    (HosmcDiscretizationSpec::Explicit, None) => HosmcDiscretization::Explicit,
+                    (HosmcDiscretizationSpec::BoundaryLayer, Some(w))
+                        if w.is_finite() && w > 0.0 =>
+                    {
+                        HosmcDiscretization::BoundaryLayer { width_m_s2: w }
+                    }
+                    (HosmcDiscretizationSpec::BoundaryLayer, Some(w)) => {
+                        return Err(loaded.value_error(
+                            "control.hosmc.boundary_layer_m_s2",
+                            format!("must be a width > 0 on s, m/s^2 (e.g. 20), got {w}"),
+                        ));
+                    }
+                    (HosmcDiscretizationSpec::BoundaryLayer, None) => {
+                        return Err(loaded.value_error(
+                            "control.hosmc.boundary_layer_m_s2",
+                            "discretization = \"boundary_layer\" needs the layer's width on s, m/s^2 (e.g. 20)",
+                        ));
+                    }
+                    (_, Some(_)) => {
+                        return Err(loaded.value_error(
+                            "control.hosmc.boundary_layer_m_s2",
+                            "is used by discretization = \"boundary_layer\" only; remove it or set that discretization",
+                        ));
+                    }
+                };
                 (
                     SubsystemLaw::Hosmc {
                         lambda: lambda_l,
                         k: kl,
+                        discretization,
                     },
                     SubsystemLaw::Hosmc {
                         lambda: lambda_s,
                         k: ks,
+                        discretization,
                     },
                 )
             }
@@ -349,13 +384,21 @@ impl Teleop {
                 shape_target,
                 desired_lipschitz: diff.desired_lipschitz,
                 slave_lipschitz: diff.slave_lipschitz,
+                discretization: match diff.discretization {
+                    DifferentiatorDiscretizationSpec::Implicit => {
+                        DifferentiatorDiscretization::Implicit
+                    }
+                    DifferentiatorDiscretizationSpec::Explicit => {
+                        DifferentiatorDiscretization::Explicit
+                    }
+                },
             },
             m,
             slaves.len(),
         )
         .map_err(|e| loaded.value_error("control.differentiator", e))?;
 
-        let dt = sc.sim.dt_s;
+        let dt = control_dt_s;
         let base = loaded.path.parent().unwrap_or(std::path::Path::new("."));
         let model = |spec, field: &str, salt: u64| {
             DelayModel::from_spec(

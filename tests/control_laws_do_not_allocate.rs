@@ -4,7 +4,9 @@
 
 use coteleop::control::decomposition::{Decomposition, SlaveTask};
 use coteleop::control::master::{MasterGains, MasterInput, MasterOutput, master_force_into};
-use coteleop::control::subsystem::{SubsystemController, SubsystemInput, SubsystemLaw};
+use coteleop::control::subsystem::{
+    HosmcDiscretization, SubsystemController, SubsystemInput, SubsystemLaw,
+};
 use nalgebra::{DMatrix, DVector};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -85,6 +87,17 @@ fn subsystem_laws_allocate_nothing() {
         SubsystemLaw::Hosmc {
             lambda: gains.clone(),
             k: gains.clone(),
+            discretization: HosmcDiscretization::Implicit,
+        },
+        SubsystemLaw::Hosmc {
+            lambda: gains.clone(),
+            k: gains.clone(),
+            discretization: HosmcDiscretization::Explicit,
+        },
+        SubsystemLaw::Hosmc {
+            lambda: gains.clone(),
+            k: gains.clone(),
+            discretization: HosmcDiscretization::BoundaryLayer { width_m_s2: 20.0 },
         },
         SubsystemLaw::Smc {
             lambda: gains.clone(),
@@ -96,7 +109,13 @@ fn subsystem_laws_allocate_nothing() {
             ki: gains.clone(),
         },
     ];
-    for (law, name) in laws.into_iter().zip(["hosmc", "smc", "pd"]) {
+    for (law, name) in laws.into_iter().zip([
+        "hosmc implicit",
+        "hosmc explicit",
+        "hosmc boundary layer",
+        "smc",
+        "pd",
+    ]) {
         let mut ctrl = SubsystemController::new(law);
         let input = SubsystemInput {
             inertia: &inertia,

@@ -1,27 +1,33 @@
-//! On paper_sim (±50 % mass uncertainty, the delays of eq. 63), HOSMC's
-//! torque chatter index is at least 10x lower than first-order SMC's on the
-//! same sliding surfaces and loop, and HOSMC's locked and shape errors are
-//! no worse than the passive-decomposition PD's; the measured ratios are in
-//! the messages.
+//! On paper_sim (±50 % mass uncertainty, the delays of eq. 63), on the same
+//! loop and rate (1 kHz): HOSMC's slave-torque ripple (median peak-to-peak
+//! above 5 Hz per 1 s window, over the joint's RMS) is at most 1/10 of
+//! first-order SMC's on the same sliding surfaces, and HOSMC's locked and
+//! shape errors are no worse than the passive-decomposition PD's; the
+//! measured ratios are in the messages.
 
 mod common;
 
 use common::run_scene;
+use coteleop::metrics::Summary;
 
 #[test]
 fn hosmc_against_smc_and_pd() {
     let hosmc = run_scene("scenes/paper_sim.toml", &[]);
     let smc = run_scene("scenes/paper_sim.toml", &["control.kind=\"smc\""]);
     let pd = run_scene("scenes/paper_sim.toml", &["control.kind=\"pd\""]);
-    let chatter = |s: &coteleop::metrics::Summary| s.torque_chatter_index.unwrap();
-    let locked = |s: &coteleop::metrics::Summary| s.locked_error_rms_m.unwrap();
-    let shape = |s: &coteleop::metrics::Summary| s.shape_error_rms_m.unwrap();
+    let ripple = |s: &Summary| s.slave_torque_ripple_ratio_max.unwrap();
+    let grasp = |s: &Summary| s.grasp_force_ripple_p2p_max_n.unwrap();
+    let locked = |s: &Summary| s.locked_error_rms_m.unwrap();
+    let shape = |s: &Summary| s.shape_error_rms_m.unwrap();
     let msg = format!(
-        "chatter index (1/s): hosmc {:.1}, smc {:.1} (smc/hosmc {:.1}), pd {:.2}; locked rms (mm): hosmc {:.3}, smc {:.3}, pd {:.3} (pd/hosmc {:.1}); shape rms (mm): hosmc {:.3}, smc {:.3}, pd {:.3} (pd/hosmc {:.1})",
-        chatter(&hosmc),
-        chatter(&smc),
-        chatter(&smc) / chatter(&hosmc),
-        chatter(&pd),
+        "slave torque ripple / rms: hosmc {:.2e}, smc {:.2e} (smc/hosmc {:.0}), pd {:.2e}; grasp-force ripple (N): hosmc {:.2e}, smc {:.2e}, pd {:.2e}; locked rms (mm): hosmc {:.4}, smc {:.4}, pd {:.4} (pd/hosmc {:.0}); shape rms (mm): hosmc {:.4}, smc {:.4}, pd {:.4} (pd/hosmc {:.0})",
+        ripple(&hosmc),
+        ripple(&smc),
+        ripple(&smc) / ripple(&hosmc),
+        ripple(&pd),
+        grasp(&hosmc),
+        grasp(&smc),
+        grasp(&pd),
         locked(&hosmc) * 1e3,
         locked(&smc) * 1e3,
         locked(&pd) * 1e3,
@@ -32,7 +38,8 @@ fn hosmc_against_smc_and_pd() {
         shape(&pd) / shape(&hosmc),
     );
     println!("{msg}");
-    assert!(chatter(&smc) >= 10.0 * chatter(&hosmc), "{msg}");
+    assert!(ripple(&smc) >= 10.0 * ripple(&hosmc), "{msg}");
+    assert!(grasp(&smc) >= 10.0 * grasp(&hosmc), "{msg}");
     assert!(locked(&hosmc) <= locked(&pd), "{msg}");
     assert!(shape(&hosmc) <= shape(&pd), "{msg}");
     for s in [&hosmc, &smc, &pd] {

@@ -8,7 +8,9 @@ mod common;
 
 use common::pseudo_random;
 use coteleop::control::hosmc::{HosmcGains, HosmcInput, hosmc_rate};
-use coteleop::control::subsystem::{SubsystemController, SubsystemInput, SubsystemLaw};
+use coteleop::control::subsystem::{
+    HosmcDiscretization, SubsystemController, SubsystemInput, SubsystemLaw,
+};
 use nalgebra::{DMatrix, DVector};
 
 const N: usize = 2;
@@ -96,6 +98,7 @@ fn runtime_form_equals_the_integrated_rate_law() {
         let mut ctrl = SubsystemController::new(SubsystemLaw::Hosmc {
             lambda: lambda.clone(),
             k: k.clone(),
+            discretization: HosmcDiscretization::Explicit,
         });
         let gains = HosmcGains { lambda, k };
         let dt = 1e-5;

@@ -101,3 +101,35 @@ fn wrong_robots_for_the_loop_are_refused() {
         "after the master",
     );
 }
+
+#[test]
+fn bad_rates_discretizations_and_ripple_settings_are_refused() {
+    refused("control.rate_hz=300", "control.rate_hz", "whole number");
+    refused("control.rate_hz=2000", "control.rate_hz", "whole number");
+    refused("control.rate_hz=0", "control.rate_hz", "> 0");
+    refused(
+        "control.hosmc.discretization=\"boundary_layer\"",
+        "control.hosmc.boundary_layer_m_s2",
+        "needs the layer's width",
+    );
+    refused(
+        "control.hosmc.boundary_layer_m_s2=20",
+        "control.hosmc.boundary_layer_m_s2",
+        "boundary_layer",
+    );
+    refused(
+        "control.hosmc.discretization=\"midpoint\"",
+        "control.hosmc.discretization",
+        "implicit",
+    );
+    refused(
+        "metrics.ripple_cutoff_hz=600",
+        "metrics.ripple_cutoff_hz",
+        "Nyquist",
+    );
+    refused(
+        "metrics.ripple_window_s=0.1",
+        "metrics.ripple_window_s",
+        "two periods",
+    );
+}

@@ -19,7 +19,7 @@
 //! measured Xdot_L and Xdot_S.
 
 use super::decomposition::{Decomposition, DecompositionError, SlaveTask};
-use super::differentiator::Differentiator;
+use super::differentiator::{Differentiator, DifferentiatorDiscretization};
 use super::ensure_len;
 use super::subsystem::{SubsystemController, SubsystemInput, SubsystemLaw};
 use super::trajectory::Waypoints;
@@ -55,6 +55,8 @@ pub struct CooperativeParams {
     pub desired_lipschitz: f64,
     /// Lipschitz constant of the order-1 differentiators of Xdot_L, Xdot_S.
     pub slave_lipschitz: f64,
+    /// The differentiators' discretization.
+    pub discretization: DifferentiatorDiscretization,
 }
 
 /// Signals of the last step (for metrics and recording).
@@ -124,17 +126,18 @@ impl Cooperative {
     /// A controller for slaves with `m` task axes each (N = `slaves`).
     pub fn new(params: CooperativeParams, m: usize, slaves: usize) -> Result<Self, String> {
         let k = m * slaves.saturating_sub(1);
-        let diff = |order, l, count| {
+        let diff = |order, l, discretization, count| {
             (0..count)
-                .map(|_| Differentiator::new(order, l))
+                .map(|_| Differentiator::with_discretization(order, l, discretization))
                 .collect::<Result<Vec<_>, _>>()
         };
+        let how = params.discretization;
         Ok(Self {
             locked: SubsystemController::new(params.locked.clone()),
             shape: SubsystemController::new(params.shape.clone()),
-            desired: diff(2, params.desired_lipschitz, m)?,
-            locked_acc: diff(1, params.slave_lipschitz, m)?,
-            shape_acc: diff(1, params.slave_lipschitz, k)?,
+            desired: diff(2, params.desired_lipschitz, how, m)?,
+            locked_acc: diff(1, params.slave_lipschitz, how, m)?,
+            shape_acc: diff(1, params.slave_lipschitz, how, k)?,
             params,
             decomposition: None,
             started: false,

@@ -14,7 +14,9 @@
 //!   derivative of X_d, Cdot, Gdot or Fdot. The sign acts on I', so T is
 //!   continuous. I(0) makes T(0) equal the model's gravity G (DESIGN.md: no
 //!   jerk at the first step). `tests/hosmc_runtime_form.rs` checks it
-//!   against the integrated rate law.
+//!   against the integrated rate law. How I' is stepped from one control
+//!   update to the next is [`HosmcDiscretization`]; the default, implicit,
+//!   is the one that is smooth at a haptic rate.
 //! - **SMC**: first-order sliding mode on s = e' + lambda e (eq. 24 with
 //!   k = 2), T = M (X_d'' - lambda e') + C (X_d' - lambda e) + G - F - k sign(s):
 //!   closed loop M s' + C s + k sign(s) = 0, the sign on the force itself
@@ -25,6 +27,47 @@
 use super::ensure_len;
 use nalgebra::{DMatrix, DVector};
 
+/// How HOSMC's switching rate I' = C^T s - k sign(s) is stepped over one
+/// control period h.
+///
+/// - **Implicit** (the default): backward Euler of the set-valued sign
+///   (Acary and Brogliato, "Implicit Euler numerical scheme and
+///   chattering-free implementation of sliding mode systems", Systems &
+///   Control Letters 59, 2010; with a disturbance estimate from the last
+///   step as in Acary, Brogliato and Orlov, "Chattering-free digital
+///   sliding-mode control with state observer and disturbance rejection",
+///   IEEE TAC 57(5), 2012). Over the last period T held I_prev and the
+///   reference acceleration a_r,prev; the measured s = Xddot - a_r,prev
+///   gives the disturbance that period met, M s - I_prev. Assuming it
+///   for the next period, the s it would reach solves
+///   `M s+ + h k Sgn(s+) ∋ p`, `p = M s + h C^T s` (a strongly convex
+///   problem, solved exactly by coordinate descent), and
+///   `I = I_prev - M (s - s+)`. While |p_j| <= h k_j, s+ = 0 and I
+///   cancels the measured disturbance in one period; beyond, I moves at
+///   the rate k as in continuous time. The width of that band,
+///   h k / M in acceleration, follows from the period, the gain and the
+///   model's inertia: nothing to tune per scene.
+/// - **Explicit**: forward Euler, I += h (C^T s - k sign(s)). Fed an
+///   estimated s, sign(s) flips at every period and T ripples by about
+///   h k per period: a limit cycle of the discretization, not of the
+///   continuous law.
+/// - **BoundaryLayer**: forward Euler of I' = C^T s - k sat(s / width),
+///   the classic smoothing: no exact sliding inside the layer, and the
+///   width must be tuned to the noise of s.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum HosmcDiscretization {
+    /// Backward Euler with a one-period disturbance estimate.
+    #[default]
+    Implicit,
+    /// Forward Euler of the sign.
+    Explicit,
+    /// Forward Euler of sat(s / width).
+    BoundaryLayer {
+        /// Width of the layer on s, m/s^2.
+        width_m_s2: f64,
+    },
+}
+
 /// Which law, with its gains (diagonals as vectors).
 #[derive(Debug, Clone, PartialEq)]
 pub enum SubsystemLaw {
@@ -34,6 +77,8 @@ pub enum SubsystemLaw {
         lambda: DVector<f64>,
         /// k, N/s.
         k: DVector<f64>,
+        /// How the switching rate is stepped.
+        discretization: HosmcDiscretization,
     },
     /// First-order sliding mode: k in N.
     Smc {
@@ -91,8 +136,11 @@ pub struct SubsystemController {
     output: DVector<f64>,
     /// The reference acceleration (HOSMC) or velocity (SMC).
     reference: DVector<f64>,
-    /// The reference acceleration of SMC.
+    /// The reference acceleration of SMC; for implicit HOSMC, a_r of the
+    /// last period.
     reference_acc: DVector<f64>,
+    /// Implicit HOSMC: the predicted s of the coming period.
+    predicted: DVector<f64>,
 }
 
 impl SubsystemController {
@@ -105,6 +153,7 @@ impl SubsystemController {
             output: DVector::zeros(0),
             reference: DVector::zeros(0),
             reference_acc: DVector::zeros(0),
+            predicted: DVector::zeros(0),
         }
     }
 
@@ -117,19 +166,35 @@ impl SubsystemController {
             &mut self.surface,
             &mut self.reference,
             &mut self.reference_acc,
+            &mut self.predicted,
         ] {
             ensure_len(v, n);
         }
         let t = &mut self.output;
         match &self.law {
-            SubsystemLaw::Hosmc { lambda, k } => {
+            SubsystemLaw::Hosmc {
+                lambda,
+                k,
+                discretization,
+            } => {
                 // a_r = X_d'' - 2 lambda e' - lambda^2 e; s = Xddot - a_r.
                 let a_r = &mut self.reference;
                 for r in 0..n {
                     a_r[r] = i.desired_acc[r]
                         - 2.0 * lambda[r] * i.e_dot[r]
                         - lambda[r] * lambda[r] * i.e[r];
-                    self.surface[r] = i.xdd[r] - a_r[r];
+                }
+                let first = self.integral.is_none();
+                let implicit = *discretization == HosmcDiscretization::Implicit;
+                // The implicit law measures s over the period that ended:
+                // against the reference then in effect.
+                let a_r_measured = if implicit && !first {
+                    &self.reference_acc
+                } else {
+                    &*a_r
+                };
+                for r in 0..n {
+                    self.surface[r] = i.xdd[r] - a_r_measured[r];
                 }
                 // exact = M a_r + C Xdot + G - F.
                 t.copy_from(i.gravity);
@@ -138,11 +203,35 @@ impl SubsystemController {
                 t.gemv(1.0, i.coriolis, i.xd, 1.0);
                 // I(0) = G - exact, so T(0) = G.
                 let integral = self.integral.get_or_insert_with(|| i.gravity - &*t);
-                *t += &*integral;
-                // I' = C^T s - k sign(s).
-                integral.gemv_tr(dt_s, i.coriolis, &self.surface, 1.0);
-                for r in 0..n {
-                    integral[r] -= dt_s * k[r] * self.surface[r].signum();
+                match *discretization {
+                    HosmcDiscretization::Implicit => {
+                        if !first {
+                            // p = M s + h C^T s, then I = I_prev - M (s - s+).
+                            let p = &mut self.reference_acc;
+                            p.gemv(1.0, i.inertia, &self.surface, 0.0);
+                            p.gemv_tr(dt_s, i.coriolis, &self.surface, 1.0);
+                            solve_sign_inclusion(i.inertia, p, dt_s, k, &mut self.predicted);
+                            integral.gemv(-1.0, i.inertia, &self.surface, 1.0);
+                            integral.gemv(1.0, i.inertia, &self.predicted, 1.0);
+                        }
+                        self.reference_acc.copy_from(a_r);
+                        *t += &*integral;
+                    }
+                    HosmcDiscretization::Explicit | HosmcDiscretization::BoundaryLayer { .. } => {
+                        *t += &*integral;
+                        // I' = C^T s - k sign(s) (or sat(s / width)).
+                        integral.gemv_tr(dt_s, i.coriolis, &self.surface, 1.0);
+                        for r in 0..n {
+                            let s = self.surface[r];
+                            let switch = match *discretization {
+                                HosmcDiscretization::BoundaryLayer { width_m_s2 } => {
+                                    (s / width_m_s2).clamp(-1.0, 1.0)
+                                }
+                                _ => s.signum(),
+                            };
+                            integral[r] -= dt_s * k[r] * switch;
+                        }
+                    }
                 }
             }
             SubsystemLaw::Smc { lambda, k } => {
@@ -170,5 +259,41 @@ impl SubsystemController {
             }
         }
         &self.output
+    }
+}
+
+/// Solves `M s + h k Sgn(s) ∋ p` for s (M symmetric positive definite, k
+/// >= 0): the minimiser of 1/2 s^T M s - p^T s + h sum_j k_j |s_j|, by
+/// coordinate descent (each coordinate's minimiser is a soft threshold;
+/// Gauss-Seidel converges for positive definite M). Starts from `s`'s
+/// current value (the last period's solution).
+pub fn solve_sign_inclusion(
+    m: &DMatrix<f64>,
+    p: &DVector<f64>,
+    h: f64,
+    k: &DVector<f64>,
+    s: &mut DVector<f64>,
+) {
+    const MAX_SWEEPS: usize = 200;
+    let n = p.len();
+    let scale = p.amax().max(1e-300);
+    for _ in 0..MAX_SWEEPS {
+        let mut change = 0.0f64;
+        for j in 0..n {
+            let mut z = p[j];
+            for l in 0..n {
+                if l != j {
+                    z -= m[(j, l)] * s[l];
+                }
+            }
+            let tau = h * k[j];
+            let shrunk = z.signum() * (z.abs() - tau).max(0.0);
+            let new = shrunk / m[(j, j)];
+            change = change.max(((new - s[j]) * m[(j, j)]).abs());
+            s[j] = new;
+        }
+        if change <= 1e-13 * scale {
+            break;
+        }
     }
 }

@@ -329,9 +329,9 @@ pub struct ControlSpec {
     /// The master's synchronization controller (eq. 16-22).
     #[serde(default)]
     pub master: MasterSpec,
-    /// Gains of `kind = "hosmc"`.
+    /// Gains and discretization of `kind = "hosmc"`.
     #[serde(default)]
-    pub hosmc: SlidingSpec,
+    pub hosmc: HosmcSpec,
     /// Gains of `kind = "smc"`.
     #[serde(default = "default_smc")]
     pub smc: SlidingSpec,
@@ -342,6 +342,12 @@ pub struct ControlSpec {
     /// the received master position).
     #[serde(default)]
     pub differentiator: DifferentiatorSpec,
+    /// Rate of the controllers, Hz: they, their differentiators and the
+    /// channel's sampling run every 1 / rate_hz s with the torques held in
+    /// between (zero-order hold); a whole number of physics steps.
+    /// Default: every physics step.
+    #[serde(default)]
+    pub rate_hz: Option<f64>,
 }
 
 impl Default for ControlSpec {
@@ -353,10 +359,11 @@ impl Default for ControlSpec {
             targets: BTreeMap::new(),
             cooperative: CooperativeSpec::default(),
             master: MasterSpec::default(),
-            hosmc: SlidingSpec::default(),
+            hosmc: HosmcSpec::default(),
             smc: default_smc(),
             pd: CoopPdSpec::default(),
             differentiator: DifferentiatorSpec::default(),
+            rate_hz: None,
         }
     }
 }
@@ -491,6 +498,61 @@ impl Default for SlidingSpec {
     }
 }
 
+/// `control.hosmc.discretization`: how the switching rate k sign(s) is
+/// stepped from one control update to the next.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HosmcDiscretizationSpec {
+    /// Backward Euler of the set-valued sign (chattering-free).
+    #[default]
+    Implicit,
+    /// Forward Euler of sign(s) (chatters at haptic rates).
+    Explicit,
+    /// Forward Euler of sat(s / boundary_layer_m_s2).
+    BoundaryLayer,
+}
+
+/// `[control.hosmc]`: switching gains of the locked and shape systems
+/// (N/s: the sign acts on dT/dt) and their discretization.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct HosmcSpec {
+    /// k_L.
+    #[serde(default = "default_k_l", deserialize_with = "one_or_many")]
+    pub k_l: Vec<f64>,
+    /// k_S.
+    #[serde(default = "default_k_s", deserialize_with = "one_or_many")]
+    pub k_s: Vec<f64>,
+    /// Default implicit.
+    #[serde(default)]
+    pub discretization: HosmcDiscretizationSpec,
+    /// Width of the boundary layer on s, m/s^2 (`boundary_layer` only).
+    #[serde(default)]
+    pub boundary_layer_m_s2: Option<f64>,
+}
+
+impl Default for HosmcSpec {
+    fn default() -> Self {
+        Self {
+            k_l: default_k_l(),
+            k_s: default_k_s(),
+            discretization: HosmcDiscretizationSpec::default(),
+            boundary_layer_m_s2: None,
+        }
+    }
+}
+
+/// `control.differentiator.discretization`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DifferentiatorDiscretizationSpec {
+    /// Backward Euler (chattering-free).
+    #[default]
+    Implicit,
+    /// Forward Euler.
+    Explicit,
+}
+
 /// `[control.pd]`: T_L = G_L - kp_l e_L - kd_l e_L' - ki_l int e_L,
 /// T_S = G_S - kp_s e_S - kd_s e_S'.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
@@ -545,6 +607,9 @@ pub struct DifferentiatorSpec {
     /// derivative, m/s^3.
     #[serde(default = "default_slave_lipschitz")]
     pub slave_lipschitz: f64,
+    /// Discretization of both differentiators (default implicit).
+    #[serde(default)]
+    pub discretization: DifferentiatorDiscretizationSpec,
 }
 
 fn default_desired_lipschitz() -> f64 {
@@ -559,6 +624,7 @@ impl Default for DifferentiatorSpec {
         Self {
             desired_lipschitz: default_desired_lipschitz(),
             slave_lipschitz: default_slave_lipschitz(),
+            discretization: DifferentiatorDiscretizationSpec::default(),
         }
     }
 }
@@ -675,6 +741,19 @@ pub struct MetricsSpec {
     /// Grasp forces are measured this long after the grasp closes, s (default 0.5).
     #[serde(default = "default_grasp_settle")]
     pub grasp_settle_s: f64,
+    /// Ripple is the content above this frequency, Hz (default 5).
+    #[serde(default = "default_ripple_cutoff")]
+    pub ripple_cutoff_hz: f64,
+    /// Ripple peak-to-peak is the median over windows this long, s (default 1).
+    #[serde(default = "default_ripple_window")]
+    pub ripple_window_s: f64,
+}
+
+fn default_ripple_cutoff() -> f64 {
+    5.0
+}
+fn default_ripple_window() -> f64 {
+    1.0
 }
 
 fn default_settle() -> f64 {
@@ -689,6 +768,8 @@ impl Default for MetricsSpec {
         Self {
             settle_s: default_settle(),
             grasp_settle_s: default_grasp_settle(),
+            ripple_cutoff_hz: default_ripple_cutoff(),
+            ripple_window_s: default_ripple_window(),
         }
     }
 }

@@ -15,14 +15,26 @@
 //!   (the ground carries less than half its weight);
 //! - *pad offset*: distance from the sponge centroid to the midpoint of the
 //!   slaves' end effectors, max over the held steps.
+//! - *ripple* of every applied joint torque and of the sponge force on each
+//!   slave's pad: its content above `metrics.ripple_cutoff_hz` after
+//!   `metrics.settle_s` (see [`ripple`]).
+
+pub mod ripple;
+
+pub use ripple::{RippleMeter, RippleMeters, RippleSpec, RippleStats};
 
 use crate::plant::PadContact;
 use crate::plant::sponge::SpongeShape;
 use nalgebra::Vector3;
 use serde::Serialize;
+use std::collections::BTreeMap;
 
 /// A pad "touches" the sponge above this force, N.
 pub const TOUCH_FORCE_N: f64 = 0.01;
+/// A joint whose torque RMS is below this fraction of its robot's largest
+/// carries next to nothing: its ripple ratio is left out of
+/// `slave_torque_ripple_ratio_max` (it stays in `torque_ripple`).
+pub const NEGLIGIBLE_RMS: f64 = 1e-3;
 /// A grasp counts as opened after this long without any pad contact, s.
 pub const RELEASE_GRACE_S: f64 = 0.05;
 
@@ -177,8 +189,23 @@ pub struct Summary {
     /// RMS of |X_m - X_L(t - T_b)| (minus the offset) after settle, m.
     pub master_error_rms_m: Option<f64>,
     /// Mean over the controlled joints of (total variation of the joint
-    /// torque per second) / (its RMS), after settle, 1/s.
+    /// torque per second) / (its RMS), after settle, 1/s. For a torque
+    /// c + A sin(2 pi f t) this is 4 A f / RMS: frequency times relative
+    /// amplitude, so it is not an amplitude (a ripple that shrinks while its
+    /// frequency grows keeps it); `torque_ripple` measures amplitude.
     pub torque_chatter_index: Option<f64>,
+    /// Ripple of each applied (clamped) joint torque after settle, by
+    /// robot, in URDF joint order; N m (N for prismatic joints).
+    pub torque_ripple: BTreeMap<String, Vec<JointRipple>>,
+    /// Ripple of the sponge force on each slave's pad (its magnitude, as
+    /// recorded) after settle, by slave, N.
+    pub grasp_force_ripple: BTreeMap<String, RippleStats>,
+    /// Largest `ripple_ratio` over the slaves' joints, leaving out joints
+    /// whose torque RMS is below [`NEGLIGIBLE_RMS`] of the largest joint's
+    /// of the same robot.
+    pub slave_torque_ripple_ratio_max: Option<f64>,
+    /// Largest `ripple_p2p` over the slaves' grasp forces, N.
+    pub grasp_force_ripple_p2p_max_n: Option<f64>,
     /// RMS over the run of |tau| (the joint-torque vector), by robot, N m.
     pub control_effort_rms: std::collections::BTreeMap<String, f64>,
     /// The recording written, if any.
@@ -308,6 +335,117 @@ impl TeleopMetrics {
         for (name, sq) in robots.iter().zip(&self.effort_sq) {
             s.control_effort_rms
                 .insert(name.clone(), (sq / self.effort_steps.max(1) as f64).sqrt());
+        }
+    }
+}
+
+/// The ripple of one joint's torque.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct JointRipple {
+    /// URDF joint name.
+    pub joint: String,
+    /// The measures.
+    #[serde(flatten)]
+    pub stats: RippleStats,
+}
+
+/// Ripple meters of a run: every robot's joint torques, every slave's
+/// grasp force.
+#[derive(Debug, Clone)]
+pub struct RippleMetrics {
+    /// Robot name, whether it is a slave, its joints and their meters.
+    torques: Vec<(String, bool, Vec<String>, Vec<RippleMeter>)>,
+    /// Slave name and the meter of its grasp force (with a sponge only).
+    grasp: Vec<(String, RippleMeter)>,
+}
+
+/// A robot as the ripple metrics see it.
+#[derive(Debug, Clone, Copy)]
+pub struct RippleRobot<'a> {
+    /// Scene name.
+    pub name: &'a str,
+    /// Whether it is a slave (its grasp force is measured if there is a sponge).
+    pub slave: bool,
+    /// URDF joint names.
+    pub joints: &'a [&'a str],
+}
+
+impl RippleMetrics {
+    /// Meters for these robots; grasp forces only `with_sponge`.
+    pub fn new(spec: RippleSpec, robots: &[RippleRobot<'_>], with_sponge: bool) -> Self {
+        let meters = RippleMeters::new(spec);
+        Self {
+            torques: robots
+                .iter()
+                .map(|r| {
+                    (
+                        r.name.to_string(),
+                        r.slave,
+                        r.joints.iter().map(|j| j.to_string()).collect(),
+                        r.joints.iter().map(|_| meters.meter()).collect(),
+                    )
+                })
+                .collect(),
+            grasp: robots
+                .iter()
+                .filter(|r| r.slave && with_sponge)
+                .map(|r| (r.name.to_string(), meters.meter()))
+                .collect(),
+        }
+    }
+
+    /// One step: every robot's applied torques (scene order) and the
+    /// slaves' grasp-force magnitudes (slave order), N.
+    pub fn update(&mut self, torques: &[Vec<f64>], grasp_forces_n: impl Iterator<Item = f64>) {
+        for ((_, _, _, meters), tau) in self.torques.iter_mut().zip(torques) {
+            for (m, &x) in meters.iter_mut().zip(tau) {
+                m.push(x);
+            }
+        }
+        for ((_, m), f) in self.grasp.iter_mut().zip(grasp_forces_n) {
+            m.push(f);
+        }
+    }
+
+    /// Fills the ripple part of a summary.
+    pub fn write(&self, s: &mut Summary) {
+        let mut slave_ratio: Option<f64> = None;
+        for (name, slave, joints, meters) in &self.torques {
+            let rows: Vec<JointRipple> = joints
+                .iter()
+                .zip(meters)
+                .filter_map(|(j, m)| {
+                    m.stats().map(|stats| JointRipple {
+                        joint: j.clone(),
+                        stats,
+                    })
+                })
+                .collect();
+            if *slave {
+                // A joint that carries next to no torque (a vertical roll
+                // axis) has a ratio of noise over nothing: not counted.
+                let largest = rows.iter().map(|r| r.stats.rms).fold(0.0, f64::max);
+                for r in rows
+                    .iter()
+                    .filter(|r| r.stats.rms >= NEGLIGIBLE_RMS * largest)
+                {
+                    if let Some(x) = r.stats.ripple_ratio {
+                        slave_ratio = Some(slave_ratio.map_or(x, |y| y.max(x)));
+                    }
+                }
+            }
+            if !rows.is_empty() {
+                s.torque_ripple.insert(name.clone(), rows);
+            }
+        }
+        s.slave_torque_ripple_ratio_max = slave_ratio;
+        for (name, m) in &self.grasp {
+            if let Some(stats) = m.stats() {
+                let p = stats.ripple_p2p;
+                s.grasp_force_ripple_p2p_max_n =
+                    Some(s.grasp_force_ripple_p2p_max_n.map_or(p, |y| y.max(p)));
+                s.grasp_force_ripple.insert(name.clone(), stats);
+            }
         }
     }
 }

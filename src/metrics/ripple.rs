@@ -1,0 +1,290 @@
+//! Ripple: what a person sees as chattering in a plotted signal.
+//!
+//! A signal (a joint torque, a grasp force) sampled every physics step is
+//! high-passed at `cutoff_hz` by a 4th-order Butterworth filter (two
+//! biquads of the bilinear transform with pre-warping, the audio-EQ
+//! cookbook's form). From `start_s` on, its content above the cutoff is cut
+//! into consecutive windows of `window_s`:
+//!
+//! - *ripple peak-to-peak*: the median over the full windows of (max - min)
+//!   of the high-passed signal, so an isolated contact transient, which
+//!   lives in one window, does not count;
+//! - *ripple RMS*: RMS of the high-passed signal over all samples after
+//!   `start_s`;
+//! - *ripple ratio*: ripple peak-to-peak over the RMS of the signal itself
+//!   (the unfiltered torque), the relative size of the ripple;
+//! - *dominant frequency*: the peak above the cutoff of Welch's averaged
+//!   periodogram (Hann windows of `window_s`, no overlap), refined by a
+//!   parabola through the peak bin and its neighbours.
+//!
+//! The meter keeps one window of samples and one spectrum, whatever the
+//! run's length.
+
+use rustfft::num_complex::Complex;
+use rustfft::{Fft, FftPlanner};
+use serde::Serialize;
+use std::sync::Arc;
+
+/// A signal whose RMS is below this is zero (rounding residue): it has
+/// no ripple ratio and no dominant frequency.
+pub const ZERO_RMS: f64 = 1e-12;
+
+/// Where and how ripple is measured.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RippleSpec {
+    /// Sample period, s.
+    pub dt_s: f64,
+    /// High-pass cutoff, Hz.
+    pub cutoff_hz: f64,
+    /// Window of the peak-to-peak median and of the spectrum, s.
+    pub window_s: f64,
+    /// Samples before this time are filtered but not measured, s.
+    pub start_s: f64,
+}
+
+/// Ripple of one signal.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct RippleStats {
+    /// RMS of the signal after `start_s` (its unit).
+    pub rms: f64,
+    /// Median over windows of the peak-to-peak of the content above the
+    /// cutoff (its unit).
+    pub ripple_p2p: f64,
+    /// RMS of the content above the cutoff (its unit).
+    pub ripple_rms: f64,
+    /// `ripple_p2p / rms` (none for a signal that is zero, RMS below
+    /// [`ZERO_RMS`]).
+    pub ripple_ratio: Option<f64>,
+    /// Frequency of the spectrum's peak above the cutoff, Hz (none for a
+    /// zero signal or one without content there).
+    pub dominant_hz: Option<f64>,
+}
+
+/// One biquad section, transposed direct form II, coefficients over a0.
+#[derive(Debug, Clone, Copy)]
+struct Biquad {
+    b: [f64; 3],
+    a: [f64; 2],
+    s: [f64; 2],
+}
+
+impl Biquad {
+    /// High-pass at `cutoff_hz` with quality `q` for sample rate `fs_hz`.
+    fn high_pass(cutoff_hz: f64, q: f64, fs_hz: f64) -> Self {
+        let w0 = 2.0 * std::f64::consts::PI * cutoff_hz / fs_hz;
+        let (sin, cos) = w0.sin_cos();
+        let alpha = sin / (2.0 * q);
+        let a0 = 1.0 + alpha;
+        let b0 = (1.0 + cos) / 2.0 / a0;
+        Self {
+            b: [b0, -2.0 * b0, b0],
+            a: [-2.0 * cos / a0, (1.0 - alpha) / a0],
+            s: [0.0; 2],
+        }
+    }
+
+    /// The state of a filter that has seen `x` forever.
+    fn settle(&mut self, x: f64) {
+        let y = (self.b[0] + self.b[1] + self.b[2]) * x / (1.0 + self.a[0] + self.a[1]);
+        self.s[1] = self.b[2] * x - self.a[1] * y;
+        self.s[0] = self.b[1] * x - self.a[0] * y + self.s[1];
+        // y = b0 x + s0 then holds.
+    }
+
+    fn filter(&mut self, x: f64) -> f64 {
+        let y = self.b[0] * x + self.s[0];
+        self.s[0] = self.b[1] * x - self.a[0] * y + self.s[1];
+        self.s[1] = self.b[2] * x - self.a[1] * y;
+        y
+    }
+}
+
+/// What every meter of one spec shares: the FFT plan and the Hann window.
+#[derive(Clone)]
+pub struct RippleMeters {
+    spec: RippleSpec,
+    window_len: usize,
+    fft: Arc<dyn Fft<f64>>,
+    hann: Arc<[f64]>,
+}
+
+impl std::fmt::Debug for RippleMeters {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RippleMeters")
+            .field("spec", &self.spec)
+            .field("window_len", &self.window_len)
+            .finish()
+    }
+}
+
+impl RippleMeters {
+    /// Meters for `spec` (dt, cutoff and window already validated: the
+    /// cutoff below the Nyquist frequency, a window of several samples).
+    pub fn new(spec: RippleSpec) -> Self {
+        let window_len = ((spec.window_s / spec.dt_s).round() as usize).max(4);
+        let fft = FftPlanner::new().plan_fft_forward(window_len);
+        let hann: Arc<[f64]> = (0..window_len)
+            .map(|i| {
+                let x = std::f64::consts::PI * i as f64 / window_len as f64;
+                x.sin().powi(2)
+            })
+            .collect();
+        Self {
+            spec,
+            window_len,
+            fft,
+            hann,
+        }
+    }
+
+    /// A meter for one signal.
+    pub fn meter(&self) -> RippleMeter {
+        // Butterworth 4th order: two sections with Q = 1 / (2 cos(pi/8)),
+        // 1 / (2 cos(3 pi/8)).
+        let fs = 1.0 / self.spec.dt_s;
+        let q = |k: f64| 1.0 / (2.0 * (k * std::f64::consts::PI / 8.0).cos());
+        RippleMeter {
+            shared: self.clone(),
+            sections: [
+                Biquad::high_pass(self.spec.cutoff_hz, q(1.0), fs),
+                Biquad::high_pass(self.spec.cutoff_hz, q(3.0), fs),
+            ],
+            started: false,
+            time_s: 0.0,
+            steps: 0,
+            window: Vec::with_capacity(self.window_len),
+            window_p2p: Vec::new(),
+            sum_sq: 0.0,
+            sum_sq_high: 0.0,
+            count: 0,
+            power: vec![0.0; self.window_len / 2 + 1],
+            scratch: vec![Complex::default(); self.window_len],
+        }
+    }
+}
+
+/// The ripple of one signal, fed a sample per step.
+#[derive(Debug, Clone)]
+pub struct RippleMeter {
+    shared: RippleMeters,
+    sections: [Biquad; 2],
+    started: bool,
+    time_s: f64,
+    steps: u64,
+    window: Vec<f64>,
+    window_p2p: Vec<f64>,
+    sum_sq: f64,
+    sum_sq_high: f64,
+    count: u64,
+    /// Welch's accumulated power per bin, 0 ..= N/2.
+    power: Vec<f64>,
+    scratch: Vec<Complex<f64>>,
+}
+
+impl RippleMeter {
+    /// The sample at the next step (the first at t = 0).
+    pub fn push(&mut self, x: f64) {
+        let spec = self.shared.spec;
+        if !self.started {
+            // No start-up transient: as if the signal had always been x.
+            self.sections[0].settle(x);
+            self.started = true;
+        }
+        let first = self.sections[0].filter(x);
+        let high = self.sections[1].filter(first);
+        self.time_s = self.steps as f64 * spec.dt_s;
+        self.steps += 1;
+        if self.time_s < spec.start_s - 0.5 * spec.dt_s {
+            return;
+        }
+        self.sum_sq += x * x;
+        self.sum_sq_high += high * high;
+        self.count += 1;
+        self.window.push(high);
+        if self.window.len() == self.shared.window_len {
+            self.close_window();
+        }
+    }
+
+    fn close_window(&mut self) {
+        let (lo, hi) = self
+            .window
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| {
+                (lo.min(x), hi.max(x))
+            });
+        self.window_p2p.push(hi - lo);
+        let mean = self.window.iter().sum::<f64>() / self.window.len() as f64;
+        for ((c, &x), &w) in self
+            .scratch
+            .iter_mut()
+            .zip(&self.window)
+            .zip(&*self.shared.hann)
+        {
+            *c = Complex::new((x - mean) * w, 0.0);
+        }
+        self.shared.fft.process(&mut self.scratch);
+        for (p, c) in self.power.iter_mut().zip(&self.scratch) {
+            *p += c.norm_sqr();
+        }
+        self.window.clear();
+    }
+
+    /// The measures so far (none before one full window after `start_s`).
+    pub fn stats(&self) -> Option<RippleStats> {
+        if self.window_p2p.is_empty() {
+            return None;
+        }
+        let mut p2p = self.window_p2p.clone();
+        p2p.sort_by(f64::total_cmp);
+        let mid = p2p.len() / 2;
+        let median = if p2p.len() % 2 == 1 {
+            p2p[mid]
+        } else {
+            0.5 * (p2p[mid - 1] + p2p[mid])
+        };
+        let n = self.count as f64;
+        let rms = (self.sum_sq / n).sqrt();
+        Some(RippleStats {
+            rms,
+            ripple_p2p: median,
+            ripple_rms: (self.sum_sq_high / n).sqrt(),
+            ripple_ratio: (rms > ZERO_RMS).then(|| median / rms),
+            dominant_hz: if rms > ZERO_RMS {
+                self.dominant_hz()
+            } else {
+                None
+            },
+        })
+    }
+
+    fn dominant_hz(&self) -> Option<f64> {
+        let spec = self.shared.spec;
+        let bin_hz = 1.0 / (self.shared.window_len as f64 * spec.dt_s);
+        let first = (spec.cutoff_hz / bin_hz).ceil().max(1.0) as usize;
+        let last = self.power.len() - 1;
+        let (k, &peak) = self
+            .power
+            .iter()
+            .enumerate()
+            .skip(first)
+            .max_by(|a, b| a.1.total_cmp(b.1))?;
+        if peak <= 0.0 {
+            return None;
+        }
+        // Parabola through the peak and its neighbours, where the peak is a
+        // local maximum (at the cutoff the bin below may be higher).
+        let offset = if k > first && k < last {
+            let (a, b, c) = (self.power[k - 1], peak, self.power[k + 1]);
+            let d = a - 2.0 * b + c;
+            if a <= b && c <= b && d < 0.0 {
+                (0.5 * (a - c) / d).clamp(-0.5, 0.5)
+            } else {
+                0.0
+            }
+        } else {
+            0.0
+        };
+        Some((k as f64 + offset) * bin_hz)
+    }
+}
