@@ -28,6 +28,9 @@ pub struct BenchRow {
     pub phases_us: PhaseTimes,
     /// Locked and shape error RMS of the run, m (teleoperation scenes).
     pub errors_m: Option<(f64, f64)>,
+    /// The run's worst slave-torque ripple over RMS and worst grasp-force
+    /// ripple, N (see [`crate::metrics::ripple`]).
+    pub ripple: (Option<f64>, Option<f64>),
     /// Sponge nodes, springs and lattice substeps per step.
     pub sponge: Option<(usize, usize, usize)>,
 }
@@ -60,10 +63,13 @@ fn bench_loaded(
     let mut cpus = Vec::new();
     let mut phases: Vec<PhaseTimes> = Vec::new();
     let mut errors = None;
+    let mut ripple = (None, None);
     let mut sponge = None;
+    let mut dt_us = 1e3;
     for _ in 0..repeats.max(1) {
         let loaded = load()?;
         let mut sim = Simulation::build(loaded)?;
+        dt_us = sim.plant.config.dt_s * 1e6;
         sponge = sim
             .plant
             .sponge
@@ -103,6 +109,10 @@ fn bench_loaded(
             steps: t.steps,
         });
         errors = s.locked_error_rms_m.zip(s.shape_error_rms_m);
+        ripple = (
+            s.slave_torque_ripple_ratio_max,
+            s.grasp_force_ripple_p2p_max_n,
+        );
     }
     let us = median(walls);
     let cpu_us = (cpus.len() == phases.len()).then(|| median(cpus));
@@ -110,7 +120,7 @@ fn bench_loaded(
     Ok(BenchRow {
         label: label.to_string(),
         us_per_step: us,
-        real_time_factor: 1e3 / us,
+        real_time_factor: dt_us / us,
         cpu_us_per_step: cpu_us,
         phases_us: PhaseTimes {
             model_s: m(|p| p.model_s),
@@ -123,6 +133,7 @@ fn bench_loaded(
             steps: phases[0].steps,
         },
         errors_m: errors,
+        ripple,
         sponge,
     })
 }
@@ -130,7 +141,7 @@ fn bench_loaded(
 /// The table header of [`render_row`].
 pub fn header() -> String {
     format!(
-        "{:<44} {:>8} {:>7} {:>7} | {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} | {:>8} {:>8}",
+        "{:<44} {:>8} {:>7} {:>7} | {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} | {:>8} {:>8} | {:>8} {:>8}",
         "scenario",
         "us/step",
         "x real",
@@ -143,20 +154,24 @@ pub fn header() -> String {
         "metric",
         "record",
         "locked",
-        "shape"
+        "shape",
+        "ripple",
+        "grasp"
     )
 }
 
-/// One row: totals, the phases (us per step) and the errors (mm).
+/// One row: totals, the phases (us per step), the errors (mm), the worst
+/// slave-torque ripple (% of the joint's RMS) and grasp-force ripple (mN).
 pub fn render_row(r: &BenchRow) -> String {
     let p = &r.phases_us;
     let (l, s) = r
         .errors_m
-        .map(|(l, s)| (format!("{:.3}", l * 1e3), format!("{:.3}", s * 1e3)))
+        .map(|(l, s)| (format!("{:.4}", l * 1e3), format!("{:.4}", s * 1e3)))
         .unwrap_or(("-".into(), "-".into()));
     let cpu = r.cpu_us_per_step.map_or("-".into(), |c| format!("{c:.1}"));
+    let sig = |x: Option<f64>, scale: f64| x.map_or("-".into(), |v| format!("{:.3}", v * scale));
     format!(
-        "{:<44} {:>8.1} {:>7.1} {:>7} | {:>6.1} {:>6.2} {:>6.1} {:>6.1} {:>6.1} {:>6.1} {:>6.1} | {:>8} {:>8}",
+        "{:<44} {:>8.1} {:>7.1} {:>7} | {:>6.1} {:>6.2} {:>6.1} {:>6.1} {:>6.1} {:>6.1} {:>6.1} | {:>8} {:>8} | {:>8} {:>8}",
         r.label,
         r.us_per_step,
         r.real_time_factor,
@@ -169,7 +184,9 @@ pub fn render_row(r: &BenchRow) -> String {
         p.metrics_s,
         p.record_s,
         l,
-        s
+        s,
+        sig(r.ripple.0, 100.0),
+        sig(r.ripple.1, 1e3)
     )
 }
 
@@ -251,6 +268,93 @@ pub fn scaling_tables(
         let load = || crate::scene::load_str(&text, &file, &base);
         let r = bench_loaded(load, false, repeats, &format!("{n} slaves"))?;
         println!("{}  {:>6}", render_row(&r), n);
+    }
+    Ok(())
+}
+
+/// The smoothness price and gain of HOSMC's discretizations: paper_sim
+/// (with the overrides `base`) with the physics at 10 kHz and the
+/// controllers at 1, 2, 5 and 10 kHz, for the implicit, explicit and
+/// boundary-layer (20 m/s^2 on s, slave differentiator L = 2000)
+/// discretizations, at the paper's gains and at a tenth of them; then the
+/// shipped 1 kHz loop with each discretization.
+pub fn ripple_table(scenes_dir: &Path, base: &[String], repeats: usize) -> Result<(), RunError> {
+    let discretizations: [(&str, &[&str]); 3] = [
+        (
+            "implicit",
+            &[
+                "control.hosmc.discretization=\"implicit\"",
+                "control.differentiator.discretization=\"implicit\"",
+            ],
+        ),
+        (
+            "explicit",
+            &[
+                "control.hosmc.discretization=\"explicit\"",
+                "control.differentiator.discretization=\"explicit\"",
+            ],
+        ),
+        (
+            "boundary 20",
+            &[
+                "control.hosmc.discretization=\"boundary_layer\"",
+                "control.hosmc.boundary_layer_m_s2=20",
+                "control.differentiator.slave_lipschitz=2000",
+                "control.differentiator.discretization=\"explicit\"",
+            ],
+        ),
+    ];
+    let gains: [(&str, &[&str]); 2] = [
+        ("k paper", &[]),
+        (
+            "k / 10",
+            &[
+                "control.hosmc.k_l=[60.0, 60.0]",
+                "control.hosmc.k_s=[30.0, 30.0]",
+            ],
+        ),
+    ];
+    println!(
+        "HOSMC discretization (paper_sim, no recording; ripple: worst slave joint, % of its RMS; grasp: worst grasp-force ripple, mN)"
+    );
+    println!("{}", header());
+    let row = |label: String, extra: Vec<String>| -> Result<(), RunError> {
+        let sets: Vec<String> = base.iter().cloned().chain(extra).collect();
+        let r = bench_scene(
+            &scenes_dir.join("paper_sim.toml"),
+            &sets,
+            false,
+            repeats,
+            &label,
+        )?;
+        println!("{}", render_row(&r));
+        Ok(())
+    };
+    for (k_label, k_sets) in gains {
+        for (d_label, d_sets) in discretizations {
+            for rate_hz in [1000, 2000, 5000, 10000] {
+                let mut extra: Vec<String> = [
+                    "sim.dt_s=0.0001".to_string(),
+                    format!("control.rate_hz={rate_hz}"),
+                ]
+                .into_iter()
+                .collect();
+                extra.extend(k_sets.iter().chain(d_sets).map(|s| s.to_string()));
+                row(
+                    format!(
+                        "{d_label}, {k_label}, {} kHz ctrl, 10 kHz phys",
+                        rate_hz / 1000
+                    ),
+                    extra,
+                )?;
+            }
+        }
+    }
+    for (d_label, d_sets) in discretizations {
+        row(
+            format!("{d_label}, k paper, 1 kHz ctrl and phys"),
+            d_sets.iter().map(|s| s.to_string()).collect(),
+        )?;
     }
     Ok(())
 }
@@ -398,7 +502,7 @@ rrd = "{}"
 /// centre, 5 mm inside the 16 cm sponge's 8 cm half-width.
 pub const RING_TIP_M: f64 = 0.085;
 
-/// The plant-vs-model error of issue 3 at a solver setting: the two-link
+/// The plant-vs-model error at a solver setting: the two-link
 /// arm (robots/two_link.urdf under `robots_dir`) swinging freely for 1 s in
 /// a vertical plane from q = (-1, 0.6) in the plant, against an RK4
 /// integration of its model at 0.1 ms; max |q_plant - q_rk4|, rad.

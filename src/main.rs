@@ -14,7 +14,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 // The step loop allocates small temporaries (rapier's pipeline, the
 // controllers' matrices): mimalloc serves them faster than the system
-// allocator (see the closing note of issue 6 for the measured gain).
+// allocator (control 8.9 -> 7.2 us per step on paper_sim when measured).
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
@@ -75,8 +75,9 @@ enum Command {
     },
     /// Time the closed loop of scenes, with and without recording: median
     /// microseconds per step, real-time factor, time per phase, and the
-    /// tracking errors of the run; `--scaling` adds the substeps,
-    /// sponge-resolution and slave-count tables.
+    /// tracking errors and ripple of the run; `--scaling` adds the
+    /// substeps, sponge-resolution and slave-count tables, `--ripple` the
+    /// HOSMC discretization table.
     Bench {
         /// Scenes (default: scenes/paper_sim.toml and scenes/paper_experiment.toml).
         scenes: Vec<PathBuf>,
@@ -94,6 +95,10 @@ enum Command {
         /// paper_sim, slave count on an RRPR ring).
         #[arg(long)]
         scaling: bool,
+        /// Also run the HOSMC discretization table (paper_sim: control rate
+        /// x discretization x gains, with ripple and errors).
+        #[arg(long)]
+        ripple: bool,
     },
     /// Run a scene headless (no recording) and compare its summary with a
     /// golden file: exit 0 when every key holds, 1 when any fails, 2 on bad
@@ -357,6 +362,7 @@ fn run_bench(
     repeats: usize,
     set: Vec<String>,
     scaling: bool,
+    ripple: bool,
 ) -> std::result::Result<(), Failure> {
     let here = |p: &str| PathBuf::from(p);
     if scenes.is_empty() {
@@ -373,12 +379,18 @@ fn run_bench(
     };
     println!("machine: {}", coteleop::timing::machine_description());
     println!(
-        "closed loop, {span}, median of {repeats}; us/step wall time, cpu us all threads of the process (the cost on one core); phases in us per step; errors in mm"
+        "closed loop, {span}, median of {repeats}; us/step wall time, cpu us all threads of the process (the cost on one core); phases in us per step; errors in mm; ripple: the worst slave joint's torque ripple, % of its RMS; grasp: the worst grasp-force ripple, mN"
     );
     coteleop::bench::closed_loop_table(&scenes, &sets, repeats)?;
     if scaling {
         let d = duration.unwrap_or(coteleop::bench::SCALING_DURATION_S);
         coteleop::bench::scaling_tables(Path::new("scenes"), d, repeats, &set)?;
+    }
+    if ripple {
+        println!();
+        let mut sets = set.clone();
+        sets.extend(duration.map(|d| format!("sim.duration_s={d}")));
+        coteleop::bench::ripple_table(Path::new("scenes"), &sets, repeats)?;
     }
     Ok(())
 }
@@ -483,7 +495,8 @@ fn main() -> ExitCode {
             repeats,
             set,
             scaling,
-        } => run_bench(scenes, duration, repeats, set, scaling),
+            ripple,
+        } => run_bench(scenes, duration, repeats, set, scaling, ripple),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -818,7 +818,7 @@ impl Simulation {
     pub fn advance(&mut self, step: u64) -> Result<(), StepError> {
         let dt = self.plant.config.dt_s;
         let t = step as f64 * dt;
-        if step % self.control_every == 0 {
+        if step.is_multiple_of(self.control_every) {
             self.observe_and_control(t)
                 .map_err(|message| StepError::Control { time_s: t, message })?;
         } else {

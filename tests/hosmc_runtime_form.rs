@@ -1,6 +1,6 @@
 //! The HOSMC force the runner uses, T = M a_r + C Xdot + G - F + I with
 //! I' = C^T s - k sign(s), equals the integral of the paper's rate law
-//! Tdot (eq. 33 and 39 as DESIGN.md reads them) along a trajectory: two
+//! Tdot (eq. 33 and 39 as `docs/controllers.md` reads them) along a trajectory: two
 //! algorithms, one controller. Also: SMC closes M s' + C s + k sign(s) = 0
 //! and PD is G - kp e - kd e' - ki int e.
 

@@ -1,5 +1,5 @@
 //! The paper's simulation (section 6) and experiment (section 7) as shipped
-//! meet the targets of issue 4: shape error below 1 mm and locked error
+//! meet their tracking targets: shape error below 1 mm and locked error
 //! below 1 cm RMS after 2 s, the master follows the delayed locked system,
 //! the sponge is held throughout, and the experiment's grasp tracks the
 //! master in X, Y and Z (the comparison with SMC and PD is in

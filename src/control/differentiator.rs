@@ -210,7 +210,7 @@ impl Differentiator {
                     dp += c[i] * k as f64 * r.powi(k - 1);
                 }
                 let step = p / dp;
-                if !(step > 1e-15 * r) {
+                if step.is_nan() || step <= 1e-15 * r {
                     break;
                 }
                 r -= step;

@@ -1,5 +1,5 @@
 //! Higher-order sliding mode control of the locked and the shape systems
-//! (paper eq. 29-40, read as DESIGN.md section 4 does).
+//! (paper eq. 29-40, read as `docs/controllers.md` does).
 //!
 //! For a decomposed system M Xddot + C Xdot + G = T + F (eq. 27 or 28) and a
 //! desired trajectory X_d (X_m(t - T_f) as received for the locked system,

@@ -3,7 +3,7 @@
 //!
 //! Three laws share the errors e = X - X_d, e' and the model terms:
 //!
-//! - **HOSMC** (eq. 29-40, DESIGN.md section 4). With the second-order
+//! - **HOSMC** (eq. 29-40, `docs/controllers.md`). With the second-order
 //!   surface s = e'' + 2 lambda e' + lambda^2 e and the reference
 //!   acceleration a_r = X_d'' - 2 lambda e' - lambda^2 e (so s = Xddot -
 //!   a_r), the rate law of [`super::hosmc`] is an exact time derivative
@@ -12,8 +12,8 @@
 //!   I' = C^T s - k sign(s): the same controller (the paper's eq. 64
 //!   integrates its M term by parts the same way), without the third
 //!   derivative of X_d, Cdot, Gdot or Fdot. The sign acts on I', so T is
-//!   continuous. I(0) makes T(0) equal the model's gravity G (DESIGN.md: no
-//!   jerk at the first step). `tests/hosmc_runtime_form.rs` checks it
+//!   continuous. I(0) makes T(0) equal the model's gravity G (no jerk at
+//!   the first step). `tests/hosmc_runtime_form.rs` checks it
 //!   against the integrated rate law. How I' is stepped from one control
 //!   update to the next is [`HosmcDiscretization`]; the default, implicit,
 //!   is the one that is smooth at a haptic rate.
@@ -262,11 +262,12 @@ impl SubsystemController {
     }
 }
 
-/// Solves `M s + h k Sgn(s) ∋ p` for s (M symmetric positive definite, k
-/// >= 0): the minimiser of 1/2 s^T M s - p^T s + h sum_j k_j |s_j|, by
-/// coordinate descent (each coordinate's minimiser is a soft threshold;
-/// Gauss-Seidel converges for positive definite M). Starts from `s`'s
-/// current value (the last period's solution).
+/// Solves `M s + h k Sgn(s) ∋ p` for s, with M symmetric positive
+/// definite and every k_j non-negative: the minimiser of 1/2 s^T M s -
+/// p^T s + h sum_j k_j |s_j|, by coordinate descent (each coordinate's
+/// minimiser is a soft threshold; Gauss-Seidel converges for positive
+/// definite M). Starts from `s`'s current value (the last period's
+/// solution).
 pub fn solve_sign_inclusion(
     m: &DMatrix<f64>,
     p: &DVector<f64>,

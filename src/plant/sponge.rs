@@ -4,7 +4,7 @@
 //!
 //! The lattice is integrated here, not by the rigid-body solver: explicit
 //! spring forces on rapier bodies cost about 1 us per node and step
-//! (DESIGN.md 5), impulse `SpringJoint`s six times that and add numerical
+//! (measured on rapier 0.36), impulse `SpringJoint`s six times that and add numerical
 //! damping; a dedicated symplectic-Euler loop at a substep chosen for
 //! stability costs a few ns per spring. Nodes are spheres that touch the
 //! robots' colliders (any parry shape, by point projection) and the ground
