@@ -13,7 +13,7 @@
 //!   integrates its M term by parts the same way), without the third
 //!   derivative of X_d, Cdot, Gdot or Fdot. The sign acts on I', so T is
 //!   continuous. I(0) makes T(0) equal the model's gravity G (no jerk at
-//!   the first step). `tests/hosmc_runtime_form.rs` checks it
+//!   the first step). `tests/suite/hosmc_runtime_form.rs` checks it
 //!   against the integrated rate law. How I' is stepped from one control
 //!   update to the next is [`HosmcDiscretization`]; the default, implicit,
 //!   is the one that is smooth at a haptic rate.

@@ -9,13 +9,18 @@
 //! - *ripple peak-to-peak*: the median over the full windows of (max - min)
 //!   of the high-passed signal, so an isolated contact transient, which
 //!   lives in one window, does not count;
-//! - *ripple RMS*: RMS of the high-passed signal over all samples after
-//!   `start_s`;
+//! - *ripple RMS*: the median over the same windows of the RMS of the
+//!   high-passed signal;
 //! - *ripple ratio*: ripple peak-to-peak over the RMS of the signal itself
 //!   (the unfiltered torque), the relative size of the ripple;
 //! - *dominant frequency*: the peak above the cutoff of Welch's averaged
 //!   periodogram (Hann windows of `window_s`, no overlap), refined by a
-//!   parabola through the peak bin and its neighbours.
+//!   parabola through the peak bin and its neighbours. A peak in the first
+//!   bin above the cutoff is the slow content's leakage: no tone stands out.
+//!
+//! The filter is causal (it runs from t = 0, so it has settled by
+//! `start_s`); a zero-phase filter (filtfilt) of the same order gives the
+//! same amplitudes for a steady ripple.
 //!
 //! The meter keeps one window of samples and one spectrum, whatever the
 //! run's length.
@@ -50,7 +55,8 @@ pub struct RippleStats {
     /// Median over windows of the peak-to-peak of the content above the
     /// cutoff (its unit).
     pub ripple_p2p: f64,
-    /// RMS of the content above the cutoff (its unit).
+    /// Median over windows of the RMS of the content above the cutoff (its
+    /// unit).
     pub ripple_rms: f64,
     /// `ripple_p2p / rms` (none for a signal that is zero, RMS below
     /// [`ZERO_RMS`]).
@@ -154,8 +160,8 @@ impl RippleMeters {
             steps: 0,
             window: Vec::with_capacity(self.window_len),
             window_p2p: Vec::new(),
+            window_rms: Vec::new(),
             sum_sq: 0.0,
-            sum_sq_high: 0.0,
             count: 0,
             power: vec![0.0; self.window_len / 2 + 1],
             scratch: vec![Complex::default(); self.window_len],
@@ -173,8 +179,8 @@ pub struct RippleMeter {
     steps: u64,
     window: Vec<f64>,
     window_p2p: Vec<f64>,
+    window_rms: Vec<f64>,
     sum_sq: f64,
-    sum_sq_high: f64,
     count: u64,
     /// Welch's accumulated power per bin, 0 ..= N/2.
     power: Vec<f64>,
@@ -198,7 +204,6 @@ impl RippleMeter {
             return;
         }
         self.sum_sq += x * x;
-        self.sum_sq_high += high * high;
         self.count += 1;
         self.window.push(high);
         if self.window.len() == self.shared.window_len {
@@ -214,6 +219,8 @@ impl RippleMeter {
                 (lo.min(x), hi.max(x))
             });
         self.window_p2p.push(hi - lo);
+        let sq = self.window.iter().map(|x| x * x).sum::<f64>();
+        self.window_rms.push((sq / self.window.len() as f64).sqrt());
         let mean = self.window.iter().sum::<f64>() / self.window.len() as f64;
         for ((c, &x), &w) in self
             .scratch
@@ -235,21 +242,14 @@ impl RippleMeter {
         if self.window_p2p.is_empty() {
             return None;
         }
-        let mut p2p = self.window_p2p.clone();
-        p2p.sort_by(f64::total_cmp);
-        let mid = p2p.len() / 2;
-        let median = if p2p.len() % 2 == 1 {
-            p2p[mid]
-        } else {
-            0.5 * (p2p[mid - 1] + p2p[mid])
-        };
+        let p2p = median(&self.window_p2p);
         let n = self.count as f64;
         let rms = (self.sum_sq / n).sqrt();
         Some(RippleStats {
             rms,
-            ripple_p2p: median,
-            ripple_rms: (self.sum_sq_high / n).sqrt(),
-            ripple_ratio: (rms > ZERO_RMS).then(|| median / rms),
+            ripple_p2p: p2p,
+            ripple_rms: median(&self.window_rms),
+            ripple_ratio: (rms > ZERO_RMS).then(|| p2p / rms),
             dominant_hz: if rms > ZERO_RMS {
                 self.dominant_hz()
             } else {
@@ -286,5 +286,17 @@ impl RippleMeter {
             0.0
         };
         Some((k as f64 + offset) * bin_hz)
+    }
+}
+
+/// Median of a non-empty slice.
+fn median(v: &[f64]) -> f64 {
+    let mut v = v.to_vec();
+    v.sort_by(f64::total_cmp);
+    let mid = v.len() / 2;
+    if v.len() % 2 == 1 {
+        v[mid]
+    } else {
+        0.5 * (v[mid - 1] + v[mid])
     }
 }

@@ -4,8 +4,10 @@
 use coteleop::model::{RobotModel, dynamics};
 use nalgebra::{DMatrix, DVector};
 use proptest::prelude::*;
+use std::collections::HashMap;
 use std::fmt::Write;
 use std::path::PathBuf;
+use std::sync::{Arc, Mutex, OnceLock};
 
 /// Path of a file in the crate.
 pub fn crate_path(rel: &str) -> PathBuf {
@@ -266,8 +268,29 @@ pub fn random_dvector(n: usize, seed: u64, scale: f64) -> DVector<f64> {
 }
 
 /// Runs a shipped scene (path relative to the crate) with `--set`
-/// overrides, headless, and returns its summary.
+/// overrides, headless, and returns its summary. Runs are deterministic, so
+/// each (scene, overrides) runs once per test binary and every caller gets
+/// the same summary; a caller that waits for a run another thread started
+/// gets its result.
 pub fn run_scene(scene: &str, sets: &[&str]) -> coteleop::metrics::Summary {
+    type Runs = Mutex<HashMap<(String, Vec<String>), Arc<OnceLock<coteleop::metrics::Summary>>>>;
+    static RUNS: OnceLock<Runs> = OnceLock::new();
+    let key = (
+        scene.to_string(),
+        sets.iter().map(|s| s.to_string()).collect::<Vec<_>>(),
+    );
+    let slot = RUNS
+        .get_or_init(Default::default)
+        .lock()
+        .unwrap()
+        .entry(key)
+        .or_default()
+        .clone();
+    slot.get_or_init(|| run_scene_uncached(scene, sets)).clone()
+}
+
+/// [`run_scene`] computed afresh (for tests that compare two runs).
+pub fn run_scene_uncached(scene: &str, sets: &[&str]) -> coteleop::metrics::Summary {
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
     let loaded = coteleop::scene::load(&crate_path(scene), &sets).unwrap();
     let mut sim = coteleop::runner::Simulation::build(loaded).unwrap();

@@ -1,0 +1,122 @@
+//! What `coteleop bench` reports is sound: the phases of a profiled run are
+//! disjoint parts of its wall time (their sum never exceeds it, each is
+//! measured), and the N-slave ring scenes of the scaling table build and run
+//! with the N-slave decomposition (X_S has 3 (N - 1) values). The bench's
+//! accuracy column (the plant-vs-model free-motion error) is checked in
+//! plant_actuation.rs.
+
+use crate::common::{crate_path, temp_dir};
+use coteleop::runner::{RunOptions, Simulation};
+
+#[test]
+fn profiled_phases_are_parts_of_the_wall_time() {
+    let sets = vec!["sim.duration_s=0.5".to_string()];
+    let loaded = coteleop::scene::load(&crate_path("scenes/paper_sim.toml"), &sets).unwrap();
+    let mut sim = Simulation::build(loaded).unwrap();
+    let rrd = temp_dir("bench-phases").join("p.rrd");
+    let s = sim
+        .run(&RunOptions {
+            rrd: Some(rrd),
+            profile: true,
+            ..Default::default()
+        })
+        .unwrap();
+    let t = sim.timings;
+    assert_eq!(t.steps, 500);
+    for (name, v) in [
+        ("model", t.model_s),
+        ("channel", t.channel_s),
+        ("control", t.control_s),
+        ("rapier", t.rapier_s),
+        ("sponge", t.sponge_s),
+        ("metrics", t.metrics_s),
+        ("record", t.record_s),
+    ] {
+        assert!(v > 0.0, "{name} phase measured: {t:?}");
+    }
+    assert!(
+        t.total_s() <= s.wall_time_s,
+        "phases {t:?} within wall {} s",
+        s.wall_time_s
+    );
+}
+
+#[test]
+fn ring_scenes_build_and_run_for_every_slave_count() {
+    let dir = temp_dir("bench-rings");
+    for n in [2usize, 3, 8] {
+        let text = coteleop::bench::ring_scene(n, &crate_path("robots"), &dir.join("r.rrd"));
+        let file = dir.join(format!("ring{n}.toml"));
+        std::fs::write(&file, text).unwrap();
+        let loaded = coteleop::scene::load(&file, &["sim.duration_s=0.3".to_string()]).unwrap();
+        let mut sim = Simulation::build(loaded).unwrap();
+        for step in 0..sim.total_steps {
+            sim.advance(step).unwrap();
+        }
+        let tp = sim.teleop.as_ref().unwrap();
+        assert_eq!(tp.slaves.len(), n);
+        assert_eq!(tp.cooperative.signals.x_s.len(), 3 * (n - 1));
+    }
+    // The shipped four-slave scene is the n = 4 ring.
+    let shipped = std::fs::read_to_string(crate_path("scenes/four_slaves.toml")).unwrap();
+    let generated = coteleop::bench::ring_scene(
+        4,
+        std::path::Path::new("../robots"),
+        std::path::Path::new("../out/four_slaves.rrd"),
+    );
+    assert!(
+        shipped.ends_with(&generated),
+        "scenes/four_slaves.toml = ring_scene(4) plus comments"
+    );
+}
+
+#[test]
+fn process_cpu_clock_advances_with_work_and_counts_the_run() {
+    let cpus = std::thread::available_parallelism().map_or(1, |n| n.get()) as f64;
+    let (c0, w0) = (
+        coteleop::timing::process_cpu_time_s().expect("process CPU clock on this OS"),
+        std::time::Instant::now(),
+    );
+    // Spin until 20 ms of CPU time have passed (bounded by 10 s of wall time).
+    let mut x = 1.0f64;
+    while coteleop::timing::process_cpu_time_s().unwrap() - c0 < 0.02 {
+        for _ in 0..1000 {
+            x = std::hint::black_box(x * 1.000001 + 1e-9);
+        }
+        assert!(w0.elapsed().as_secs_f64() < 10.0, "CPU clock stuck");
+    }
+    let (dc, dw) = (
+        coteleop::timing::process_cpu_time_s().unwrap() - c0,
+        w0.elapsed().as_secs_f64(),
+    );
+    assert!(
+        dc >= 0.02 && dc <= dw * cpus + 1e-3,
+        "cpu {dc} s, wall {dw} s"
+    );
+
+    // A benchmark row's CPU time per step is measured and bounded by the
+    // wall time on every CPU the process may use. In a process of its own:
+    // this test binary runs other tests on other threads, whose CPU time the
+    // process clock would count.
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_coteleop"))
+        .args(["bench", "--duration", "0.3", "--repeats", "1"])
+        .arg(crate_path("scenes/paper_sim.toml"))
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}");
+    let row = text
+        .lines()
+        .find(|l| l.starts_with("paper_sim, recorded"))
+        .unwrap_or_else(|| panic!("no recorded row: {text}"));
+    let numbers: Vec<f64> = row["paper_sim, recorded".len()..]
+        .split_whitespace()
+        .take(3)
+        .map(|x| x.parse().unwrap())
+        .collect();
+    let (us, cpu) = (numbers[0], numbers[2]);
+    assert!(
+        cpu > 0.0 && cpu <= us * cpus * 1.01 + 1.0,
+        "cpu {cpu} us, wall {us} us per step: {row}"
+    );
+}

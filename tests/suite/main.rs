@@ -1,0 +1,48 @@
+//! The regression suite, one module per property (each opens with a `//!`
+//! line saying what it pins), in one binary so that it links once. The
+//! shipped scenes' runs are shared between the modules that read them
+//! (`common::run_scene`).
+
+#[path = "../common/mod.rs"]
+mod common;
+
+mod bench_tables;
+mod control_rate;
+mod controller_comparison;
+mod cuboid_closest_point;
+mod delay_channel;
+mod delay_sweep;
+mod determinism;
+mod golden_check;
+mod grasp_holds;
+mod grasp_holds_in_paper_scenes;
+mod grasp_release_detected;
+mod hosmc_closed_loop;
+mod hosmc_runtime_form;
+mod implicit_differentiator;
+mod implicit_hosmc;
+mod inspect_cli;
+mod levant_differentiator;
+mod mass_perturbation;
+mod master_control;
+mod mesh_hull_collider;
+mod model_identities;
+mod null_space_damping;
+mod operator_force;
+mod pad_contact_force;
+mod pad_penetration_bound;
+mod passive_decomposition;
+mod plant_actuation;
+mod plant_colliders_and_limits;
+mod recording;
+mod ripple_metrics;
+mod scene_errors;
+mod smooth_torques_in_paper_scenes;
+mod sponge_lattice;
+mod task_space;
+mod teleop_contact_forces;
+mod teleop_paper_scenes;
+mod teleop_scene_errors;
+mod two_link_closed_form;
+mod urdf_loading;
+mod urdf_swap;

@@ -1,0 +1,82 @@
+//! The null-space torque of a redundant arm (the RRPR's roll for an xyz
+//! task: posture holding, damping and the gravity the task force leaves
+//! out) produces no task-space acceleration, J M^-1 (I - J^T Jbar^T) t0 = 0
+//! with the dynamically consistent inverse; together with G_x = Jbar^T g
+//! in U it compensates gravity exactly; tau = J^T U on square arms.
+
+use crate::common::{crate_path, pseudo_random, random_dvector};
+use coteleop::model::{RobotModel, TaskAxes, TaskSpace, dynamics};
+use coteleop::teleop::{RobotView, task_to_joint};
+
+#[test]
+fn null_space_torque_does_not_accelerate_the_task() {
+    for (file, ee, axes) in [
+        ("robots/rrpr.urdf", "tool_tip", "xyz"),
+        ("tests/fixtures/ur_like.urdf", "", "xyz"),
+        ("robots/two_link.urdf", "tip", "xy"),
+    ] {
+        let model =
+            RobotModel::from_urdf_file(crate_path(file), (!ee.is_empty()).then_some(ee)).unwrap();
+        let n = model.dof();
+        let mut data = model.make_data();
+        let mut task = TaskSpace::new(&model, TaskAxes::parse(axes).unwrap()).unwrap();
+        let k = task.axes.len();
+        for seed in 0..10u64 {
+            let mut q = pseudo_random(n, seed, 0.8);
+            if file.contains("rrpr") {
+                q[2] = 0.05 + 0.05 * q[2].abs(); // insertion inside its range
+            }
+            let qd = pseudo_random(n, seed + 100, 1.0);
+            dynamics::compute_all(&model, &mut data, &q, &qd).unwrap();
+            if task.compute(&data).is_err() {
+                continue;
+            }
+            let u = random_dvector(k, seed + 200, 1.0);
+            let q0 = pseudo_random(n, seed + 300, 0.5);
+            let view = RobotView {
+                task: &task,
+                x: &[],
+                xd: &[],
+                qd: &qd,
+                mass_matrix: &data.mass_matrix,
+                gravity: &data.gravity,
+                q: &q,
+                q0: &q0,
+                force: &[],
+            };
+            let mut tau = vec![0.0; n];
+            task_to_joint(&view, &u, 20.0, &mut tau);
+            // With U = G_x and the arm at rest in its posture, tau = g.
+            let mut at_rest = vec![0.0; n];
+            let zeros = vec![0.0; n];
+            task_to_joint(
+                &RobotView {
+                    qd: &zeros,
+                    q0: &q,
+                    ..view
+                },
+                &task.gravity,
+                20.0,
+                &mut at_rest,
+            );
+            let g_err = (nalgebra::DVector::from_column_slice(&at_rest) - &data.gravity).amax();
+            assert!(
+                g_err < 1e-9 * (1.0 + data.gravity.amax()),
+                "{file} seed {seed}: gravity off by {g_err}"
+            );
+            let jt_u = task.jacobian.transpose() * &u;
+            let null = nalgebra::DVector::from_column_slice(&tau) - &jt_u;
+            let minv = data.mass_matrix.clone().try_inverse().unwrap();
+            let task_acc = &task.jacobian * &minv * &null;
+            assert!(
+                task_acc.amax() < 1e-9 * (1.0 + null.amax()),
+                "{file} seed {seed}: null-space torque {null} accelerates the task by {task_acc}"
+            );
+            if n == k {
+                assert!(null.amax() < 1e-12, "{file}: no null space, tau = J^T U");
+            } else {
+                assert!(null.amax() > 1e-6, "{file}: the damping acts");
+            }
+        }
+    }
+}

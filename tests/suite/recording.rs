@@ -1,0 +1,248 @@
+//! A run's .rrd decodes with Rerun's own decoder and holds the documented
+//! entities with the expected row counts; the file is complete after a
+//! normal run, a diverged run, Ctrl-C and a panic; bad input leaves no file.
+
+use crate::common::{RrdChunk, crate_path, read_rrd, temp_dir};
+use std::process::Command;
+
+fn coteleop() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_coteleop"))
+}
+
+/// Rows of an entity on the timelines (static data and the blueprint left out).
+fn rows(chunks: &[RrdChunk], entity: &str) -> usize {
+    chunks
+        .iter()
+        .filter(|c| c.entity == entity && !c.blueprint && !c.is_static)
+        .map(|c| c.rows)
+        .sum()
+}
+
+/// The scalar rows of an entity, in time order (chunks are written in it).
+fn scalar_rows(chunks: &[RrdChunk], entity: &str) -> Vec<Vec<f64>> {
+    chunks
+        .iter()
+        .filter(|c| c.entity == entity && !c.blueprint && !c.is_static)
+        .flat_map(|c| c.scalars.iter().cloned())
+        .collect()
+}
+
+/// Runs a shipped scene for `duration` s recorded to `rrd`; it must succeed.
+fn record(scene: &str, duration: &str, rrd: &std::path::Path) {
+    let out = coteleop()
+        .arg("run")
+        .arg(crate_path(scene))
+        .args(["--duration", duration, "--rrd"])
+        .arg(rrd)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn normal_run_records_the_documented_entities() {
+    let dir = temp_dir("rec-normal");
+    let rrd = dir.join("run.rrd");
+    record("scenes/grasp_lift.toml", "1.5", &rrd);
+    assert!(!dir.join("run.rrd.partial").exists());
+    let chunks = read_rrd(&rrd).unwrap();
+    // Scalars at every step (1500), poses at 100 Hz (150 rows).
+    assert_eq!(rows(&chunks, "/signals/robots/slave1/tau"), 1500);
+    assert_eq!(rows(&chunks, "/signals/robots/master/q"), 1500);
+    assert_eq!(rows(&chunks, "/signals/grasp/slave2/force_n"), 1500);
+    assert_eq!(rows(&chunks, "/signals/robots/slave1/ee"), 1500);
+    // A value per joint or axis in every row.
+    let q = scalar_rows(&chunks, "/signals/robots/master/q");
+    let ee = scalar_rows(&chunks, "/signals/robots/slave1/ee");
+    assert_eq!(q.len(), 1500);
+    assert!(q.iter().all(|r| r.len() == 2), "two joints per row");
+    assert!(ee.iter().all(|r| r.len() == 3), "x, y, z per row");
+    assert!(
+        scalar_rows(&chunks, "/signals/grasp/slave2/force_n")
+            .iter()
+            .all(|r| r.len() == 1)
+    );
+    assert_eq!(rows(&chunks, "/world/robots/slave1/link2"), 150);
+    assert_eq!(rows(&chunks, "/world/sponge/nodes"), 150);
+    assert_eq!(rows(&chunks, "/world/sponge/springs"), 150);
+    assert_eq!(rows(&chunks, "/world/contacts/slave1"), 150);
+    assert!(
+        chunks
+            .iter()
+            .any(|c| c.entity == "/world/robots/slave1/tip/shape_0" && c.is_static),
+        "static pad geometry"
+    );
+    assert!(
+        chunks.iter().any(|c| c.blueprint),
+        "no blueprint in the file"
+    );
+}
+
+#[test]
+fn diverged_run_leaves_a_valid_recording_and_says_when() {
+    let dir = temp_dir("rec-diverged");
+    let rrd = dir.join("boom.rrd");
+    // An absurd gravity makes everything fly apart within a few steps.
+    let out = coteleop()
+        .arg("run")
+        .arg(crate_path("scenes/grasp_lift.toml"))
+        .args(["--set", "sim.gravity=[0.0, 0.0, -1e6]", "--rrd"])
+        .arg(&rrd)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("diverged at t ="), "{stderr}");
+    assert!(stderr.contains("boom.rrd"), "names the recording: {stderr}");
+    let chunks = read_rrd(&rrd).expect("the diverged run's recording decodes");
+    assert!(rows(&chunks, "/signals/robots/slave1/tau") > 0);
+}
+
+#[test]
+fn ctrl_c_leaves_a_valid_recording() {
+    let dir = temp_dir("rec-sigint");
+    let rrd = dir.join("interrupted.rrd");
+    let child = coteleop()
+        .arg("run")
+        .arg(crate_path("scenes/grasp_lift.toml"))
+        .args(["--duration", "600", "--rrd"])
+        .arg(&rrd)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    // SIGINT, as a terminal's Ctrl-C sends.
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let chunks = read_rrd(&rrd).expect("the interrupted run's recording decodes");
+    let n = rows(&chunks, "/signals/robots/slave1/tau");
+    assert!(n > 100, "only {n} rows recorded");
+}
+
+#[test]
+fn a_panic_while_recording_still_finalizes_the_file() {
+    let dir = temp_dir("rec-panic");
+    let rrd = dir.join("panic.rrd");
+    let path = rrd.clone();
+    let result = std::panic::catch_unwind(move || {
+        let mut rec = coteleop::record::Recorder::create("coteleop-test", &path).unwrap();
+        let id = rec.series("signals/test/value", &["value"]).unwrap();
+        for step in 0..50u64 {
+            rec.begin_scalars(step, step as f64 * 0.001).unwrap();
+            rec.scalars(id, &[step as f64]);
+        }
+        panic!("boom while the recorder is open");
+    });
+    assert!(result.is_err());
+    let chunks = read_rrd(&rrd).expect("the file is complete after the panic");
+    assert_eq!(rows(&chunks, "/signals/test/value"), 50);
+}
+
+#[test]
+fn bad_scene_input_leaves_no_file() {
+    let dir = temp_dir("rec-bad");
+    let rrd = dir.join("never.rrd");
+    let out = coteleop()
+        .arg("run")
+        .arg(crate_path("scenes/grasp_lift.toml"))
+        .args(["--set", "sponge.stiffness=-5", "--rrd"])
+        .arg(&rrd)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("sponge.stiffness"));
+    assert!(!rrd.exists() && !dir.join("never.rrd.partial").exists());
+}
+
+#[test]
+fn teleoperation_run_records_the_papers_figures() {
+    let rrd = temp_dir("rec-teleop").join("sim.rrd");
+    record("scenes/paper_sim.toml", "0.5", &rrd);
+    let chunks = read_rrd(&rrd).unwrap();
+    // (entity, values per row: the task axes x, z, or one)
+    for (entity, width) in [
+        ("/signals/operator/force_n", 2),
+        ("/signals/master/x_m", 2),
+        ("/signals/locked/x_l", 2),
+        ("/signals/locked/x_d", 2),
+        ("/signals/master/x_l_received", 2),
+        ("/signals/shape/x_s/slave1-slave2", 2),
+        ("/signals/shape/x_s_desired/slave1-slave2", 2),
+        ("/signals/errors/locked", 2),
+        ("/signals/errors/shape/slave1-slave2", 2),
+        ("/signals/errors/master", 2),
+        ("/signals/control/s_locked", 2),
+        ("/signals/control/s_shape/slave1-slave2", 2),
+        ("/signals/channel/forward_delay_s", 1),
+        ("/signals/channel/backward_delay_s", 1),
+        ("/signals/robots/master/tau", 2),
+        ("/signals/robots/slave2/tau", 2),
+        ("/signals/grasp/slave1/force_n", 1),
+    ] {
+        let rows = scalar_rows(&chunks, entity);
+        assert_eq!(rows.len(), 500, "{entity}: one row per step");
+        assert!(
+            rows.iter().all(|r| r.len() == width),
+            "{entity}: {width} values per row"
+        );
+        // Each entity names its lines once, statically.
+        assert!(
+            chunks
+                .iter()
+                .any(|c| c.entity == entity && c.is_static && !c.blueprint),
+            "{entity}: static series names"
+        );
+    }
+    // The shape set point is X_S^d = [0, 0.3] (eq. 61) from the first step.
+    let x_s_d = scalar_rows(&chunks, "/signals/shape/x_s_desired/slave1-slave2");
+    assert!(
+        x_s_d
+            .iter()
+            .all(|r| r[0].abs() < 1e-12 && (r[1] - 0.3).abs() < 1e-12),
+        "{:?}",
+        &x_s_d[..3]
+    );
+}
+
+#[test]
+fn direct_strips_column_equals_the_sdks_conversion() {
+    // Three rows of 2, 0 and 1 strips with 3, 2 and 4 points.
+    let points: Vec<[f32; 3]> = (0..9)
+        .map(|i| [i as f32, 0.5 * i as f32, -(i as f32)])
+        .collect();
+    let points_per_strip = [3, 2, 4];
+    let strips_per_row = vec![2, 0, 1];
+    let ours = coteleop::record::strips_column(&points, &points_per_strip, strips_per_row.clone())
+        .unwrap();
+    let mut start = 0;
+    let strips: Vec<Vec<[f32; 3]>> = points_per_strip
+        .iter()
+        .map(|&n| {
+            start += n;
+            points[start - n..start].to_vec()
+        })
+        .collect();
+    let sdk: Vec<_> = rerun::LineStrips3D::update_fields()
+        .with_strips(strips)
+        .columns(strips_per_row)
+        .unwrap()
+        .collect();
+    assert_eq!(sdk.len(), 1);
+    assert_eq!(ours.descriptor, sdk[0].descriptor);
+    assert_eq!(ours.list_array, sdk[0].list_array);
+}

@@ -1,0 +1,229 @@
+//! Scene files: unknown keys and bad values are errors naming the file,
+//! line, column and field; `--set` overrides any value (and swaps URDFs);
+//! a missing or malformed URDF names the robot and the file.
+
+use crate::common::{crate_path, temp_dir};
+use std::process::Command;
+
+fn run(scene: &std::path::Path, extra: &[&str]) -> (Option<i32>, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_coteleop"))
+        .arg("run")
+        .arg(scene)
+        .arg("--no-record")
+        .args(extra)
+        .output()
+        .unwrap();
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
+}
+
+fn scene_with(name: &str, edit: impl Fn(String) -> String) -> std::path::PathBuf {
+    let text = std::fs::read_to_string(crate_path("scenes/grasp_lift.toml")).unwrap();
+    let dir = temp_dir(&format!("scene-{name}"));
+    let text = edit(text).replace(
+        "../robots/",
+        &format!("{}/", crate_path("robots").display()),
+    );
+    let p = dir.join(format!("{name}.toml"));
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn unknown_key_names_file_line_column_and_field() {
+    let p = scene_with("unknown", |t| {
+        t.replace("substeps = 2", "substeps = 2\nsubstepz = 3")
+    });
+    let (code, _, err) = run(&p, &[]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("unknown.toml:"), "{err}");
+    // substepz is on line 27 of the edited file
+    let line = std::fs::read_to_string(&p)
+        .unwrap()
+        .lines()
+        .position(|l| l.starts_with("substepz"))
+        .unwrap()
+        + 1;
+    assert!(err.contains(&format!(":{line}:1:")), "line {line}: {err}");
+    assert!(err.contains("substepz") && err.contains("sim"), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+}
+
+#[test]
+fn unknown_key_in_a_nested_table_names_its_path() {
+    let p = scene_with("nested", |t| {
+        t.replace("task_axes = \"xz\"", "task_axes = \"xz\"\nmass = 3")
+    });
+    let (code, _, err) = run(&p, &[]);
+    assert_eq!(code, Some(2));
+    assert!(
+        err.contains("robots.slave1") && err.contains("mass"),
+        "{err}"
+    );
+}
+
+#[test]
+fn wrong_type_and_syntax_errors() {
+    let p = scene_with("type", |t| {
+        t.replace("duration_s = 7.0", "duration_s = \"long\"")
+    });
+    let (code, _, err) = run(&p, &[]);
+    assert_eq!(code, Some(2));
+    assert!(
+        err.contains("sim.duration_s") && err.contains("type.toml:"),
+        "{err}"
+    );
+    let p = scene_with("syntax", |t| t.replace("[sim]", "[sim"));
+    let (code, _, err) = run(&p, &[]);
+    assert_eq!(code, Some(2));
+    assert!(
+        err.contains("syntax.toml:") && !err.contains("panicked"),
+        "{err}"
+    );
+}
+
+#[test]
+fn out_of_range_values_name_the_field() {
+    for (set, field) in [
+        ("sim.dt_s=-0.001", "sim.dt_s"),
+        ("sim.duration_s=0", "sim.duration_s"),
+        ("sponge.resolution=[1,4,4]", "sponge.resolution"),
+        ("sponge.grasp_axis=\"w\"", "sponge.grasp_axis"),
+        ("robots.slave1.q0=[0.1]", "robots.slave1.q0"),
+        ("robots.slave1.task_axes=\"xyz\"", "robots.slave1.task_axes"),
+        ("record.pose_rate_hz=0", "record.pose_rate_hz"),
+        ("control.kind=\"joint_pd\"", "control.targets.slave1.space"),
+    ] {
+        let (code, _, err) = run(&crate_path("scenes/grasp_lift.toml"), &["--set", set]);
+        assert_eq!(code, Some(2), "--set {set}: {err}");
+        assert!(err.contains(field), "--set {set}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+}
+
+#[test]
+fn a_start_outside_the_joint_limits_is_refused_naming_the_joint() {
+    // two_link's joints are limited to +-3.14159 rad.
+    let (code, _, err) = run(
+        &crate_path("scenes/grasp_lift.toml"),
+        &["--set", "robots.slave2.q0=[-0.6, 3.5]"],
+    );
+    assert_eq!(code, Some(2), "{err}");
+    for needle in [
+        "robots.slave2.q0",
+        "q0[1] = 3.5",
+        "'joint2'",
+        "3.14159",
+        "two_link.urdf",
+    ] {
+        assert!(err.contains(needle), "says {needle}: {err}");
+    }
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    // At the limit is inside.
+    let (code, _, err) = run(
+        &crate_path("scenes/grasp_lift.toml"),
+        &[
+            "--set",
+            "robots.slave2.q0=[-0.6, 3.14159]",
+            "--duration",
+            "0.01",
+        ],
+    );
+    assert_eq!(code, Some(0), "{err}");
+}
+
+#[test]
+fn set_overrides_values_and_swaps_urdfs() {
+    let (code, out, err) = run(
+        &crate_path("scenes/grasp_lift.toml"),
+        &["--set", "sim.duration_s=0.2"],
+    );
+    assert_eq!(code, Some(0), "{err}");
+    assert!(out.contains("0.200 s in 200 steps"), "{out}");
+    // The same arm through an absolute path given on the command line.
+    let urdf = format!(
+        "robots.slave1.urdf={}",
+        crate_path("robots/two_link.urdf").display()
+    );
+    let (code, _, err) = run(
+        &crate_path("scenes/grasp_lift.toml"),
+        &["--set", &urdf, "--duration", "0.1"],
+    );
+    assert_eq!(code, Some(0), "{err}");
+    // Paths set on the command line are relative to the working directory.
+    let out = Command::new(env!("CARGO_BIN_EXE_coteleop"))
+        .current_dir(crate_path(""))
+        .args([
+            "run",
+            "scenes/grasp_lift.toml",
+            "--no-record",
+            "--duration",
+            "0.1",
+            "--set",
+            "robots.slave2.urdf=robots/two_link.urdf",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn missing_or_malformed_urdf_names_robot_and_file() {
+    let (code, _, err) = run(
+        &crate_path("scenes/grasp_lift.toml"),
+        &["--set", "robots.slave2.urdf=/nonexistent/arm.urdf"],
+    );
+    assert_eq!(code, Some(2));
+    assert!(
+        err.contains("robot 'slave2'") && err.contains("/nonexistent/arm.urdf"),
+        "{err}"
+    );
+    let dir = temp_dir("bad-urdf");
+    let bad = dir.join("broken.urdf");
+    std::fs::write(&bad, "<robot name=\"x\"><link name=\"a\"></robot>").unwrap();
+    let set = format!("robots.slave1.urdf={}", bad.display());
+    let (code, _, err) = run(&crate_path("scenes/grasp_lift.toml"), &["--set", &set]);
+    assert_eq!(code, Some(2));
+    assert!(
+        err.contains("robot 'slave1'") && err.contains("broken.urdf") && err.contains("malformed"),
+        "{err}"
+    );
+}
+
+#[test]
+fn bad_override_syntax() {
+    let (code, _, err) = run(
+        &crate_path("scenes/grasp_lift.toml"),
+        &["--set", "noequals"],
+    );
+    assert_eq!(code, Some(2));
+    assert!(err.contains("--set") && err.contains("KEY=VALUE"), "{err}");
+    let (code, _, err) = run(
+        &crate_path("scenes/grasp_lift.toml"),
+        &["--set", "sim.dt_s.x=1"],
+    );
+    assert_eq!(code, Some(2));
+    assert!(err.contains("sim.dt_s"), "{err}");
+}
+
+#[test]
+fn an_empty_set_value_removes_the_key() {
+    // grasp_lift sets sim.seed = 0 and record.pose_rate_hz = 100 explicitly.
+    let scene = crate_path("scenes/grasp_lift.toml");
+    let set = |s: &[&str]| s.iter().map(|x| x.to_string()).collect::<Vec<_>>();
+    let loaded = coteleop::scene::load(&scene, &set(&["sim.seed=7", "sim.seed="])).unwrap();
+    assert_eq!(loaded.scene.sim.seed, 0, "removed: the default applies");
+    // Removing a required key is an error naming it.
+    let err = coteleop::scene::load(&scene, &set(&["sim.duration_s="]))
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(err.contains("duration_s"), "{err}");
+}
