@@ -539,7 +539,7 @@ pub fn free_motion_error(robots_dir: &Path, dt_s: f64, substeps: usize) -> Resul
             q0: &q0,
             touches_world: false,
             extra_pad: None,
-            friction: 0.8,
+            friction: crate::plant::DEFAULT_FRICTION,
         })
         .map_err(plant_err)?;
     let mut taus = vec![vec![0.0; 2]];

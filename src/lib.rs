@@ -44,5 +44,6 @@ pub mod plant;
 pub mod record;
 pub mod runner;
 pub mod scene;
+pub mod seed;
 pub mod teleop;
 pub mod timing;

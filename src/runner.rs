@@ -236,13 +236,6 @@ pub struct Simulation {
     profile: bool,
 }
 
-/// FNV-1a of a robot name: a stable per-robot salt for seeded draws.
-fn name_salt(name: &str) -> u64 {
-    name.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
-        (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
-    })
-}
-
 /// The model the controllers of robot `name` use: the URDF's, or with
 /// perturbed masses when `[uncertainty]` selects the robot (default: every
 /// slave).
@@ -280,7 +273,7 @@ fn controller_model(
                     "kind = \"random\" needs a fraction (e.g. 0.5 for +-50 %)".into(),
                 )
             })?,
-            seed: loaded.scene.sim.seed ^ name_salt(name),
+            seed: crate::seed::robot_perturbation(loaded.scene.sim.seed, name),
             links: Vec::new(),
         },
     };
@@ -312,11 +305,7 @@ fn finite(v: &[f64]) -> bool {
 /// Task position of the end effector on `axes`: position components for
 /// x, y, z; rotation-vector components for rx, ry, rz.
 pub fn task_position(data: &RobotData, axes: &TaskAxes, out: &mut [f64]) {
-    let p = data.world_from_ee.translation.vector;
-    let r = data.world_from_ee.rotation.scaled_axis();
-    for (o, &row) in out.iter_mut().zip(axes.rows()) {
-        *o = if row < 3 { p[row] } else { r[row - 3] };
-    }
+    axes.position(&data.world_from_ee, out);
 }
 
 /// Physics steps per control update: `control.rate_hz` must divide the
@@ -610,17 +599,7 @@ impl Simulation {
         }
         let mut weight = 0.0;
         if let Some(sp) = &sc.sponge {
-            let axis = match sp.grasp_axis.as_str() {
-                "x" => 0,
-                "y" => 1,
-                "z" => 2,
-                other => {
-                    return Err(verr(
-                        "sponge.grasp_axis",
-                        format!("'{other}' is not x, y or z"),
-                    ));
-                }
-            };
+            let axis = sp.grasp_axis.index();
             if !finite(&sp.xyz) || !finite(&sp.rpy) {
                 return Err(verr("sponge.xyz", "xyz and rpy must be finite".into()));
             }
@@ -949,16 +928,9 @@ impl Simulation {
             r.observe(&self.plant, i, true)
                 .map_err(|e| format!("robot '{}': {e}", r.name))?;
             // Pad forces act on the end effector's position axes only.
-            let f = self.plant.pad_contact(i).force_n;
-            let out = &mut self.forces[i];
-            out.clear();
-            out.extend(
-                r.task
-                    .axes
-                    .rows()
-                    .iter()
-                    .map(|&row| if row < 3 { f[row] } else { 0.0 }),
-            );
+            r.task
+                .axes
+                .force_on_axes(&self.plant.pad_contact(i).force_n, &mut self.forces[i]);
         }
         if self.profile {
             self.timings.model_s += lap.lap();
@@ -985,12 +957,7 @@ impl Simulation {
         let master = tp.master;
         let f_h = tp.control(t, dt, &views, &mut self.taus)?;
         let r = &self.robots[master];
-        let mut world = Vector3::zeros();
-        for (&row, &f) in r.task.axes.rows().iter().zip(f_h) {
-            if row < 3 {
-                world[row] = f;
-            }
-        }
+        let world = r.task.axes.world_force(f_h);
         let link = &r.model.links[r.model.ee_link];
         self.plant
             .set_external_force(master, link, Vector3::zeros(), Some(world));

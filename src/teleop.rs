@@ -19,6 +19,7 @@ use crate::scene::{
     ControlKind, DifferentiatorDiscretizationSpec, HosmcDiscretizationSpec, LoadedScene, Role,
     SceneError,
 };
+use crate::seed::Direction;
 use nalgebra::{DMatrix, DVector};
 
 /// The minimal view of a robot the loop needs (filled by the runner).
@@ -399,14 +400,24 @@ impl Teleop {
         .map_err(|e| loaded.value_error("control.differentiator", e))?;
 
         let dt = control_dt_s;
-        let base = loaded.path.parent().unwrap_or(std::path::Path::new("."));
-        let model = |spec, field: &str, salt: u64| {
+        let scene_dir = loaded.path.parent().unwrap_or(std::path::Path::new("."));
+        let model = |spec, field: &str, direction| {
+            // A trace set on the command line is relative to the working
+            // directory, like every path given there.
+            let set_here = loaded
+                .overridden
+                .iter()
+                .any(|k| k == "channel" || k == field || k.strip_prefix(field) == Some(".file"));
             DelayModel::from_spec(
                 spec,
                 field,
-                base,
+                if set_here {
+                    std::path::Path::new("")
+                } else {
+                    scene_dir
+                },
                 sc.sim.duration_s,
-                sc.sim.seed.wrapping_add(salt),
+                crate::seed::channel(sc.sim.seed, direction),
             )
             .map_err(|e| match e {
                 crate::channel::ChannelError::Invalid { field, message } => {
@@ -415,8 +426,12 @@ impl Teleop {
                 other => loaded.value_error(field, other.to_string()),
             })
         };
-        let fwd = model(&sc.channel.forward, "channel.forward", 1)?;
-        let bwd = model(&sc.channel.backward, "channel.backward", 2)?;
+        let fwd = model(&sc.channel.forward, "channel.forward", Direction::Forward)?;
+        let bwd = model(
+            &sc.channel.backward,
+            "channel.backward",
+            Direction::Backward,
+        )?;
         let master_rate_bound = match control.master.delay_rate_bound {
             None => bwd.rate_bound(),
             Some(b) if b.is_finite() && (0.0..1.0).contains(&b) => b,

@@ -99,7 +99,7 @@ fn invalid(field: &str, message: String) -> ChannelError {
 impl DelayModel {
     /// Builds and validates a model; `field` names it in errors, `base_dir`
     /// anchors trace paths, `duration_s` is how long jitter knots are drawn
-    /// for, `seed` is the scene seed.
+    /// for, `seed` is the direction's seed ([`crate::seed::channel`]).
     pub fn from_spec(
         spec: &DelaySpec,
         field: &str,
@@ -168,7 +168,7 @@ impl DelayModel {
                         format!("must be in [0, 1), got {loss}"),
                     ));
                 }
-                let mut rng = ChaCha8Rng::seed_from_u64(seed.wrapping_add(*s));
+                let mut rng = ChaCha8Rng::seed_from_u64(crate::seed::jitter_knots(seed, *s));
                 let knots = (duration_s / correlation_s).ceil() as usize + 2;
                 let times_s: Vec<f64> = (0..knots).map(|k| k as f64 * correlation_s).collect();
                 let delays_s: Vec<f64> = (0..knots)
@@ -179,7 +179,7 @@ impl DelayModel {
                     delays_s,
                     rate_bound: jitter_s / correlation_s,
                     loss: *loss,
-                    seed: seed.wrapping_add(*s).wrapping_add(0x9e37_79b9),
+                    seed: crate::seed::packet_loss(seed, *s),
                 }
             }
         };

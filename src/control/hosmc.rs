@@ -1,5 +1,8 @@
 //! Higher-order sliding mode control of the locked and the shape systems
-//! (paper eq. 29-40, read as `docs/controllers.md` does).
+//! (paper eq. 29-40, read as `docs/controllers.md` does): the rate law as
+//! the paper states it. The running controller is its integrated form in
+//! [`super::subsystem`]; this module is the oracle that
+//! `tests/suite/hosmc_runtime_form.rs` checks it against.
 //!
 //! For a decomposed system M Xddot + C Xdot + G = T + F (eq. 27 or 28) and a
 //! desired trajectory X_d (X_m(t - T_f) as received for the locked system,

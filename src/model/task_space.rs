@@ -10,7 +10,7 @@
 //! the range of Jbar).
 
 use super::{KernelError, RobotData, RobotModel};
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{DMatrix, DVector, Isometry3, Vector3};
 
 /// Which rows of the 6 x n end-effector Jacobian are task coordinates:
 /// `x y z` (position) and `rx ry rz` (angular velocity), world axes.
@@ -75,6 +75,39 @@ impl TaskAxes {
     /// The spec as written.
     pub fn spec(&self) -> &str {
         &self.spec
+    }
+
+    /// A world force on the end effector along these axes (its components
+    /// on x, y, z; zero on the rotation axes): into `out`, one per axis.
+    pub fn force_on_axes(&self, force_world: &Vector3<f64>, out: &mut Vec<f64>) {
+        out.clear();
+        out.extend(
+            self.rows
+                .iter()
+                .map(|&row| if row < 3 { force_world[row] } else { 0.0 }),
+        );
+    }
+
+    /// The world force whose components on the position axes are `task`
+    /// (rotation axes ignored).
+    pub fn world_force(&self, task: &[f64]) -> Vector3<f64> {
+        let mut world = Vector3::zeros();
+        for (&row, &f) in self.rows.iter().zip(task) {
+            if row < 3 {
+                world[row] = f;
+            }
+        }
+        world
+    }
+
+    /// The task position of a pose: position components for x, y, z,
+    /// rotation-vector components for rx, ry, rz; into `out`.
+    pub fn position(&self, pose: &Isometry3<f64>, out: &mut [f64]) {
+        let p = pose.translation.vector;
+        let r = pose.rotation.scaled_axis();
+        for (o, &row) in out.iter_mut().zip(&self.rows) {
+            *o = if row < 3 { p[row] } else { r[row - 3] };
+        }
     }
 }
 

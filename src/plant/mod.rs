@@ -15,6 +15,10 @@ use rapier3d_f64::prelude::*;
 use robot::PlantRobot;
 use sponge::{SpongeModel, SpongeState};
 
+/// Coulomb friction coefficient of robots, objects, the sponge and the
+/// ground when a scene does not give one.
+pub const DEFAULT_FRICTION: f64 = 0.8;
+
 /// Why the plant could not be built or stepped.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -176,7 +180,7 @@ impl Plant {
                 .bodies
                 .insert(RigidBodyBuilder::fixed().translation(Vector::new(0.0, 0.0, -5.0)));
             let collider = ColliderBuilder::cuboid(500.0, 500.0, 5.0)
-                .friction(0.8)
+                .friction(DEFAULT_FRICTION)
                 .collision_groups(InteractionGroups::new(
                     Group::GROUP_2,
                     Group::GROUP_1 | Group::GROUP_3,

@@ -127,7 +127,30 @@ fn yes() -> bool {
     true
 }
 fn default_friction() -> f64 {
-    0.8
+    crate::plant::DEFAULT_FRICTION
+}
+
+/// A coordinate axis of a frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Axis {
+    /// x.
+    X,
+    /// y.
+    Y,
+    /// z.
+    Z,
+}
+
+impl Axis {
+    /// 0, 1 or 2.
+    pub fn index(self) -> usize {
+        match self {
+            Axis::X => 0,
+            Axis::Y => 1,
+            Axis::Z => 2,
+        }
+    }
 }
 
 /// `[sim]`.
@@ -228,7 +251,7 @@ pub struct SpongeSpec {
     #[serde(default = "default_friction")]
     pub friction: f64,
     /// Grasp axis in the sponge frame: "x", "y" or "z".
-    pub grasp_axis: String,
+    pub grasp_axis: Axis,
     /// Centre position, m.
     pub xyz: [f64; 3],
     /// Orientation (roll, pitch, yaw), rad.

@@ -1,7 +1,8 @@
 //! Delay lines at their boundaries (as Drake tests its delay blocks): exact
 //! values for a constant delay, the first sample appearing exactly when it
 //! should, a sinusoidal delay against the closed form, validation of the
-//! theory's assumptions, traces, and seeded jitter with packet loss.
+//! theory's assumptions, traces (a trace path set on the command line is
+//! relative to the working directory), and seeded jitter with packet loss.
 
 use crate::common::temp_dir;
 use coteleop::channel::{DelayLine, DelayModel, DelaySpec};
@@ -224,4 +225,28 @@ fn jitter_is_seeded_bounded_and_loss_holds_the_last_value() {
         );
         prev = v;
     }
+}
+
+#[test]
+fn a_trace_set_on_the_command_line_is_relative_to_the_working_directory() {
+    let dir = temp_dir("trace-cwd");
+    std::fs::write(
+        dir.join("my_trace.csv"),
+        "time_s,delay_s\n0,0.1\n10,0.15\n30,0.1\n",
+    )
+    .unwrap();
+    let scene = crate::common::crate_path("scenes/paper_sim.toml");
+    let set = "channel.forward={ model = \"trace\", file = \"my_trace.csv\" }";
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_coteleop"))
+        .current_dir(&dir)
+        .arg("run")
+        .arg(&scene)
+        .args(["--duration", "0.05", "--no-record", "--set", set])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "--set {set}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }

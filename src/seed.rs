@@ -1,0 +1,41 @@
+//! Where every random draw of a run gets its seed: each one is derived from
+//! the scene's `sim.seed` here, in one place, so that two draws never share
+//! a stream by accident and a run is reproduced by its seed alone.
+
+/// The mass perturbation of robot `robot`: the scene seed mixed with an
+/// FNV-1a hash of the robot's name (stable across runs and platforms).
+pub fn robot_perturbation(scene_seed: u64, robot: &str) -> u64 {
+    let name = robot.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
+    });
+    scene_seed ^ name
+}
+
+/// One direction of the channel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Direction {
+    /// Master to slaves (T_f).
+    Forward,
+    /// Slaves to master (T_b).
+    Backward,
+}
+
+/// The channel direction's delay model: the scene seed plus 1 (forward) or
+/// 2 (backward).
+pub fn channel(scene_seed: u64, direction: Direction) -> u64 {
+    scene_seed.wrapping_add(match direction {
+        Direction::Forward => 1,
+        Direction::Backward => 2,
+    })
+}
+
+/// A jitter model's delay knots: the direction's seed plus the model's own
+/// `seed` key.
+pub fn jitter_knots(channel_seed: u64, model_seed: u64) -> u64 {
+    channel_seed.wrapping_add(model_seed)
+}
+
+/// The same model's packet losses: a stream apart from its knots.
+pub fn packet_loss(channel_seed: u64, model_seed: u64) -> u64 {
+    jitter_knots(channel_seed, model_seed).wrapping_add(0x9e37_79b9)
+}
