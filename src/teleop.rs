@@ -9,6 +9,7 @@
 use crate::channel::{DelayLine, DelayModel};
 use crate::control::cooperative::{Cooperative, CooperativeParams, SlaveState};
 use crate::control::differentiator::DifferentiatorDiscretization;
+use crate::control::ensure_len;
 use crate::control::master::{MasterGains, MasterInput, MasterOutput, master_force_into};
 use crate::control::subsystem::{HosmcDiscretization, SubsystemLaw};
 use crate::control::trajectory::Waypoints;
@@ -99,6 +100,8 @@ struct StepWork {
     x_m_sent: Vec<f64>,
     master: MasterOutput,
     scratch: DVector<f64>,
+    /// One per robot.
+    null_space: Vec<NullSpaceWork>,
 }
 
 /// A vector of `m` gains from a scene list: one value for every axis, or
@@ -143,24 +146,56 @@ fn gains(
 /// the part of gravity the task force G_x = Jbar^T g leaves out and holds
 /// the posture q0 critically damped at rate r (1/s); scaling by M keeps it
 /// stable at the step on light and heavy joints alike.
-pub fn task_to_joint(robot: &RobotView<'_>, u: &DVector<f64>, rate_per_s: f64, tau: &mut [f64]) {
+pub fn task_to_joint(
+    robot: &RobotView<'_>,
+    u: &DVector<f64>,
+    rate_per_s: f64,
+    tau: &mut [f64],
+    work: &mut NullSpaceWork,
+) {
     let j = &robot.task.jacobian;
     let n = tau.len();
     // tau = J^T U, written in place.
     nalgebra::DVectorViewMut::from_slice(tau, n).gemv_tr(1.0, j, u, 0.0);
     if n > j.nrows() {
+        let m = j.nrows();
+        let w = work;
+        ensure_len(&mut w.acc, n);
+        ensure_len(&mut w.t0, n);
+        ensure_len(&mut w.task, m);
+        ensure_len(&mut w.correction, n);
+        if w.jacobian_t.shape() != (n, m) {
+            w.jacobian_t = DMatrix::zeros(n, m);
+            w.inverse_t = DMatrix::zeros(m, n);
+        }
         let k = 0.25 * rate_per_s * rate_per_s;
-        let acc = DVector::from_iterator(
-            n,
-            (0..n).map(|i| -k * (robot.q[i] - robot.q0[i]) - rate_per_s * robot.qd[i]),
-        );
-        let t0 = robot.mass_matrix * acc + robot.gravity;
-        // (I - J^T Jbar^T) tau_0
-        let correction = j.transpose() * (robot.task.jacobian_inverse.transpose() * &t0);
         for i in 0..n {
-            tau[i] += t0[i] - correction[i];
+            w.acc[i] = -k * (robot.q[i] - robot.q0[i]) - rate_per_s * robot.qd[i];
+        }
+        // t0 = M acc + g.
+        w.t0.gemv(1.0, robot.mass_matrix, &w.acc, 0.0);
+        w.t0 += robot.gravity;
+        // (I - J^T Jbar^T) tau_0, through the same products as the
+        // transposes written out.
+        robot.task.jacobian_inverse.transpose_to(&mut w.inverse_t);
+        w.task.gemv(1.0, &w.inverse_t, &w.t0, 0.0);
+        j.transpose_to(&mut w.jacobian_t);
+        w.correction.gemv(1.0, &w.jacobian_t, &w.task, 0.0);
+        for i in 0..n {
+            tau[i] += w.t0[i] - w.correction[i];
         }
     }
+}
+
+/// Buffers of [`task_to_joint`], sized at the first call on a redundant arm.
+#[derive(Debug, Clone, Default)]
+pub struct NullSpaceWork {
+    acc: DVector<f64>,
+    t0: DVector<f64>,
+    task: DVector<f64>,
+    correction: DVector<f64>,
+    jacobian_t: DMatrix<f64>,
+    inverse_t: DMatrix<f64>,
 }
 
 impl Teleop {
@@ -584,8 +619,15 @@ impl Teleop {
         }
 
         let u = self.cooperative.control(t_s, x_d, dt_s);
+        w.null_space.resize_with(robots.len(), Default::default);
         for (&i, ui) in self.slaves.iter().zip(u) {
-            task_to_joint(&robots[i], ui, self.null_space_rate, &mut taus[i]);
+            task_to_joint(
+                &robots[i],
+                ui,
+                self.null_space_rate,
+                &mut taus[i],
+                &mut w.null_space[i],
+            );
         }
 
         // Master: eq. 21-22.
@@ -605,7 +647,13 @@ impl Teleop {
             out,
             &mut w.scratch,
         );
-        task_to_joint(mv, &out.force, self.null_space_rate, &mut taus[self.master]);
+        task_to_joint(
+            mv,
+            &out.force,
+            self.null_space_rate,
+            &mut taus[self.master],
+            &mut w.null_space[self.master],
+        );
 
         let sig = &mut self.signals;
         match &self.operator {

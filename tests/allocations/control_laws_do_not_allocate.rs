@@ -1,5 +1,6 @@
 //! The per-step control laws (the passive decomposition's update, HOSMC,
-//! SMC and PD, the master law) allocate nothing after their first call:
+//! SMC and PD, the master law, tau = J^T U with the null-space torque)
+//! allocate nothing after their first call:
 //! their buffers are sized once and reused.
 
 use crate::allocations_in;
@@ -127,4 +128,38 @@ fn master_law_allocates_nothing() {
     let (mut out, mut scratch) = (MasterOutput::default(), DVector::zeros(0));
     let n = allocations_in(|| master_force_into(&gains, &input, &mut out, &mut scratch));
     assert_eq!(n, 0, "{n} allocations");
+}
+
+#[test]
+fn task_to_joint_allocates_nothing_on_a_redundant_arm() {
+    use coteleop::model::{RobotModel, TaskAxes, TaskSpace, dynamics};
+    use coteleop::teleop::{NullSpaceWork, RobotView, task_to_joint};
+    // The RRPR under an xyz task: one redundant joint, the null-space path.
+    let model = RobotModel::from_urdf_file(
+        crate::common::crate_path("robots/rrpr.urdf"),
+        Some("tool_tip"),
+    )
+    .unwrap();
+    let n = model.dof();
+    let mut data = model.make_data();
+    let mut task = TaskSpace::new(&model, TaskAxes::parse("xyz").unwrap()).unwrap();
+    let (q, qd, q0) = (vec![0.2, 0.3, 0.08, 0.1], vec![0.1; 4], vec![0.0; 4]);
+    dynamics::compute_all(&model, &mut data, &q, &qd).unwrap();
+    task.compute(&data).unwrap();
+    let u = DVector::from_element(3, 1.0);
+    let view = RobotView {
+        task: &task,
+        x: &[],
+        xd: &[],
+        qd: &qd,
+        mass_matrix: &data.mass_matrix,
+        gravity: &data.gravity,
+        q: &q,
+        q0: &q0,
+        force: &[],
+    };
+    let mut tau = vec![0.0; n];
+    let mut work = NullSpaceWork::default();
+    let count = allocations_in(|| task_to_joint(&view, &u, 20.0, &mut tau, &mut work));
+    assert_eq!(count, 0, "{count} allocations");
 }

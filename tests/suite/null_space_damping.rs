@@ -6,7 +6,7 @@
 
 use crate::common::{crate_path, pseudo_random, random_dvector};
 use coteleop::model::{RobotModel, TaskAxes, TaskSpace, dynamics};
-use coteleop::teleop::{RobotView, task_to_joint};
+use coteleop::teleop::{NullSpaceWork, RobotView, task_to_joint};
 
 #[test]
 fn null_space_torque_does_not_accelerate_the_task() {
@@ -45,7 +45,7 @@ fn null_space_torque_does_not_accelerate_the_task() {
                 force: &[],
             };
             let mut tau = vec![0.0; n];
-            task_to_joint(&view, &u, 20.0, &mut tau);
+            task_to_joint(&view, &u, 20.0, &mut tau, &mut NullSpaceWork::default());
             // With U = G_x and the arm at rest in its posture, tau = g.
             let mut at_rest = vec![0.0; n];
             let zeros = vec![0.0; n];
@@ -58,6 +58,7 @@ fn null_space_torque_does_not_accelerate_the_task() {
                 &task.gravity,
                 20.0,
                 &mut at_rest,
+                &mut NullSpaceWork::default(),
             );
             let g_err = (nalgebra::DVector::from_column_slice(&at_rest) - &data.gravity).amax();
             assert!(
