@@ -793,10 +793,20 @@ impl Simulation {
     /// Simulates step `step` (time step * dt -> (step + 1) * dt): observe,
     /// control, actuate, step the plant, update the metrics. After it, each
     /// robot's `q`, `qd`, `x`, `xd` are the state the torques `tau` (as
-    /// clamped by the plant) were computed from.
+    /// clamped by the plant) were computed from. It is
+    /// [`Simulation::step_control`] then [`Simulation::step_apply`].
     pub fn advance(&mut self, step: u64) -> Result<(), StepError> {
-        let dt = self.plant.config.dt_s;
-        let t = step as f64 * dt;
+        self.step_control(step)?;
+        self.step_apply(step)
+    }
+
+    /// The first half of step `step`: reads the plant and, at a control
+    /// update, runs the controllers (between updates the commands are
+    /// held). The commands are then in [`Simulation::commands`]; a caller
+    /// may read or replace them ([`Simulation::commands_mut`]) before
+    /// [`Simulation::step_apply`].
+    pub fn step_control(&mut self, step: u64) -> Result<(), StepError> {
+        let t = step as f64 * self.plant.config.dt_s;
         if step.is_multiple_of(self.control_every) {
             self.observe_and_control(t)
                 .map_err(|message| StepError::Control { time_s: t, message })?;
@@ -806,6 +816,29 @@ impl Simulation {
             self.sense()
                 .map_err(|message| StepError::Control { time_s: t, message })?;
         }
+        Ok(())
+    }
+
+    /// The joint commands of every robot (scene order; a value per joint in
+    /// URDF order, N m or N): what the controllers computed in the last
+    /// [`Simulation::step_control`], or held since their last update.
+    pub fn commands(&self) -> &[Vec<f64>] {
+        &self.taus
+    }
+
+    /// The commands, to replace between [`Simulation::step_control`] and
+    /// [`Simulation::step_apply`]; a replacement is held like the
+    /// controllers' own until their next update.
+    pub fn commands_mut(&mut self) -> &mut [Vec<f64>] {
+        &mut self.taus
+    }
+
+    /// The second half of step `step`: applies the commands (clamped to the
+    /// URDF's effort limits), integrates the plant over one step and updates
+    /// the metrics.
+    pub fn step_apply(&mut self, step: u64) -> Result<(), StepError> {
+        let dt = self.plant.config.dt_s;
+        let t = step as f64 * dt;
         self.plant.step(&mut self.taus)?;
         for (tau, r) in self.taus.iter().zip(self.robots.iter_mut()) {
             r.tau.copy_from_slice(tau);

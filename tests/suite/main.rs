@@ -38,6 +38,7 @@ mod recording;
 mod ripple_metrics;
 mod scene_errors;
 mod smooth_torques_in_paper_scenes;
+mod split_step;
 mod sponge_lattice;
 mod task_space;
 mod teleop_contact_forces;
