@@ -1,8 +1,9 @@
 //! The step loop: build a simulation from a scene, then per step
 //! observe -> model -> control -> actuate -> step plant -> metrics and record.
 
-use crate::control::pd;
+use crate::control::pd::{SimpleController, SimpleLaw};
 use crate::control::trajectory::Waypoints;
+use crate::control::{ControlInput, ControlOutput, Controller, RobotState};
 use crate::metrics::{GraspMetrics, RippleMetrics, RippleRobot, RippleSpec, Summary};
 use crate::model::MassPerturbation;
 use crate::model::{RobotData, RobotModel, TaskAxes, TaskSpace, dynamics};
@@ -11,7 +12,7 @@ use crate::plant::sponge::{SpongeModel, SpongeParams};
 use crate::plant::{Plant, PlantConfig, PlantError};
 use crate::record::{BatchId, BatchKind, PoseId, RecordError, Recorder, SeriesId, layout, world};
 use crate::scene::{ControlKind, LoadedScene, Role, SceneError, TargetSpace, UncertaintyKind};
-use crate::teleop::{RobotView, Teleop};
+use crate::teleop::Teleop;
 use crate::timing::PhaseTimes;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use std::path::PathBuf;
@@ -92,8 +93,6 @@ pub struct SimRobot {
     pub data: RobotData,
     /// Task-space quantities of `ctrl_model`.
     pub task: TaskSpace,
-    /// Control target (task or joint waypoints).
-    pub target: Waypoints,
     /// Extra pad on the end effector (size, pose in the link frame).
     pub extra_pad: Option<(Vector3<f64>, Isometry3<f64>)>,
     /// Joint positions.
@@ -108,7 +107,6 @@ pub struct SimRobot {
     pub x: Vec<f64>,
     /// Task velocity.
     pub xd: Vec<f64>,
-    scratch: [Vec<f64>; 2],
 }
 
 impl SimRobot {
@@ -227,8 +225,11 @@ pub struct Simulation {
     last_shape: Option<crate::plant::sponge::SpongeShape>,
     /// Whether the last run was stopped by the interrupt flag.
     pub interrupted: bool,
-    /// The teleoperation loop (control.kind hosmc, smc or pd).
-    pub teleop: Option<Teleop>,
+    /// The controller of every robot (the scene's `control.kind`, or one
+    /// installed with [`Simulation::set_controller`]).
+    controller: Box<dyn Controller>,
+    /// What the controller asked the plant to push on each end effector.
+    end_effector_forces: Vec<Option<Vector3<f64>>>,
     /// Measured task-space environment force per robot (scratch).
     forces: Vec<Vec<f64>>,
     /// Time per phase of the last profiled run.
@@ -386,6 +387,36 @@ fn ripple_metrics(
 }
 
 impl Simulation {
+    /// Loads the scene file at `path` with `--set`-style overrides
+    /// (`KEY=VALUE`, TOML values) and builds it.
+    ///
+    /// ```
+    /// use coteleop::runner::{RunOptions, Simulation};
+    ///
+    /// let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/paper_sim.toml");
+    /// let mut sim = Simulation::from_scene_file(scene, &["sim.duration_s=0.2"]).unwrap();
+    /// // Step by hand: observe and control, read or replace the commands,
+    /// // then apply and integrate.
+    /// for step in 0..sim.total_steps {
+    ///     sim.step_control(step).unwrap();
+    ///     let slave1_shoulder = sim.commands()[1][0];
+    ///     assert!(slave1_shoulder.is_finite());
+    ///     sim.step_apply(step).unwrap();
+    /// }
+    /// // Or run it all (no recording unless `rrd` is set).
+    /// let mut sim = Simulation::from_scene_file(scene, &["sim.duration_s=0.2"]).unwrap();
+    /// let summary = sim.run(&RunOptions::default()).unwrap();
+    /// assert_eq!(summary.steps, 200);
+    /// assert_eq!(summary.controller, "hosmc");
+    /// ```
+    pub fn from_scene_file(
+        path: impl AsRef<std::path::Path>,
+        overrides: &[&str],
+    ) -> Result<Self, RunError> {
+        let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+        Self::build(crate::scene::load(path.as_ref(), &overrides)?)
+    }
+
     /// Builds robots, plant, sponge and objects from a scene, validating
     /// every value.
     pub fn build(loaded: LoadedScene) -> Result<Self, RunError> {
@@ -424,6 +455,7 @@ impl Simulation {
             source,
         })?;
         let mut robots = Vec::new();
+        let mut targets = Vec::new();
         for (name, spec) in &sc.robots {
             let field = |f: &str| format!("robots.{name}.{f}");
             let urdf = loaded.resolve(&field("urdf"), &spec.urdf);
@@ -571,6 +603,7 @@ impl Simulation {
                 }
                 None => target,
             };
+            targets.push(target);
             robots.push(SimRobot {
                 name: name.clone(),
                 role: spec.role,
@@ -578,7 +611,6 @@ impl Simulation {
                 ctrl_model,
                 data,
                 task,
-                target,
                 extra_pad,
                 q: q0.clone(),
                 q0,
@@ -586,7 +618,6 @@ impl Simulation {
                 tau: vec![0.0; n],
                 x: x0,
                 xd: vec![0.0; k],
-                scratch: [vec![0.0; dim], vec![0.0; dim]],
             });
         }
         for name in sc.control.targets.keys() {
@@ -658,13 +689,13 @@ impl Simulation {
         }
         let control_every = control_every(&loaded)?;
         let ripple = ripple_metrics(&loaded, &robots, plant.sponge.is_some())?;
-        let teleop = if sc.control.kind.is_teleoperation() {
+        let controller: Box<dyn Controller> = if sc.control.kind.is_teleoperation() {
             let names: Vec<String> = robots.iter().map(|r| r.name.clone()).collect();
             let roles: Vec<Role> = robots.iter().map(|r| r.role).collect();
             let dims: Vec<usize> = robots.iter().map(|r| r.task.axes.len()).collect();
             let x0: Vec<Vec<f64>> = robots.iter().map(|r| r.x.clone()).collect();
             let dofs: Vec<usize> = robots.iter().map(|r| r.q.len()).collect();
-            Some(Teleop::build(
+            Box::new(Teleop::build(
                 &loaded,
                 &names,
                 &roles,
@@ -674,7 +705,19 @@ impl Simulation {
                 control_every as f64 * sc.sim.dt_s,
             )?)
         } else {
-            None
+            let c = &sc.control;
+            let law = match c.kind {
+                ControlKind::JointPd => SimpleLaw::JointPd {
+                    kp: c.joint_pd.kp,
+                    kd: c.joint_pd.kd,
+                },
+                ControlKind::TaskPd => SimpleLaw::TaskPd {
+                    kp: c.task_pd.kp,
+                    kd: c.task_pd.kd,
+                },
+                _ => SimpleLaw::None,
+            };
+            Box::new(SimpleController::new(c.kind.name(), law, targets))
         };
         let total_steps = (sc.sim.duration_s / sc.sim.dt_s).round() as u64;
         let metrics = GraspMetrics::new(sc.metrics.grasp_settle_s, weight);
@@ -690,7 +733,8 @@ impl Simulation {
             taus,
             last_shape: None,
             interrupted: false,
-            teleop,
+            controller,
+            end_effector_forces: Vec::new(),
             forces: Vec::new(),
             timings: PhaseTimes::default(),
             profile: false,
@@ -712,7 +756,7 @@ impl Simulation {
         self.plant.sponge_s = 0.0;
         self.plant.rapier_s = 0.0;
         self.timings = PhaseTimes::default();
-        if let Some(tp) = self.teleop.as_mut() {
+        if let Some(tp) = self.teleop_mut() {
             tp.profile = opts.profile;
             tp.channel_s = 0.0;
         }
@@ -775,7 +819,7 @@ impl Simulation {
             self.timings.record_s += t_finish.elapsed().as_secs_f64();
             self.timings.sponge_s = self.plant.sponge_s;
             self.timings.rapier_s = self.plant.rapier_s;
-            self.timings.channel_s = self.teleop.as_ref().map_or(0.0, |tp| tp.channel_s);
+            self.timings.channel_s = self.teleop().map_or(0.0, |tp| tp.channel_s);
             self.timings.control_s -= self.timings.channel_s;
             self.timings.steps = step;
         }
@@ -844,9 +888,7 @@ impl Simulation {
             r.tau.copy_from_slice(tau);
         }
         let mut lap = crate::timing::Lap::start();
-        if let Some(tp) = self.teleop.as_mut() {
-            tp.update_metrics(t, &self.taus);
-        }
+        self.controller.after_step(t, &self.taus);
         let plant = &self.plant;
         self.ripple.update(
             &self.taus,
@@ -893,74 +935,26 @@ impl Simulation {
         Ok(())
     }
 
-    /// Reads the plant, updates every controller model and computes torques
-    /// (into `self.taus` for the teleoperation loop, `r.tau` otherwise).
+    /// Reads the plant, updates every controller model (with the
+    /// task-space dynamics when the controller needs them) and runs the
+    /// controller: torques into `self.taus`, end-effector forces onto the
+    /// plant.
     fn observe_and_control(&mut self, t: f64) -> Result<(), String> {
-        if self.teleop.is_some() {
-            return self.teleoperate(t);
-        }
-        let control = &self.loaded.scene.control;
-        let mut lap = crate::timing::Lap::start();
-        for (i, r) in self.robots.iter_mut().enumerate() {
-            // A failure here means a singular state; fall back to zero torque
-            // for this step rather than garbage (the plant checks divergence).
-            let observed = r.observe(&self.plant, i, false);
-            if self.profile {
-                self.timings.model_s += lap.lap();
-            }
-            if observed.is_err() {
-                r.tau.iter_mut().for_each(|x| *x = 0.0);
-                continue;
-            }
-            match control.kind {
-                ControlKind::None => r.tau.iter_mut().for_each(|x| *x = 0.0),
-                ControlKind::JointPd => pd::joint_pd(
-                    &r.data,
-                    &r.target,
-                    control.joint_pd.kp,
-                    control.joint_pd.kd,
-                    t,
-                    &r.q,
-                    &r.qd,
-                    &mut r.scratch,
-                    &mut r.tau,
-                ),
-                ControlKind::TaskPd => pd::task_pd(
-                    &r.data,
-                    &r.task,
-                    &r.target,
-                    control.task_pd.kp,
-                    control.task_pd.kd,
-                    t,
-                    &r.x,
-                    &r.xd,
-                    &mut r.scratch,
-                    &mut r.tau,
-                ),
-                _ => unreachable!("teleoperation kinds run in teleoperate()"),
-            }
-            if self.profile {
-                self.timings.control_s += lap.lap();
-            }
-        }
-        for (tau, r) in self.taus.iter_mut().zip(&self.robots) {
-            tau.copy_from_slice(&r.tau);
-        }
-        Ok(())
-    }
-
-    /// The teleoperation loop: every robot's controller model and task
-    /// space, the measured pad forces, then [`Teleop::control`] (torques
-    /// into `self.taus`); the operator's force goes on the master's end
-    /// effector.
-    fn teleoperate(&mut self, t: f64) -> Result<(), String> {
         let dt = self.control_every as f64 * self.plant.config.dt_s;
+        let with_task_dynamics = self.controller.needs_task_dynamics();
         let mut lap = crate::timing::Lap::start();
-        self.forces.resize(self.robots.len(), Vec::new());
+        let n = self.robots.len();
+        self.forces.resize(n, Vec::new());
+        // Without task dynamics a robot whose kernels fail (a diverging
+        // state) gets zero torque for the step and the plant's divergence
+        // check reports it; with them it is the controller's error.
+        let mut failed = None;
         for (i, r) in self.robots.iter_mut().enumerate() {
-            r.observe(&self.plant, i, true)
-                .map_err(|e| format!("robot '{}': {e}", r.name))?;
-            // Pad forces act on the end effector's position axes only.
+            match r.observe(&self.plant, i, with_task_dynamics) {
+                Ok(()) => {}
+                Err(e) if with_task_dynamics => return Err(format!("robot '{}': {e}", r.name)),
+                Err(_) => failed = Some(i),
+            }
             r.task
                 .axes
                 .force_on_axes(&self.plant.pad_contact(i).force_n, &mut self.forces[i]);
@@ -968,37 +962,75 @@ impl Simulation {
         if self.profile {
             self.timings.model_s += lap.lap();
         }
-        let Some(tp) = self.teleop.as_mut() else {
-            return Ok(());
-        };
-        let views: Vec<RobotView<'_>> = self
+        let states: Vec<RobotState<'_>> = self
             .robots
             .iter()
             .zip(&self.forces)
-            .map(|(r, f)| RobotView {
+            .map(|(r, f)| RobotState {
+                name: &r.name,
+                role: r.role,
+                model: &r.ctrl_model,
+                data: &r.data,
                 task: &r.task,
+                q: &r.q,
+                qd: &r.qd,
+                q0: &r.q0,
                 x: &r.x,
                 xd: &r.xd,
-                qd: &r.qd,
-                mass_matrix: &r.data.mass_matrix,
-                gravity: &r.data.gravity,
-                q: &r.q,
-                q0: &r.q0,
                 force: f,
             })
             .collect();
-        let master = tp.master;
-        let f_h = tp.control(t, dt, &views, &mut self.taus)?;
-        let r = &self.robots[master];
-        let world = r.task.axes.world_force(f_h);
-        let link = &r.model.links[r.model.ee_link];
-        self.plant
-            .set_external_force(master, link, Vector3::zeros(), Some(world));
+        self.end_effector_forces.clear();
+        self.end_effector_forces.resize(n, None);
+        self.controller
+            .control(
+                &ControlInput {
+                    t_s: t,
+                    dt_s: dt,
+                    robots: &states,
+                },
+                &mut ControlOutput {
+                    torques: &mut self.taus,
+                    end_effector_forces_n: &mut self.end_effector_forces,
+                },
+            )
+            .map_err(|e| e.to_string())?;
+        if let Some(i) = failed {
+            self.taus[i].iter_mut().for_each(|x| *x = 0.0);
+        }
+        for (i, f) in self.end_effector_forces.iter().enumerate() {
+            if let Some(f) = f {
+                let r = &self.robots[i];
+                let link = &r.model.links[r.model.ee_link];
+                self.plant
+                    .set_external_force(i, link, Vector3::zeros(), Some(*f));
+            }
+        }
         if self.profile {
             // Includes the channel, taken out when the run ends.
             self.timings.control_s += lap.lap();
         }
         Ok(())
+    }
+
+    /// The teleoperation loop, when it is the controller.
+    pub fn teleop(&self) -> Option<&Teleop> {
+        self.controller.as_any().downcast_ref::<Teleop>()
+    }
+
+    fn teleop_mut(&mut self) -> Option<&mut Teleop> {
+        self.controller.as_any_mut().downcast_mut::<Teleop>()
+    }
+
+    /// Replaces the controller of every robot (before the run, or between
+    /// steps: the new one starts at the next control update).
+    pub fn set_controller(&mut self, controller: Box<dyn Controller>) {
+        self.controller = controller;
+    }
+
+    /// The controller.
+    pub fn controller(&self) -> &dyn Controller {
+        self.controller.as_ref()
     }
 
     fn slave_indices(&self) -> Vec<usize> {
@@ -1057,11 +1089,10 @@ impl Simulation {
         };
         self.metrics.write(&mut s);
         self.ripple.write(&mut s);
-        s.controller = self.loaded.scene.control.kind.name().to_string();
-        if let Some(tp) = &self.teleop {
-            let names: Vec<String> = self.robots.iter().map(|r| r.name.clone()).collect();
-            tp.metrics.write(&mut s, &names, self.plant.config.dt_s);
-        }
+        s.controller = self.controller.name().to_string();
+        let names: Vec<String> = self.robots.iter().map(|r| r.name.clone()).collect();
+        self.controller
+            .summarize(&mut s, &names, self.plant.config.dt_s);
         if let Some(sim) = &self.plant.sponge {
             let obs = sim.state.observe(&sim.model);
             s.sponge_centroid_final_m = [obs.centroid_m.x, obs.centroid_m.y, obs.centroid_m.z];
@@ -1100,7 +1131,7 @@ impl Simulation {
         for r in self.robots.iter().filter(|r| r.role == Role::Slave) {
             world::log_arrow_style(&rec, &r.name)?;
         }
-        let figures = match &self.teleop {
+        let figures = match self.teleop() {
             Some(tp) => {
                 let slaves: Vec<String> = tp
                     .slaves
@@ -1161,7 +1192,7 @@ impl Simulation {
                 sim.model.spring_paths(),
             )
         });
-        let teleop = match self.teleop.as_ref() {
+        let teleop = match self.teleop() {
             None => None,
             Some(tp) => {
                 let axes: Vec<&str> = self.robots[tp.master]
@@ -1243,7 +1274,7 @@ impl Simulation {
                 rec.scalars(g, &[self.plant.pad_contact(i).sponge_force_n.norm()]);
             }
         }
-        if let (Some(tp), Some(ts)) = (&self.teleop, &ids.teleop) {
+        if let (Some(tp), Some(ts)) = (self.teleop(), &ids.teleop) {
             let c = &tp.cooperative.signals;
             let sig = &tp.signals;
             let (s_l, s_s) = tp.cooperative.surfaces();

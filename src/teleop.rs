@@ -13,7 +13,8 @@ use crate::control::ensure_len;
 use crate::control::master::{MasterGains, MasterInput, MasterOutput, master_force_into};
 use crate::control::subsystem::{HosmcDiscretization, SubsystemLaw};
 use crate::control::trajectory::Waypoints;
-use crate::metrics::{TeleopErrors, TeleopMetrics};
+use crate::control::{ControlError, ControlInput, ControlOutput, Controller};
+use crate::metrics::{Summary, TeleopErrors, TeleopMetrics};
 use crate::model::TaskSpace;
 use crate::operator::{ForceProfile, Operator, OperatorError, read_force_trace};
 use crate::scene::{
@@ -65,6 +66,8 @@ pub struct TeleopSignals {
 
 /// The teleoperation controllers of a scene.
 pub struct Teleop {
+    /// `control.kind`.
+    kind_name: &'static str,
     /// Index of the master among the robots.
     pub master: usize,
     /// Indices of the slaves, in scene order (X_S = X_1 - X_2, ...).
@@ -528,6 +531,7 @@ impl Teleop {
             }
         };
         Ok(Self {
+            kind_name: kind.name(),
             master,
             slaves,
             forward,
@@ -678,5 +682,56 @@ impl Teleop {
             master_m: self.signals.e_m.iter().map(|x| x * x).sum::<f64>().sqrt(),
         };
         self.metrics.update(t_s, &errors, taus);
+    }
+}
+
+impl Controller for Teleop {
+    fn name(&self) -> &str {
+        self.kind_name
+    }
+
+    fn control(
+        &mut self,
+        input: &ControlInput<'_>,
+        output: &mut ControlOutput<'_>,
+    ) -> Result<(), ControlError> {
+        let views: Vec<RobotView<'_>> = input
+            .robots
+            .iter()
+            .map(|r| RobotView {
+                task: r.task,
+                x: r.x,
+                xd: r.xd,
+                qd: r.qd,
+                mass_matrix: &r.data.mass_matrix,
+                gravity: &r.data.gravity,
+                q: r.q,
+                q0: r.q0,
+                force: r.force,
+            })
+            .collect();
+        let master = self.master;
+        let f_h = Teleop::control(self, input.t_s, input.dt_s, &views, output.torques)
+            .map_err(ControlError::Failed)?;
+        // The operator's hand pushes on the master's end effector.
+        output.end_effector_forces_n[master] =
+            Some(input.robots[master].task.axes.world_force(f_h));
+        Ok(())
+    }
+
+    fn after_step(&mut self, t_s: f64, applied: &[Vec<f64>]) {
+        self.update_metrics(t_s, applied);
+    }
+
+    fn summarize(&self, summary: &mut Summary, robots: &[String], dt_s: f64) {
+        self.metrics.write(summary, robots, dt_s);
+    }
+
+    fn as_any(&self) -> &dyn std::any::Any {
+        self
+    }
+
+    fn as_any_mut(&mut self) -> &mut dyn std::any::Any {
+        self
     }
 }

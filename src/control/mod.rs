@@ -4,6 +4,7 @@
 //! SMC and PD baselines), the master's synchronization control, and the
 //! differentiators they need.
 
+pub mod api;
 pub mod cooperative;
 pub mod decomposition;
 pub mod differentiator;
@@ -12,6 +13,8 @@ pub mod master;
 pub mod pd;
 pub mod subsystem;
 pub mod trajectory;
+
+pub use api::{ControlError, ControlInput, ControlOutput, Controller, RobotState};
 
 use nalgebra::DVector;
 

@@ -52,3 +52,90 @@ pub fn task_pd(
         *tk = s;
     }
 }
+
+/// Which of the simple laws, with its gains.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SimpleLaw {
+    /// Zero torque.
+    None,
+    /// [`joint_pd`]: N m/rad (N/m) and N m s/rad (N s/m).
+    JointPd {
+        /// Stiffness.
+        kp: f64,
+        /// Damping.
+        kd: f64,
+    },
+    /// [`task_pd`]: N/m and N s/m.
+    TaskPd {
+        /// Stiffness.
+        kp: f64,
+        /// Damping.
+        kd: f64,
+    },
+}
+
+/// `none`, `joint_pd` or `task_pd` on every robot, each following its own
+/// target (joint waypoints for the joint PD, task waypoints otherwise).
+#[derive(Debug, Clone)]
+pub struct SimpleController {
+    name: String,
+    law: SimpleLaw,
+    targets: Vec<Waypoints>,
+    scratch: Vec<[Vec<f64>; 2]>,
+}
+
+impl SimpleController {
+    /// The law `name`d as in the scene, one target per robot (scene order).
+    pub fn new(name: &str, law: SimpleLaw, targets: Vec<Waypoints>) -> Self {
+        let scratch = targets
+            .iter()
+            .map(|t| [vec![0.0; t.dim()], vec![0.0; t.dim()]])
+            .collect();
+        Self {
+            name: name.to_string(),
+            law,
+            targets,
+            scratch,
+        }
+    }
+}
+
+impl super::Controller for SimpleController {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn needs_task_dynamics(&self) -> bool {
+        false
+    }
+
+    fn control(
+        &mut self,
+        input: &super::ControlInput<'_>,
+        output: &mut super::ControlOutput<'_>,
+    ) -> Result<(), super::ControlError> {
+        let t = input.t_s;
+        for (i, r) in input.robots.iter().enumerate() {
+            let tau = &mut output.torques[i];
+            let (target, scratch) = (&self.targets[i], &mut self.scratch[i]);
+            match self.law {
+                SimpleLaw::None => tau.iter_mut().for_each(|x| *x = 0.0),
+                SimpleLaw::JointPd { kp, kd } => {
+                    joint_pd(r.data, target, kp, kd, t, r.q, r.qd, scratch, tau)
+                }
+                SimpleLaw::TaskPd { kp, kd } => {
+                    task_pd(r.data, r.task, target, kp, kd, t, r.x, r.xd, scratch, tau)
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn as_any(&self) -> &dyn std::any::Any {
+        self
+    }
+
+    fn as_any_mut(&mut self) -> &mut dyn std::any::Any {
+        self
+    }
+}

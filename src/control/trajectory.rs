@@ -39,6 +39,11 @@ impl Waypoints {
         Ok(Self { times_s, values })
     }
 
+    /// Values per waypoint.
+    pub fn dim(&self) -> usize {
+        self.values[0].len()
+    }
+
     /// A constant path.
     pub fn hold(value: &[f64]) -> Self {
         Self {

@@ -53,7 +53,7 @@ fn ring_scenes_build_and_run_for_every_slave_count() {
         for step in 0..sim.total_steps {
             sim.advance(step).unwrap();
         }
-        let tp = sim.teleop.as_ref().unwrap();
+        let tp = sim.teleop().unwrap();
         assert_eq!(tp.slaves.len(), n);
         assert_eq!(tp.cooperative.signals.x_s.len(), 3 * (n - 1));
     }

@@ -10,6 +10,7 @@ mod bench_tables;
 mod control_rate;
 mod controller_comparison;
 mod cuboid_closest_point;
+mod custom_controller_example;
 mod delay_channel;
 mod delay_sweep;
 mod determinism;

@@ -51,7 +51,7 @@ fn paper_experiment_holds_and_tracks_in_x_y_z() {
     let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
     for step in 0..sim.total_steps {
         sim.advance(step).unwrap();
-        let x_l = &sim.teleop.as_ref().unwrap().cooperative.signals.x_l;
+        let x_l = &sim.teleop().unwrap().cooperative.signals.x_l;
         for a in 0..3 {
             lo[a] = lo[a].min(x_l[a]);
             hi[a] = hi[a].max(x_l[a]);
