@@ -275,7 +275,9 @@ pub fn solve_sign_inclusion(
     k: &DVector<f64>,
     s: &mut DVector<f64>,
 ) {
-    const MAX_SWEEPS: usize = 200;
+    // Gauss-Seidel contracts by about 1 - 1/cond(M) per sweep; warm
+    // started from the last period it takes a few sweeps while sliding.
+    const MAX_SWEEPS: usize = 1000;
     let n = p.len();
     let scale = p.amax().max(1e-300);
     for _ in 0..MAX_SWEEPS {

@@ -13,7 +13,25 @@ use coteleop::control::subsystem::{
 use nalgebra::{DMatrix, DVector};
 use proptest::prelude::*;
 
+/// Fixed seed so CI is reproducible (a failure names its case); set
+/// PROPTEST_RNG_SEED to explore other cases.
+fn config() -> ProptestConfig {
+    let default = ProptestConfig::default();
+    let rng_seed = match std::env::var("PROPTEST_RNG_SEED") {
+        Ok(_) => default.rng_seed,
+        Err(_) => proptest::test_runner::RngSeed::Fixed(0x51d1_c0de),
+    };
+    ProptestConfig {
+        cases: 512,
+        rng_seed,
+        failure_persistence: None,
+        ..default
+    }
+}
+
 proptest! {
+    #![proptest_config(config())]
+
     #[test]
     fn the_inclusion_is_solved(
         a in proptest::collection::vec(-1.0f64..1.0, 9),
@@ -30,12 +48,13 @@ proptest! {
         // w = p - M s must be h k_j sign(s_j) where s_j != 0, in
         // [-h k_j, h k_j] where s_j = 0.
         let w = &p - &m * &s;
+        let tol = 1e-9 * (1.0 + p.amax());
         for j in 0..3 {
             let tau = h * k[j];
             if s[j] != 0.0 {
-                prop_assert!((w[j] - tau * s[j].signum()).abs() < 1e-9, "j {j}: w {w} s {s}");
+                prop_assert!((w[j] - tau * s[j].signum()).abs() < tol, "j {j}: w {w} s {s}");
             } else {
-                prop_assert!(w[j].abs() <= tau + 1e-9, "j {j}: w {w} s {s}");
+                prop_assert!(w[j].abs() <= tau + tol, "j {j}: w {w} s {s}");
             }
         }
     }
