@@ -116,14 +116,6 @@ impl Controller for DecentralizedPd {
         }
         Ok(())
     }
-
-    fn as_any(&self) -> &dyn std::any::Any {
-        self
-    }
-
-    fn as_any_mut(&mut self) -> &mut dyn std::any::Any {
-        self
-    }
 }
 
 /// Runs `scene` (with `overrides`) under the decentralized PD, headless.

@@ -4,6 +4,7 @@
 use crate::control::pd::{SimpleController, SimpleLaw};
 use crate::control::trajectory::Waypoints;
 use crate::control::{ControlInput, ControlOutput, Controller, RobotState};
+use crate::metrics::ripple::{DEFAULT_CUTOFF_HZ, DEFAULT_WINDOW_S};
 use crate::metrics::{GraspMetrics, RippleMetrics, RippleRobot, RippleSpec, Summary};
 use crate::model::MassPerturbation;
 use crate::model::{RobotData, RobotModel, TaskAxes, TaskSpace, dynamics};
@@ -230,6 +231,8 @@ pub struct Simulation {
     controller: Box<dyn Controller>,
     /// What the controller asked the plant to push on each end effector.
     end_effector_forces: Vec<Option<Vector3<f64>>>,
+    /// Whether each robot's kernels succeeded at the last control update.
+    observed: Vec<bool>,
     /// Measured task-space environment force per robot (scratch).
     forces: Vec<Vec<f64>>,
     /// Time per phase of the last profiled run.
@@ -330,40 +333,51 @@ fn control_every(loaded: &LoadedScene) -> Result<u64, RunError> {
             physics_hz / every.max(1.0)
         )));
     }
+    let steps = (sc.sim.duration_s / dt).round().max(1.0);
+    if every > steps {
+        return Err(verr(format!(
+            "{rate} Hz updates the controllers less than once in the run ({} s); use at least {} Hz",
+            sc.sim.duration_s,
+            1.0 / sc.sim.duration_s
+        )));
+    }
     Ok(every as u64)
 }
 
 /// Ripple meters of every robot's joints and every slave's grasp force.
+/// Settings a scene gives must fit its step; when the defaults do not (a
+/// coarse step), the run has no ripple measures and a warning says so.
 fn ripple_metrics(
     loaded: &LoadedScene,
     robots: &[SimRobot],
     with_sponge: bool,
+    warnings: &mut Vec<String>,
 ) -> Result<RippleMetrics, RunError> {
     let sc = &loaded.scene;
     let m = &sc.metrics;
-    let dt = sc.sim.dt_s;
-    let verr = |field: &str, msg: String| RunError::Scene(loaded.value_error(field, msg));
-    let nyquist = 0.5 / dt;
-    if !(m.ripple_cutoff_hz.is_finite() && m.ripple_cutoff_hz > 0.0 && m.ripple_cutoff_hz < nyquist)
-    {
-        return Err(verr(
-            "metrics.ripple_cutoff_hz",
-            format!(
-                "must be between 0 and the Nyquist frequency {nyquist} Hz (1 / (2 sim.dt_s)), got {}",
-                m.ripple_cutoff_hz
-            ),
-        ));
-    }
-    let shortest = (2.0 / m.ripple_cutoff_hz).max(8.0 * dt);
-    if !(m.ripple_window_s.is_finite() && m.ripple_window_s >= shortest) {
-        return Err(verr(
-            "metrics.ripple_window_s",
-            format!(
-                "must hold two periods of the cutoff and 8 steps, >= {shortest} s, got {}",
-                m.ripple_window_s
-            ),
-        ));
-    }
+    let spec = RippleSpec {
+        dt_s: sc.sim.dt_s,
+        cutoff_hz: m.ripple_cutoff_hz.unwrap_or(DEFAULT_CUTOFF_HZ),
+        window_s: m.ripple_window_s.unwrap_or(DEFAULT_WINDOW_S),
+        start_s: m.settle_s,
+    };
+    let spec = match spec.check() {
+        Ok(()) => Some(spec),
+        Err((setting, message)) => {
+            let field = match setting {
+                "window" => "metrics.ripple_window_s",
+                _ => "metrics.ripple_cutoff_hz",
+            };
+            if m.ripple_cutoff_hz.is_some() || m.ripple_window_s.is_some() {
+                return Err(RunError::Scene(loaded.value_error(field, message)));
+            }
+            warnings.push(format!(
+                "no ripple measures: with sim.dt_s = {} s the default {field} {message}; set metrics.ripple_cutoff_hz and metrics.ripple_window_s",
+                sc.sim.dt_s
+            ));
+            None
+        }
+    };
     let names: Vec<Vec<&str>> = robots.iter().map(|r| r.model.joint_names()).collect();
     let views: Vec<RippleRobot<'_>> = robots
         .iter()
@@ -374,16 +388,7 @@ fn ripple_metrics(
             joints,
         })
         .collect();
-    Ok(RippleMetrics::new(
-        RippleSpec {
-            dt_s: dt,
-            cutoff_hz: m.ripple_cutoff_hz,
-            window_s: m.ripple_window_s,
-            start_s: m.settle_s,
-        },
-        &views,
-        with_sponge,
-    ))
+    Ok(RippleMetrics::new(spec, &views, with_sponge))
 }
 
 impl Simulation {
@@ -688,7 +693,8 @@ impl Simulation {
             }
         }
         let control_every = control_every(&loaded)?;
-        let ripple = ripple_metrics(&loaded, &robots, plant.sponge.is_some())?;
+        let with_sponge = plant.sponge.is_some();
+        let ripple = ripple_metrics(&loaded, &robots, with_sponge, &mut plant.warnings)?;
         let controller: Box<dyn Controller> = if sc.control.kind.is_teleoperation() {
             let names: Vec<String> = robots.iter().map(|r| r.name.clone()).collect();
             let roles: Vec<Role> = robots.iter().map(|r| r.role).collect();
@@ -735,6 +741,7 @@ impl Simulation {
             interrupted: false,
             controller,
             end_effector_forces: Vec::new(),
+            observed: Vec::new(),
             forces: Vec::new(),
             timings: PhaseTimes::default(),
             profile: false,
@@ -836,8 +843,9 @@ impl Simulation {
 
     /// Simulates step `step` (time step * dt -> (step + 1) * dt): observe,
     /// control, actuate, step the plant, update the metrics. After it, each
-    /// robot's `q`, `qd`, `x`, `xd` are the state the torques `tau` (as
-    /// clamped by the plant) were computed from. It is
+    /// robot's `q`, `qd`, `x`, `xd` are the state read at the start of the
+    /// step and `tau` the torques the plant applied (computed from that
+    /// state at a control update, held from an earlier one otherwise). It is
     /// [`Simulation::step_control`] then [`Simulation::step_apply`].
     pub fn advance(&mut self, step: u64) -> Result<(), StepError> {
         self.step_control(step)?;
@@ -946,14 +954,15 @@ impl Simulation {
         let n = self.robots.len();
         self.forces.resize(n, Vec::new());
         // Without task dynamics a robot whose kernels fail (a diverging
-        // state) gets zero torque for the step and the plant's divergence
-        // check reports it; with them it is the controller's error.
-        let mut failed = None;
+        // state) gets zero torque for the control period and the plant's
+        // divergence check reports it; with them it is the controller's
+        // error.
+        self.observed.clear();
         for (i, r) in self.robots.iter_mut().enumerate() {
             match r.observe(&self.plant, i, with_task_dynamics) {
-                Ok(()) => {}
+                Ok(()) => self.observed.push(true),
                 Err(e) if with_task_dynamics => return Err(format!("robot '{}': {e}", r.name)),
-                Err(_) => failed = Some(i),
+                Err(_) => self.observed.push(false),
             }
             r.task
                 .axes
@@ -966,8 +975,10 @@ impl Simulation {
             .robots
             .iter()
             .zip(&self.forces)
-            .map(|(r, f)| RobotState {
+            .zip(&self.observed)
+            .map(|((r, f), &observed)| RobotState {
                 name: &r.name,
+                observed,
                 role: r.role,
                 model: &r.ctrl_model,
                 data: &r.data,
@@ -980,7 +991,6 @@ impl Simulation {
                 force: f,
             })
             .collect();
-        self.end_effector_forces.clear();
         self.end_effector_forces.resize(n, None);
         self.controller
             .control(
@@ -995,17 +1005,15 @@ impl Simulation {
                 },
             )
             .map_err(|e| e.to_string())?;
-        if let Some(i) = failed {
-            self.taus[i].iter_mut().for_each(|x| *x = 0.0);
+        for (tau, _) in self
+            .taus
+            .iter_mut()
+            .zip(&self.observed)
+            .filter(|(_, ok)| !**ok)
+        {
+            tau.iter_mut().for_each(|x| *x = 0.0);
         }
-        for (i, f) in self.end_effector_forces.iter().enumerate() {
-            if let Some(f) = f {
-                let r = &self.robots[i];
-                let link = &r.model.links[r.model.ee_link];
-                self.plant
-                    .set_external_force(i, link, Vector3::zeros(), Some(*f));
-            }
-        }
+        self.apply_end_effector_forces();
         if self.profile {
             // Includes the channel, taken out when the run ends.
             self.timings.control_s += lap.lap();
@@ -1013,19 +1021,31 @@ impl Simulation {
         Ok(())
     }
 
+    /// The controller's end-effector forces onto the plant (`None`: none).
+    fn apply_end_effector_forces(&mut self) {
+        for (i, f) in self.end_effector_forces.iter().enumerate() {
+            let r = &self.robots[i];
+            let link = &r.model.links[r.model.ee_link];
+            self.plant.set_external_force(i, link, Vector3::zeros(), *f);
+        }
+    }
+
     /// The teleoperation loop, when it is the controller.
     pub fn teleop(&self) -> Option<&Teleop> {
-        self.controller.as_any().downcast_ref::<Teleop>()
+        (self.controller.as_ref() as &dyn std::any::Any).downcast_ref::<Teleop>()
     }
 
     fn teleop_mut(&mut self) -> Option<&mut Teleop> {
-        self.controller.as_any_mut().downcast_mut::<Teleop>()
+        (self.controller.as_mut() as &mut dyn std::any::Any).downcast_mut::<Teleop>()
     }
 
     /// Replaces the controller of every robot (before the run, or between
-    /// steps: the new one starts at the next control update).
+    /// steps: the new one starts at the next control update, with no
+    /// end-effector force left from the old one).
     pub fn set_controller(&mut self, controller: Box<dyn Controller>) {
         self.controller = controller;
+        self.end_effector_forces.iter_mut().for_each(|f| *f = None);
+        self.apply_end_effector_forces();
     }
 
     /// The controller.

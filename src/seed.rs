@@ -1,6 +1,9 @@
 //! Where every random draw of a run gets its seed: each one is derived from
-//! the scene's `sim.seed` here, in one place, so that two draws never share
-//! a stream by accident and a run is reproduced by its seed alone.
+//! the scene's `sim.seed` here, in one place, so that a run is reproduced
+//! by its seed alone. The derivations add small offsets, so two draws can
+//! meet (a forward jitter with `seed = 1` and a backward one with
+//! `seed = 0` draw the same knots); they are kept as they are because every
+//! recorded run depends on them.
 
 /// The mass perturbation of robot `robot`: the scene seed mixed with an
 /// FNV-1a hash of the robot's name (stable across runs and platforms).

@@ -13,9 +13,8 @@ use crate::control::ensure_len;
 use crate::control::master::{MasterGains, MasterInput, MasterOutput, master_force_into};
 use crate::control::subsystem::{HosmcDiscretization, SubsystemLaw};
 use crate::control::trajectory::Waypoints;
-use crate::control::{ControlError, ControlInput, ControlOutput, Controller};
+use crate::control::{ControlError, ControlInput, ControlOutput, Controller, RobotState};
 use crate::metrics::{Summary, TeleopErrors, TeleopMetrics};
-use crate::model::TaskSpace;
 use crate::operator::{ForceProfile, Operator, OperatorError, read_force_trace};
 use crate::scene::{
     ControlKind, DifferentiatorDiscretizationSpec, HosmcDiscretizationSpec, LoadedScene, Role,
@@ -23,29 +22,6 @@ use crate::scene::{
 };
 use crate::seed::Direction;
 use nalgebra::{DMatrix, DVector};
-
-/// The minimal view of a robot the loop needs (filled by the runner).
-#[derive(Debug, Clone, Copy)]
-pub struct RobotView<'a> {
-    /// Task-space quantities of the controller's model, computed this step.
-    pub task: &'a TaskSpace,
-    /// Task position, m.
-    pub x: &'a [f64],
-    /// Task velocity, m/s.
-    pub xd: &'a [f64],
-    /// Joint velocities.
-    pub qd: &'a [f64],
-    /// Joint-space inertia of the controller's model.
-    pub mass_matrix: &'a DMatrix<f64>,
-    /// Joint gravity torques of the controller's model.
-    pub gravity: &'a DVector<f64>,
-    /// Joint positions now.
-    pub q: &'a [f64],
-    /// The initial joint positions: the posture the null space holds.
-    pub q0: &'a [f64],
-    /// Measured environment force on the end effector along the task axes, N.
-    pub force: &'a [f64],
-}
 
 /// Signals of the last step, for the recording.
 #[derive(Debug, Clone, Default)]
@@ -150,7 +126,7 @@ fn gains(
 /// the posture q0 critically damped at rate r (1/s); scaling by M keeps it
 /// stable at the step on light and heavy joints alike.
 pub fn task_to_joint(
-    robot: &RobotView<'_>,
+    robot: &RobotState<'_>,
     u: &DVector<f64>,
     rate_per_s: f64,
     tau: &mut [f64],
@@ -176,8 +152,8 @@ pub fn task_to_joint(
             w.acc[i] = -k * (robot.q[i] - robot.q0[i]) - rate_per_s * robot.qd[i];
         }
         // t0 = M acc + g.
-        w.t0.gemv(1.0, robot.mass_matrix, &w.acc, 0.0);
-        w.t0 += robot.gravity;
+        w.t0.gemv(1.0, &robot.data.mass_matrix, &w.acc, 0.0);
+        w.t0 += &robot.data.gravity;
         // (I - J^T Jbar^T) tau_0, through the same products as the
         // transposes written out.
         robot.task.jacobian_inverse.transpose_to(&mut w.inverse_t);
@@ -566,11 +542,11 @@ impl Teleop {
 
     /// Runs the loop at time `t_s`: fills `taus` (one per robot, robots not
     /// in the loop untouched) and returns F_h on the master's task axes.
-    pub fn control(
+    pub fn step(
         &mut self,
         t_s: f64,
         dt_s: f64,
-        robots: &[RobotView<'_>],
+        robots: &[RobotState<'_>],
         taus: &mut [Vec<f64>],
     ) -> Result<&[f64], String> {
         let m = self.task_dim();
@@ -695,23 +671,9 @@ impl Controller for Teleop {
         input: &ControlInput<'_>,
         output: &mut ControlOutput<'_>,
     ) -> Result<(), ControlError> {
-        let views: Vec<RobotView<'_>> = input
-            .robots
-            .iter()
-            .map(|r| RobotView {
-                task: r.task,
-                x: r.x,
-                xd: r.xd,
-                qd: r.qd,
-                mass_matrix: &r.data.mass_matrix,
-                gravity: &r.data.gravity,
-                q: r.q,
-                q0: r.q0,
-                force: r.force,
-            })
-            .collect();
         let master = self.master;
-        let f_h = Teleop::control(self, input.t_s, input.dt_s, &views, output.torques)
+        let f_h = self
+            .step(input.t_s, input.dt_s, input.robots, output.torques)
             .map_err(ControlError::Failed)?;
         // The operator's hand pushes on the master's end effector.
         output.end_effector_forces_n[master] =
@@ -725,13 +687,5 @@ impl Controller for Teleop {
 
     fn summarize(&self, summary: &mut Summary, robots: &[String], dt_s: f64) {
         self.metrics.write(summary, robots, dt_s);
-    }
-
-    fn as_any(&self) -> &dyn std::any::Any {
-        self
-    }
-
-    fn as_any_mut(&mut self) -> &mut dyn std::any::Any {
-        self
     }
 }

@@ -18,6 +18,10 @@ use std::any::Any;
 pub struct RobotState<'a> {
     /// Scene name.
     pub name: &'a str,
+    /// Whether the model's kernels succeeded on this state. A controller
+    /// without task dynamics is still called when they fail (its torques
+    /// for the robot are then zeroed); the robot's other fields are stale.
+    pub observed: bool,
     /// Master or slave.
     pub role: Role,
     /// The controller's model (its masses may be deliberately wrong).
@@ -57,11 +61,13 @@ pub struct ControlInput<'a> {
 #[derive(Debug)]
 pub struct ControlOutput<'a> {
     /// Joint commands, one vector per robot (scene order), a value per
-    /// joint, N m or N. They start as the last update's; the plant clamps
-    /// them to the URDF's effort limits.
+    /// joint, N m or N. They start as the last applied ones (after the
+    /// plant's clamping to the URDF's effort limits, or as a caller
+    /// replaced them between the step's halves).
     pub torques: &'a mut [Vec<f64>],
     /// An external force on a robot's end effector, world frame, N (for a
-    /// simulated operator's hand); `None` leaves the last one in place.
+    /// simulated operator's hand), held until the next update. It starts as
+    /// the last update's; `None` is no force.
     pub end_effector_forces_n: &'a mut [Option<Vector3<f64>>],
 }
 
@@ -76,13 +82,18 @@ pub enum ControlError {
 }
 
 /// A whole-loop controller: every robot's commands at every control update.
-pub trait Controller {
+/// `Send`, so a simulation can run on another thread (a study's worker);
+/// `Any`, so an observer that knows the concrete type can read it
+/// (`&dyn Controller as &dyn Any`).
+pub trait Controller: Any + Send {
     /// The name a summary reports (`control.kind` for the built-ins).
     fn name(&self) -> &str;
 
     /// Whether the task-space dynamics (M_x, C_x, G_x) must be computed
     /// before [`Controller::control`]; J and the joint-space kernels always
-    /// are.
+    /// are. With them a singular task Jacobian stops the run with the
+    /// controller's error; without them `RobotState::task` holds only the
+    /// axes and the Jacobian of the last computation.
     fn needs_task_dynamics(&self) -> bool {
         true
     }
@@ -100,11 +111,4 @@ pub trait Controller {
     /// Adds the controller's own measures to the run's summary; `robots`
     /// names the robots in scene order, `dt_s` is the physics step.
     fn summarize(&self, _summary: &mut Summary, _robots: &[String], _dt_s: f64) {}
-
-    /// For observers that know a concrete controller (the recording of the
-    /// paper's figures reads the teleoperation loop's signals).
-    fn as_any(&self) -> &dyn Any;
-
-    /// Mutable [`Controller::as_any`].
-    fn as_any_mut(&mut self) -> &mut dyn Any;
 }

@@ -176,6 +176,10 @@ impl Differentiator {
     /// increasing polynomial (Newton from above, which converges
     /// monotonically on it).
     fn implicit_step(&mut self, f: f64, h: f64) {
+        if h.is_nan() || h <= 0.0 {
+            // No time passed: nothing to integrate (and the band is empty).
+            return;
+        }
         let n = self.order;
         let g = &self.implicit_gain;
         let mut a = -f;

@@ -115,6 +115,13 @@ impl super::Controller for SimpleController {
         output: &mut super::ControlOutput<'_>,
     ) -> Result<(), super::ControlError> {
         let t = input.t_s;
+        if self.targets.len() != input.robots.len() {
+            return Err(super::ControlError::Failed(format!(
+                "{} targets for {} robots",
+                self.targets.len(),
+                input.robots.len()
+            )));
+        }
         for (i, r) in input.robots.iter().enumerate() {
             let tau = &mut output.torques[i];
             let (target, scratch) = (&self.targets[i], &mut self.scratch[i]);
@@ -129,13 +136,5 @@ impl super::Controller for SimpleController {
             }
         }
         Ok(())
-    }
-
-    fn as_any(&self) -> &dyn std::any::Any {
-        self
-    }
-
-    fn as_any_mut(&mut self) -> &mut dyn std::any::Any {
-        self
     }
 }

@@ -41,7 +41,7 @@ use nalgebra::{DMatrix, DVector};
 ///   gives the disturbance that period met, M s - I_prev. Assuming it
 ///   for the next period, the s it would reach solves
 ///   `M s+ + h k Sgn(s+) ∋ p`, `p = M s + h C^T s` (a strongly convex
-///   problem, solved exactly by coordinate descent), and
+///   problem, solved to rounding by coordinate descent), and
 ///   `I = I_prev - M (s - s+)`. While |p_j| <= h k_j, s+ = 0 and I
 ///   cancels the measured disturbance in one period; beyond, I moves at
 ///   the rate k as in continuous time. The width of that band,
@@ -63,7 +63,8 @@ pub enum HosmcDiscretization {
     Explicit,
     /// Forward Euler of sat(s / width).
     BoundaryLayer {
-        /// Width of the layer on s, m/s^2.
+        /// Width of the layer on s, m/s^2 (a width that is not positive is
+        /// the sign itself).
         width_m_s2: f64,
     },
 }
@@ -224,7 +225,9 @@ impl SubsystemController {
                         for r in 0..n {
                             let s = self.surface[r];
                             let switch = match *discretization {
-                                HosmcDiscretization::BoundaryLayer { width_m_s2 } => {
+                                HosmcDiscretization::BoundaryLayer { width_m_s2 }
+                                    if width_m_s2 > 0.0 =>
+                                {
                                     (s / width_m_s2).clamp(-1.0, 1.0)
                                 }
                                 _ => s.signum(),

@@ -371,9 +371,15 @@ pub struct RippleRobot<'a> {
 }
 
 impl RippleMetrics {
-    /// Meters for these robots; grasp forces only `with_sponge`.
-    pub fn new(spec: RippleSpec, robots: &[RippleRobot<'_>], with_sponge: bool) -> Self {
-        let meters = RippleMeters::new(spec);
+    /// Meters for these robots; grasp forces only `with_sponge`; none at
+    /// all without a `spec` (or with one [`RippleSpec::check`] refuses).
+    pub fn new(spec: Option<RippleSpec>, robots: &[RippleRobot<'_>], with_sponge: bool) -> Self {
+        let Some(meters) = spec.and_then(|s| RippleMeters::new(s).ok()) else {
+            return Self {
+                torques: Vec::new(),
+                grasp: Vec::new(),
+            };
+        };
         Self {
             torques: robots
                 .iter()

@@ -15,8 +15,9 @@
 //!   (the unfiltered torque), the relative size of the ripple;
 //! - *dominant frequency*: the peak above the cutoff of Welch's averaged
 //!   periodogram (Hann windows of `window_s`, no overlap), refined by a
-//!   parabola through the peak bin and its neighbours. A peak in the first
-//!   bin above the cutoff is the slow content's leakage: no tone stands out.
+//!   parabola through the peak bin and its neighbours; none when the peak
+//!   is the first bin above the cutoff (the slow content's leakage: no tone
+//!   stands out).
 //!
 //! The filter is causal (it runs from t = 0, so it has settled by
 //! `start_s`); a zero-phase filter (filtfilt) of the same order gives the
@@ -28,7 +29,7 @@
 use rustfft::num_complex::Complex;
 use rustfft::{Fft, FftPlanner};
 use serde::Serialize;
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
 /// A signal whose RMS is below this is zero (rounding residue): it has
 /// no ripple ratio and no dominant frequency.
@@ -45,6 +46,45 @@ pub struct RippleSpec {
     pub window_s: f64,
     /// Samples before this time are filtered but not measured, s.
     pub start_s: f64,
+}
+
+/// The cutoff when a scene gives none, Hz.
+pub const DEFAULT_CUTOFF_HZ: f64 = 5.0;
+/// The window when a scene gives none, s.
+pub const DEFAULT_WINDOW_S: f64 = 1.0;
+
+impl RippleSpec {
+    /// Whether these settings can measure ripple; else the setting at
+    /// fault (`"cutoff"` or `"window"`) and what it must be.
+    pub fn check(&self) -> Result<(), (&'static str, String)> {
+        let nyquist = 0.5 / self.dt_s;
+        if !(self.dt_s.is_finite() && self.dt_s > 0.0) {
+            return Err((
+                "cutoff",
+                format!("needs a sample period > 0 s, got {}", self.dt_s),
+            ));
+        }
+        if !(self.cutoff_hz.is_finite() && self.cutoff_hz > 0.0 && self.cutoff_hz < nyquist) {
+            return Err((
+                "cutoff",
+                format!(
+                    "must be between 0 and the Nyquist frequency {nyquist} Hz (1 / (2 sim.dt_s)), got {}",
+                    self.cutoff_hz
+                ),
+            ));
+        }
+        let shortest = (2.0 / self.cutoff_hz).max(8.0 * self.dt_s);
+        if !(self.window_s.is_finite() && self.window_s >= shortest) {
+            return Err((
+                "window",
+                format!(
+                    "must hold two periods of the cutoff and 8 steps, >= {shortest} s, got {}",
+                    self.window_s
+                ),
+            ));
+        }
+        Ok(())
+    }
 }
 
 /// Ripple of one signal.
@@ -105,13 +145,19 @@ impl Biquad {
     }
 }
 
-/// What every meter of one spec shares: the FFT plan and the Hann window.
+/// The FFT plan and the Hann window of one window length.
+struct Spectrum {
+    fft: Arc<dyn Fft<f64>>,
+    hann: Vec<f64>,
+}
+
+/// What every meter of one spec shares: the spectrum's plan, made when the
+/// first window closes (a window longer than the run costs nothing).
 #[derive(Clone)]
 pub struct RippleMeters {
     spec: RippleSpec,
     window_len: usize,
-    fft: Arc<dyn Fft<f64>>,
-    hann: Arc<[f64]>,
+    spectrum: Arc<OnceLock<Spectrum>>,
 }
 
 impl std::fmt::Debug for RippleMeters {
@@ -119,28 +165,32 @@ impl std::fmt::Debug for RippleMeters {
         f.debug_struct("RippleMeters")
             .field("spec", &self.spec)
             .field("window_len", &self.window_len)
-            .finish()
+            .finish_non_exhaustive()
     }
 }
 
 impl RippleMeters {
-    /// Meters for `spec` (dt, cutoff and window already validated: the
-    /// cutoff below the Nyquist frequency, a window of several samples).
-    pub fn new(spec: RippleSpec) -> Self {
+    /// Meters for `spec`; refused as [`RippleSpec::check`] says.
+    pub fn new(spec: RippleSpec) -> Result<Self, String> {
+        spec.check().map_err(|(_, m)| m)?;
         let window_len = ((spec.window_s / spec.dt_s).round() as usize).max(4);
-        let fft = FftPlanner::new().plan_fft_forward(window_len);
-        let hann: Arc<[f64]> = (0..window_len)
-            .map(|i| {
-                let x = std::f64::consts::PI * i as f64 / window_len as f64;
-                x.sin().powi(2)
-            })
-            .collect();
-        Self {
+        Ok(Self {
             spec,
             window_len,
-            fft,
-            hann,
-        }
+            spectrum: Arc::new(OnceLock::new()),
+        })
+    }
+
+    fn spectrum(&self) -> &Spectrum {
+        self.spectrum.get_or_init(|| {
+            let n = self.window_len;
+            Spectrum {
+                fft: FftPlanner::new().plan_fft_forward(n),
+                hann: (0..n)
+                    .map(|i| (std::f64::consts::PI * i as f64 / n as f64).sin().powi(2))
+                    .collect(),
+            }
+        })
     }
 
     /// A meter for one signal.
@@ -156,15 +206,15 @@ impl RippleMeters {
                 Biquad::high_pass(self.spec.cutoff_hz, q(3.0), fs),
             ],
             started: false,
-            time_s: 0.0,
             steps: 0,
-            window: Vec::with_capacity(self.window_len),
+            window: Vec::new(),
             window_p2p: Vec::new(),
             window_rms: Vec::new(),
             sum_sq: 0.0,
             count: 0,
-            power: vec![0.0; self.window_len / 2 + 1],
-            scratch: vec![Complex::default(); self.window_len],
+            power: Vec::new(),
+            buffer: Vec::new(),
+            scratch: Vec::new(),
         }
     }
 }
@@ -175,15 +225,16 @@ pub struct RippleMeter {
     shared: RippleMeters,
     sections: [Biquad; 2],
     started: bool,
-    time_s: f64,
     steps: u64,
     window: Vec<f64>,
     window_p2p: Vec<f64>,
     window_rms: Vec<f64>,
     sum_sq: f64,
     count: u64,
-    /// Welch's accumulated power per bin, 0 ..= N/2.
+    /// Welch's accumulated power per bin, 0 ..= N/2 (sized at the first
+    /// full window).
     power: Vec<f64>,
+    buffer: Vec<Complex<f64>>,
     scratch: Vec<Complex<f64>>,
 }
 
@@ -198,9 +249,9 @@ impl RippleMeter {
         }
         let first = self.sections[0].filter(x);
         let high = self.sections[1].filter(first);
-        self.time_s = self.steps as f64 * spec.dt_s;
+        let time_s = self.steps as f64 * spec.dt_s;
         self.steps += 1;
-        if self.time_s < spec.start_s - 0.5 * spec.dt_s {
+        if time_s < spec.start_s - 0.5 * spec.dt_s {
             return;
         }
         self.sum_sq += x * x;
@@ -222,16 +273,19 @@ impl RippleMeter {
         let sq = self.window.iter().map(|x| x * x).sum::<f64>();
         self.window_rms.push((sq / self.window.len() as f64).sqrt());
         let mean = self.window.iter().sum::<f64>() / self.window.len() as f64;
-        for ((c, &x), &w) in self
-            .scratch
-            .iter_mut()
-            .zip(&self.window)
-            .zip(&*self.shared.hann)
-        {
+        let spectrum = self.shared.spectrum();
+        let n = self.window.len();
+        self.buffer.resize(n, Complex::default());
+        self.scratch
+            .resize(spectrum.fft.get_inplace_scratch_len(), Complex::default());
+        self.power.resize(n / 2 + 1, 0.0);
+        for ((c, &x), &w) in self.buffer.iter_mut().zip(&self.window).zip(&spectrum.hann) {
             *c = Complex::new((x - mean) * w, 0.0);
         }
-        self.shared.fft.process(&mut self.scratch);
-        for (p, c) in self.power.iter_mut().zip(&self.scratch) {
+        spectrum
+            .fft
+            .process_with_scratch(&mut self.buffer, &mut self.scratch);
+        for (p, c) in self.power.iter_mut().zip(&self.buffer) {
             *p += c.norm_sqr();
         }
         self.window.clear();
@@ -269,12 +323,14 @@ impl RippleMeter {
             .enumerate()
             .skip(first)
             .max_by(|a, b| a.1.total_cmp(b.1))?;
-        if peak <= 0.0 {
+        // A peak in the first bin above the cutoff is the slow content's
+        // leakage, not a tone.
+        if peak <= 0.0 || k == first {
             return None;
         }
         // Parabola through the peak and its neighbours, where the peak is a
         // local maximum (at the cutoff the bin below may be higher).
-        let offset = if k > first && k < last {
+        let offset = if k < last {
             let (a, b, c) = (self.power[k - 1], peak, self.power[k + 1]);
             let d = a - 2.0 * b + c;
             if a <= b && c <= b && d < 0.0 {

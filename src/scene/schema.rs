@@ -765,18 +765,11 @@ pub struct MetricsSpec {
     #[serde(default = "default_grasp_settle")]
     pub grasp_settle_s: f64,
     /// Ripple is the content above this frequency, Hz (default 5).
-    #[serde(default = "default_ripple_cutoff")]
-    pub ripple_cutoff_hz: f64,
+    #[serde(default)]
+    pub ripple_cutoff_hz: Option<f64>,
     /// Ripple peak-to-peak is the median over windows this long, s (default 1).
-    #[serde(default = "default_ripple_window")]
-    pub ripple_window_s: f64,
-}
-
-fn default_ripple_cutoff() -> f64 {
-    5.0
-}
-fn default_ripple_window() -> f64 {
-    1.0
+    #[serde(default)]
+    pub ripple_window_s: Option<f64>,
 }
 
 fn default_settle() -> f64 {
@@ -791,8 +784,8 @@ impl Default for MetricsSpec {
         Self {
             settle_s: default_settle(),
             grasp_settle_s: default_grasp_settle(),
-            ripple_cutoff_hz: default_ripple_cutoff(),
-            ripple_window_s: default_ripple_window(),
+            ripple_cutoff_hz: None,
+            ripple_window_s: None,
         }
     }
 }

@@ -132,8 +132,9 @@ fn master_law_allocates_nothing() {
 
 #[test]
 fn task_to_joint_allocates_nothing_on_a_redundant_arm() {
+    use coteleop::control::RobotState;
     use coteleop::model::{RobotModel, TaskAxes, TaskSpace, dynamics};
-    use coteleop::teleop::{NullSpaceWork, RobotView, task_to_joint};
+    use coteleop::teleop::{NullSpaceWork, task_to_joint};
     // The RRPR under an xyz task: one redundant joint, the null-space path.
     let model = RobotModel::from_urdf_file(
         crate::common::crate_path("robots/rrpr.urdf"),
@@ -147,13 +148,16 @@ fn task_to_joint_allocates_nothing_on_a_redundant_arm() {
     dynamics::compute_all(&model, &mut data, &q, &qd).unwrap();
     task.compute(&data).unwrap();
     let u = DVector::from_element(3, 1.0);
-    let view = RobotView {
+    let view = RobotState {
+        name: "rrpr",
+        observed: true,
+        role: coteleop::scene::Role::Slave,
+        model: &model,
+        data: &data,
         task: &task,
         x: &[],
         xd: &[],
         qd: &qd,
-        mass_matrix: &data.mass_matrix,
-        gravity: &data.gravity,
         q: &q,
         q0: &q0,
         force: &[],

@@ -5,8 +5,9 @@
 //! in U it compensates gravity exactly; tau = J^T U on square arms.
 
 use crate::common::{crate_path, pseudo_random, random_dvector};
+use coteleop::control::RobotState;
 use coteleop::model::{RobotModel, TaskAxes, TaskSpace, dynamics};
-use coteleop::teleop::{NullSpaceWork, RobotView, task_to_joint};
+use coteleop::teleop::{NullSpaceWork, task_to_joint};
 
 #[test]
 fn null_space_torque_does_not_accelerate_the_task() {
@@ -33,13 +34,16 @@ fn null_space_torque_does_not_accelerate_the_task() {
             }
             let u = random_dvector(k, seed + 200, 1.0);
             let q0 = pseudo_random(n, seed + 300, 0.5);
-            let view = RobotView {
+            let view = RobotState {
+                name: "arm",
+                observed: true,
+                role: coteleop::scene::Role::Slave,
+                model: &model,
+                data: &data,
                 task: &task,
                 x: &[],
                 xd: &[],
                 qd: &qd,
-                mass_matrix: &data.mass_matrix,
-                gravity: &data.gravity,
                 q: &q,
                 q0: &q0,
                 force: &[],
@@ -50,7 +54,7 @@ fn null_space_torque_does_not_accelerate_the_task() {
             let mut at_rest = vec![0.0; n];
             let zeros = vec![0.0; n];
             task_to_joint(
-                &RobotView {
+                &RobotState {
                     qd: &zeros,
                     q0: &q,
                     ..view

@@ -1,7 +1,8 @@
 //! The ripple meter on signals with known answers: a sine's peak-to-peak,
 //! RMS and frequency above the cutoff; the Butterworth filter's -3 dB at
 //! the cutoff and its rejection of slow content; an isolated transient
-//! that the windowed median ignores; nothing before a full window.
+//! that the windowed median ignores; nothing before a full window; settings
+//! that cannot measure (a cutoff above Nyquist, a short window) refused.
 
 use coteleop::metrics::{RippleMeters, RippleSpec, RippleStats};
 use std::f64::consts::PI;
@@ -14,7 +15,8 @@ fn measure(duration_s: f64, start_s: f64, f: impl Fn(f64) -> f64) -> Option<Ripp
         cutoff_hz: 5.0,
         window_s: 1.0,
         start_s,
-    });
+    })
+    .unwrap();
     let mut m = meters.meter();
     let steps = (duration_s / DT).round() as usize;
     for k in 0..steps {
@@ -84,4 +86,19 @@ fn constant_signals_and_short_runs() {
     assert_eq!(zero.ripple_ratio, None);
     // 2.9 s with measuring from 2 s: no full window yet.
     assert!(measure(2.9, 2.0, |t| t.sin()).is_none());
+}
+
+#[test]
+fn settings_that_cannot_measure_are_refused() {
+    let spec = |dt_s, cutoff_hz, window_s| RippleSpec {
+        dt_s,
+        cutoff_hz,
+        window_s,
+        start_s: 0.0,
+    };
+    assert_eq!(spec(1e-3, 5.0, 1.0).check(), Ok(()));
+    assert_eq!(spec(0.2, 5.0, 1.0).check().unwrap_err().0, "cutoff");
+    assert_eq!(spec(1e-3, 5.0, 0.3).check().unwrap_err().0, "window");
+    assert!(RippleMeters::new(spec(0.0, 5.0, 1.0)).is_err());
+    assert!(RippleMeters::new(spec(1e-3, f64::NAN, 1.0)).is_err());
 }

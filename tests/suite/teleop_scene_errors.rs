@@ -105,6 +105,7 @@ fn bad_rates_discretizations_and_ripple_settings_are_refused() {
     refused("control.rate_hz=300", "control.rate_hz", "whole number");
     refused("control.rate_hz=2000", "control.rate_hz", "whole number");
     refused("control.rate_hz=0", "control.rate_hz", "> 0");
+    refused("control.rate_hz=0.01", "control.rate_hz", "less than once");
     refused(
         "control.hosmc.discretization=\"boundary_layer\"",
         "control.hosmc.boundary_layer_m_s2",
