@@ -141,7 +141,9 @@ impl SimRobot {
 
     /// X and Xdot = J qdot on the task axes from the current kinematics.
     fn task_from_kinematics(&mut self) {
-        task_position(&self.data, &self.task.axes, &mut self.x);
+        self.task
+            .axes
+            .position(&self.data.world_from_ee, &mut self.x);
         for (o, &row) in self.xd.iter_mut().zip(self.task.axes.rows()) {
             *o = (0..self.qd.len())
                 .map(|k| self.data.jacobian[(row, k)] * self.qd[k])
@@ -304,12 +306,6 @@ fn iso(xyz: &[f64; 3], rpy: &[f64; 3]) -> Isometry3<f64> {
 
 fn finite(v: &[f64]) -> bool {
     v.iter().all(|x| x.is_finite())
-}
-
-/// Task position of the end effector on `axes`: position components for
-/// x, y, z; rotation-vector components for rx, ry, rz.
-pub fn task_position(data: &RobotData, axes: &TaskAxes, out: &mut [f64]) {
-    axes.position(&data.world_from_ee, out);
 }
 
 /// Physics steps per control update: `control.rate_hz` must divide the
@@ -563,7 +559,7 @@ impl Simulation {
                 .map_err(|e| robot_err(e.to_string()))?;
             let k = task.axes.len();
             let mut x0 = vec![0.0; k];
-            task_position(&data, &task.axes, &mut x0);
+            task.axes.position(&data.world_from_ee, &mut x0);
             let (target, dim) = match sc.control.kind {
                 ControlKind::JointPd => (Waypoints::hold(&q0), n),
                 _ => (Waypoints::hold(&x0), k),

@@ -414,22 +414,11 @@ impl Teleop {
         .map_err(|e| loaded.value_error("control.differentiator", e))?;
 
         let dt = control_dt_s;
-        let scene_dir = loaded.path.parent().unwrap_or(std::path::Path::new("."));
         let model = |spec, field: &str, direction| {
-            // A trace set on the command line is relative to the working
-            // directory, like every path given there.
-            let set_here = loaded
-                .overridden
-                .iter()
-                .any(|k| k == "channel" || k == field || k.strip_prefix(field) == Some(".file"));
             DelayModel::from_spec(
                 spec,
                 field,
-                if set_here {
-                    std::path::Path::new("")
-                } else {
-                    scene_dir
-                },
+                loaded.base_dir(&format!("{field}.file")),
                 sc.sim.duration_s,
                 crate::seed::channel(sc.sim.seed, direction),
             )

@@ -140,8 +140,10 @@ pub struct SubsystemController {
     /// The reference acceleration of SMC; for implicit HOSMC, a_r of the
     /// last period.
     reference_acc: DVector<f64>,
-    /// Implicit HOSMC: the predicted s of the coming period.
+    /// Implicit HOSMC: the predicted s of the coming period, and the right
+    /// side p of its inclusion.
     predicted: DVector<f64>,
+    inclusion_rhs: DVector<f64>,
 }
 
 impl SubsystemController {
@@ -155,6 +157,7 @@ impl SubsystemController {
             reference: DVector::zeros(0),
             reference_acc: DVector::zeros(0),
             predicted: DVector::zeros(0),
+            inclusion_rhs: DVector::zeros(0),
         }
     }
 
@@ -168,6 +171,7 @@ impl SubsystemController {
             &mut self.reference,
             &mut self.reference_acc,
             &mut self.predicted,
+            &mut self.inclusion_rhs,
         ] {
             ensure_len(v, n);
         }
@@ -208,7 +212,7 @@ impl SubsystemController {
                     HosmcDiscretization::Implicit => {
                         if !first {
                             // p = M s + h C^T s, then I = I_prev - M (s - s+).
-                            let p = &mut self.reference_acc;
+                            let p = &mut self.inclusion_rhs;
                             p.gemv(1.0, i.inertia, &self.surface, 0.0);
                             p.gemv_tr(dt_s, i.coriolis, &self.surface, 1.0);
                             solve_sign_inclusion(i.inertia, p, dt_s, k, &mut self.predicted);

@@ -328,11 +328,15 @@ impl Plant {
         link_point: Vector3<f64>,
         force_n: Option<Vector3<f64>>,
     ) {
+        let Some(f) = force_n else {
+            self.external[i] = None;
+            return;
+        };
         let body = self.robots[i].body_of(link);
         let world_point = self
             .link_pose(i, link)
             .transform_point(&nalgebra::Point3::from(link_point));
-        self.external[i] = force_n.map(|f| (body, f, world_point.coords));
+        self.external[i] = Some((body, f, world_point.coords));
     }
 
     /// Sets the joint velocities of robot `i` (initial conditions, tests).

@@ -70,10 +70,25 @@ impl LoadedScene {
     /// Resolves a path from the scene: relative to the working directory if
     /// `key` was set on the command line, else relative to the scene file.
     pub fn resolve(&self, key: &str, p: &Path) -> PathBuf {
-        if p.is_absolute() || self.overridden.iter().any(|k| k == key) {
+        if p.is_absolute() {
             p.to_path_buf()
         } else {
-            self.path.parent().unwrap_or(Path::new("")).join(p)
+            self.base_dir(key).join(p)
+        }
+    }
+
+    /// What a relative path at `key` is relative to: the working directory
+    /// (the empty path) if `key` or a table holding it was set on the
+    /// command line, else the scene file's folder.
+    pub fn base_dir(&self, key: &str) -> &Path {
+        let set_here = self.overridden.iter().any(|k| {
+            key.strip_prefix(k.as_str())
+                .is_some_and(|rest| rest.is_empty() || rest.starts_with('.'))
+        });
+        if set_here {
+            Path::new("")
+        } else {
+            self.path.parent().unwrap_or(Path::new(""))
         }
     }
 
