@@ -243,7 +243,7 @@ pub fn scaling_tables(
         let r = paper_sim_variant(
             scenes_dir,
             &base,
-            format!("sponge.resolution=[{n},{n},{n}]"),
+            [format!("sponge.resolution=[{n},{n},{n}]")],
             repeats,
             &format!("{n}^3 nodes"),
         )?;
@@ -319,26 +319,17 @@ pub fn ripple_table(scenes_dir: &Path, base: &[String], repeats: usize) -> Resul
     );
     println!("{}", header());
     let row = |label: String, extra: Vec<String>| -> Result<(), RunError> {
-        let sets: Vec<String> = base.iter().cloned().chain(extra).collect();
-        let r = bench_scene(
-            &scenes_dir.join("paper_sim.toml"),
-            &sets,
-            false,
-            repeats,
-            &label,
-        )?;
+        let r = paper_sim_variant(scenes_dir, base, extra, repeats, &label)?;
         println!("{}", render_row(&r));
         Ok(())
     };
     for (k_label, k_sets) in gains {
         for (d_label, d_sets) in discretizations {
             for rate_hz in [1000, 2000, 5000, 10000] {
-                let mut extra: Vec<String> = [
+                let mut extra = vec![
                     "sim.dt_s=0.0001".to_string(),
                     format!("control.rate_hz={rate_hz}"),
-                ]
-                .into_iter()
-                .collect();
+                ];
                 extra.extend(k_sets.iter().chain(d_sets).map(|s| s.to_string()));
                 row(
                     format!(
@@ -578,11 +569,11 @@ pub fn free_motion_error(robots_dir: &Path, dt_s: f64, substeps: usize) -> Resul
 fn paper_sim_variant(
     scenes_dir: &Path,
     base: &[String],
-    extra: String,
+    extra: impl IntoIterator<Item = String>,
     repeats: usize,
     label: &str,
 ) -> Result<BenchRow, RunError> {
-    let sets: Vec<String> = base.iter().cloned().chain([extra]).collect();
+    let sets: Vec<String> = base.iter().cloned().chain(extra).collect();
     bench_scene(
         &scenes_dir.join("paper_sim.toml"),
         &sets,
@@ -605,7 +596,7 @@ pub fn substeps_table(scenes_dir: &Path, base: &[String], repeats: usize) -> Res
         let r = paper_sim_variant(
             scenes_dir,
             base,
-            format!("sim.substeps={sub}"),
+            [format!("sim.substeps={sub}")],
             repeats,
             &format!("{sub} substep(s)"),
         )?;
