@@ -9,10 +9,11 @@
 //!
 //! `cargo run --release --example custom_controller [SCENE]`
 
-use coteleop::control::{ControlError, ControlInput, ControlOutput, Controller};
+use coteleop::control::{ControlError, ControlInput, ControlOutput, Controller, RobotState};
 use coteleop::metrics::Summary;
 use coteleop::runner::{RunOptions, Simulation};
 use coteleop::scene::Role;
+use coteleop::teleop::CooperativeSpec;
 
 /// The controller and its state.
 pub struct DecentralizedPd {
@@ -24,7 +25,7 @@ pub struct DecentralizedPd {
     pub master_damping: f64,
     /// X_S^d: X_1 - X_2, X_2 - X_3, ... stacked, m.
     pub shape: Vec<f64>,
-    /// Each slave's offset from the master, fixed at the first update.
+    /// Each slave's offset from the master, fixed at init.
     offsets: Vec<Vec<f64>>,
 }
 
@@ -43,14 +44,11 @@ impl DecentralizedPd {
     /// The slaves' offsets from the master: their centre's offset at the
     /// start plus their shares p_i of the shape (p_i - p_(i+1) = X_S^d
     /// pair i, sum p_i = 0).
-    fn offsets(&self, input: &ControlInput<'_>, master: usize, slaves: &[usize]) -> Vec<Vec<f64>> {
-        let m = input.robots[master].x.len();
+    fn offsets(&self, master: &RobotState<'_>, slaves: &[&RobotState<'_>]) -> Vec<Vec<f64>> {
+        let m = master.x.len();
         let n = slaves.len() as f64;
         let centre: Vec<f64> = (0..m)
-            .map(|a| {
-                slaves.iter().map(|&i| input.robots[i].x[a]).sum::<f64>() / n
-                    - input.robots[master].x[a]
-            })
+            .map(|a| slaves.iter().map(|r| r.x[a]).sum::<f64>() / n - master.x[a])
             .collect();
         // p_1 = (sum over i of the pair sums before i) / N, then down the chain.
         let mut first = vec![0.0; m];
@@ -75,9 +73,32 @@ impl DecentralizedPd {
     }
 }
 
+/// The master and the slaves (scene order) of a control input.
+fn roles<'a>(
+    input: &'a ControlInput<'a>,
+) -> Result<(&'a RobotState<'a>, Vec<&'a RobotState<'a>>), ControlError> {
+    let master = input
+        .robots
+        .iter()
+        .find(|r| r.role == Role::Master)
+        .ok_or_else(|| ControlError::Failed("the scene has no master".into()))?;
+    let slaves = input
+        .robots
+        .iter()
+        .filter(|r| r.role == Role::Slave)
+        .collect();
+    Ok((master, slaves))
+}
+
 impl Controller for DecentralizedPd {
     fn name(&self) -> &str {
         "decentralized_pd"
+    }
+
+    fn init(&mut self, input: &ControlInput<'_>) -> Result<(), ControlError> {
+        let (master, slaves) = roles(input)?;
+        self.offsets = self.offsets(master, &slaves);
+        Ok(())
     }
 
     fn control(
@@ -85,34 +106,22 @@ impl Controller for DecentralizedPd {
         input: &ControlInput<'_>,
         output: &mut ControlOutput<'_>,
     ) -> Result<(), ControlError> {
-        let master = input
-            .robots
-            .iter()
-            .position(|r| r.role == Role::Master)
-            .ok_or_else(|| ControlError::Failed("the scene has no master".into()))?;
-        let slaves: Vec<usize> = (0..input.robots.len())
-            .filter(|&i| input.robots[i].role == Role::Slave)
-            .collect();
-        if self.offsets.is_empty() {
-            self.offsets = self.offsets(input, master, &slaves);
-        }
-        let x_m = input.robots[master].x;
-        for (k, &i) in slaves.iter().enumerate() {
-            let r = &input.robots[i];
+        let (master, slaves) = roles(input)?;
+        let x_m = master.x;
+        for (k, r) in slaves.iter().enumerate() {
             // Task force, then tau = J^T F + g on the task Jacobian's rows.
             let force: Vec<f64> = (0..r.x.len())
                 .map(|a| self.kp * (x_m[a] + self.offsets[k][a] - r.x[a]) - self.kd * r.xd[a])
                 .collect();
-            for (j, tau) in output.torques[i].iter_mut().enumerate() {
+            for (j, tau) in output.torques[r.id.index()].iter_mut().enumerate() {
                 *tau = r.data.gravity[j]
                     + (0..force.len())
                         .map(|a| r.task.jacobian[(a, j)] * force[a])
                         .sum::<f64>();
             }
         }
-        let r = &input.robots[master];
-        for (j, tau) in output.torques[master].iter_mut().enumerate() {
-            *tau = r.data.gravity[j] - self.master_damping * r.qd[j];
+        for (j, tau) in output.torques[master.id.index()].iter_mut().enumerate() {
+            *tau = master.data.gravity[j] - self.master_damping * master.qd[j];
         }
         Ok(())
     }
@@ -120,29 +129,26 @@ impl Controller for DecentralizedPd {
 
 /// Runs `scene` (with `overrides`) under the decentralized PD, headless.
 pub fn run(scene: &str, overrides: &[&str]) -> Result<Summary, Box<dyn std::error::Error>> {
-    let mut sim = Simulation::from_scene_file(scene, overrides)?;
-    // The scene's own set point, if it gives one; else hold the start shape.
-    let shape = match &sim.loaded.scene.control.cooperative.x_s_desired {
-        Some(v) => v.clone(),
-        None => {
-            let slaves: Vec<_> = sim
-                .robots
-                .iter()
-                .filter(|r| r.role == Role::Slave)
-                .collect();
-            slaves
-                .windows(2)
-                .flat_map(|w| {
-                    w[0].x
-                        .iter()
-                        .zip(&w[1].x)
-                        .map(|(a, b)| a - b)
-                        .collect::<Vec<_>>()
-                })
-                .collect()
-        }
+    let sets: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    let loaded = coteleop::scene::load(scene.as_ref(), &sets)?;
+    // The scene's own set point X_S^d, if its cooperative table gives one;
+    // else hold the start shape.
+    let given = match loaded.scene.control.tables.get("cooperative") {
+        Some(t) => t.clone().try_into::<CooperativeSpec>()?.x_s_desired,
+        None => None,
     };
-    sim.set_controller(Box::new(DecentralizedPd::new(400.0, 40.0, shape)));
+    let mut sim = Simulation::from_loaded(&loaded)?;
+    let shape = given.unwrap_or_else(|| {
+        let x0: Vec<&[f64]> = sim
+            .model()
+            .robots_of(Role::Slave)
+            .map(|r| r.x0.as_slice())
+            .collect();
+        x0.windows(2)
+            .flat_map(|w| w[0].iter().zip(w[1]).map(|(a, b)| a - b))
+            .collect()
+    });
+    sim.set_controller(Box::new(DecentralizedPd::new(400.0, 40.0, shape)))?;
     Ok(sim.run(&RunOptions::default())?)
 }
 

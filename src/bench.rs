@@ -54,7 +54,7 @@ pub fn bench_scene(
 
 /// [`bench_scene`] for a scene given by `load`, called once per repeat.
 fn bench_loaded(
-    load: impl Fn() -> Result<crate::scene::LoadedScene, crate::scene::SceneError>,
+    load: impl Fn() -> Result<crate::scene::LoadedScene, crate::scene::SceneErrors>,
     record: bool,
     repeats: usize,
     label: &str,
@@ -68,9 +68,10 @@ fn bench_loaded(
     let mut dt_us = 1e3;
     for _ in 0..repeats.max(1) {
         let loaded = load()?;
-        let mut sim = Simulation::build(loaded)?;
-        dt_us = sim.plant.config.dt_s * 1e6;
+        let mut sim = Simulation::from_loaded(&loaded)?;
+        dt_us = sim.model().dt_s() * 1e6;
         sponge = sim
+            .data()
             .plant
             .sponge
             .as_ref()
@@ -404,7 +405,7 @@ base_xyz = [{:.6}, {:.6}, {:.6}]
 base_rpy = [0.0, 0.0, {:.12}]
 q0 = [0.0, 0.0, 0.07, 0.0]
 task_axes = "xyz"
-pad = {{ size = [0.02, 0.08, 0.08] }}
+pad = {{ size_m = [0.02, 0.08, 0.08] }}
 "#,
             k + 1,
             rrpr.display(),
@@ -424,18 +425,18 @@ pad = {{ size = [0.02, 0.08, 0.08] }}
     s += &format!(
         r#"
 [sponge]
-size = [0.16, 0.16, 0.16]
+size_m = [0.16, 0.16, 0.16]
 resolution = [5, 5, 5]
-mass = 0.1
-stiffness = 300.0
-damping = 3.0
+mass_kg = 0.1
+stiffness_n_per_m = 300.0
+damping_n_s_per_m = 3.0
 friction = 0.8
 grasp_axis = "x"
 xyz = [0.0, 0.0, 0.3505]
 
 [objects.pedestal]
-size = [0.2, 0.2, 0.27]
-mass = 5.0
+size_m = [0.2, 0.2, 0.27]
+mass_kg = 5.0
 xyz = [0.0, 0.0, 0.135]
 
 [channel.forward]
@@ -528,8 +529,7 @@ pub fn free_motion_error(robots_dir: &Path, dt_s: f64, substeps: usize) -> Resul
             name: "arm",
             model: &model,
             q0: &q0,
-            touches_world: false,
-            extra_pad: None,
+            shapes: &Default::default(),
             friction: crate::plant::DEFAULT_FRICTION,
         })
         .map_err(plant_err)?;

@@ -5,11 +5,17 @@
 //! channel; model-based controllers compute task-space forces that reach the
 //! joints through Jacobian transposes.
 //!
-//! The modules follow the data: [`model`] (URDF -> controller-side rigid-body
-//! model) and [`plant`] (the rapier3d world built from the same URDF);
-//! [`scene`] (TOML scenes) and [`runner`] (the step loop) tie them together
-//! with [`control`], [`channel`] (delay lines) and [`teleop`] (the paper's loop, Fig. 2); [`metrics`] and [`record`] (Rerun) observe the run;
-//! [`inspect`] backs `coteleop inspect` and [`check`] `coteleop check`.
+//! The modules follow the data. [`scene`] reads a TOML scene; [`compile`]
+//! checks it whole and builds the constant [`compile::SimModel`] (errors
+//! of every stage are [`field::FieldError`]s, located in the file);
+//! [`runner`] holds the changing [`runner::SimData`] and the step in two
+//! halves. Beneath them: [`model`] (URDF -> controller-side rigid-body
+//! model), [`plant`] (the rapier3d world built from the same URDF),
+//! [`control`] (the controller API, its registry of kinds and the laws),
+//! [`channel`] (delay lines), [`operator`] (the hand on the master) and
+//! [`teleop`] (the paper's loop, Fig. 2). [`observe`] watches the run:
+//! [`metrics`] and [`record`] (Rerun). [`inspect`] backs `coteleop
+//! inspect` and [`check`] `coteleop check`.
 //!
 //! ```
 //! use coteleop::model::{RobotModel, dynamics};
@@ -35,10 +41,13 @@
 pub mod bench;
 pub mod channel;
 pub mod check;
+pub mod compile;
 pub mod control;
+pub mod field;
 pub mod inspect;
 pub mod metrics;
 pub mod model;
+pub mod observe;
 pub mod operator;
 pub mod plant;
 pub mod record;

@@ -237,8 +237,8 @@ fn run_scene(
             )),
         })
     };
-    let mut sim = Simulation::build(loaded)?;
-    for w in &sim.plant.warnings {
+    let mut sim = Simulation::from_loaded(&loaded)?;
+    for w in &sim.model().warnings {
         eprintln!("warning: {w}");
     }
     let interrupt = Arc::new(AtomicBool::new(false));
@@ -307,7 +307,7 @@ fn run_check(
     use coteleop::check::{Golden, render};
     let golden = Golden::read(&expect)?;
     let loaded = coteleop::scene::load(&scene, &set)?;
-    let mut sim = Simulation::build(loaded)?;
+    let mut sim = Simulation::from_loaded(&loaded)?;
     let (summary, failure) = match sim.run(&RunOptions::default()) {
         Ok(s) => (s, None),
         Err(RunError::Diverged {
@@ -501,8 +501,9 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(Failure { code, error: e }) => {
-            // One line: the chain of causes joined, skipping a cause whose
-            // text the message above it already quotes.
+            // The chain of causes joined, skipping a cause whose text the
+            // message above it already quotes; a line per error (a scene
+            // reports all of its errors, one per line).
             let mut msg = String::new();
             for cause in e.chain() {
                 let text = cause.to_string();
@@ -513,8 +514,9 @@ fn main() -> ExitCode {
                     msg.push_str(&text);
                 }
             }
-            let msg = msg.replace('\n', " ");
-            eprintln!("error: {msg}");
+            for line in msg.lines() {
+                eprintln!("error: {line}");
+            }
             ExitCode::from(code)
         }
     }

@@ -2,21 +2,14 @@
 //! (paper sec. 6), with Z_h a damping (and optionally a stiffness about the
 //! hand's rest position) and F_h* a profile per task axis.
 
+use crate::field::FieldError;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-/// Why an operator model or force trace was refused.
+/// Why a force trace could not be read.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum OperatorError {
-    /// A value out of range, naming the scene field and the fix.
-    #[error("{field}: {message}")]
-    Invalid {
-        /// Dotted scene field (`operator.damping_n_s_per_m`, ...).
-        field: String,
-        /// What is wrong.
-        message: String,
-    },
     /// A force trace that cannot be read or parsed.
     #[error("{file}: {message}")]
     Trace {
@@ -27,11 +20,8 @@ pub enum OperatorError {
     },
 }
 
-fn invalid(field: impl Into<String>, message: String) -> OperatorError {
-    OperatorError::Invalid {
-        field: field.into(),
-        message,
-    }
+fn invalid(field: impl Into<String>, message: String) -> FieldError {
+    FieldError::new(field, message)
 }
 
 /// One component of the operator's intended force F_h* on one axis, N.
@@ -104,7 +94,7 @@ impl ForceTerm {
         }
     }
 
-    fn check(&self, field: &str) -> Result<(), OperatorError> {
+    fn check(&self, field: &str) -> Result<(), FieldError> {
         let nums: Vec<f64> = match *self {
             ForceTerm::Sine {
                 amplitude_n,
@@ -171,7 +161,7 @@ impl Operator {
         stiffness: Vec<f64>,
         rest_m: Vec<f64>,
         field: &str,
-    ) -> Result<Self, OperatorError> {
+    ) -> Result<Self, FieldError> {
         let m = rest_m.len();
         if damping.len() != m || stiffness.len() != m {
             return Err(invalid(

@@ -1,6 +1,7 @@
 //! Delay models T(t): constant, sinusoid, a CSV trace, seeded random jitter.
 
 use super::ChannelError;
+use crate::field::FieldError;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -89,11 +90,8 @@ pub enum DelayModel {
     },
 }
 
-fn invalid(field: &str, message: String) -> ChannelError {
-    ChannelError::Invalid {
-        field: field.to_string(),
-        message,
-    }
+fn invalid(field: &str, message: String) -> FieldError {
+    FieldError::new(field, message)
 }
 
 impl DelayModel {
@@ -106,7 +104,7 @@ impl DelayModel {
         base_dir: &Path,
         duration_s: f64,
         seed: u64,
-    ) -> Result<Self, ChannelError> {
+    ) -> Result<Self, FieldError> {
         let model = match spec {
             DelaySpec::Constant { delay_s } => DelayModel::Constant(*delay_s),
             DelaySpec::Sinusoid {
@@ -126,7 +124,8 @@ impl DelayModel {
                 } else {
                     base_dir.join(file)
                 };
-                let (times_s, delays_s) = read_trace(&path)?;
+                let (times_s, delays_s) = read_trace(&path)
+                    .map_err(|e| invalid(&format!("{field}.file"), e.to_string()))?;
                 let slope = max_slope(&times_s, &delays_s);
                 let rate_bound = rate_bound.unwrap_or(slope);
                 if rate_bound < slope {
@@ -283,7 +282,7 @@ impl DelayModel {
     }
 
     /// T >= 0 everywhere, |dT/dt| < 1, finite numbers.
-    pub fn validate(&self, field: &str) -> Result<(), ChannelError> {
+    pub fn validate(&self, field: &str) -> Result<(), FieldError> {
         let finite = |name: &str, v: f64| {
             if v.is_finite() {
                 Ok(())

@@ -16,6 +16,9 @@ pub struct DelayLine {
     samples: VecDeque<(f64, Vec<f64>)>,
     /// Samples kept: enough to cover the largest delay at the step size.
     capacity: usize,
+    /// Storage for samples not in use, made with the line (a send does not
+    /// allocate).
+    spare: Vec<Vec<f64>>,
     rng: ChaCha8Rng,
     out: Vec<f64>,
 }
@@ -34,6 +37,7 @@ impl DelayLine {
             initial: initial.clone(),
             samples: VecDeque::with_capacity(capacity),
             capacity,
+            spare: (0..capacity).map(|_| Vec::with_capacity(dim)).collect(),
             rng,
             out: initial,
         }
@@ -63,7 +67,7 @@ impl DelayLine {
         let mut slot = if self.samples.len() >= self.capacity {
             self.samples.pop_front().map(|s| s.1)
         } else {
-            None
+            self.spare.pop()
         }
         .unwrap_or_else(|| Vec::with_capacity(self.dim));
         slot.clear();

@@ -15,18 +15,10 @@ mod line;
 pub use delay::{DelayModel, DelaySpec};
 pub use line::DelayLine;
 
-/// Why a delay model or channel was refused.
+/// Why a delay trace file could not be read.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum ChannelError {
-    /// A parameter out of range, naming the field and the fix.
-    #[error("{field}: {message}")]
-    Invalid {
-        /// Dotted field (e.g. `channel.forward.amplitude_s`).
-        field: String,
-        /// What is wrong and how to fix it.
-        message: String,
-    },
     /// A trace file that cannot be read or parsed.
     #[error("{file}: line {line}: {message}")]
     Trace {
@@ -37,4 +29,48 @@ pub enum ChannelError {
         /// What is wrong.
         message: String,
     },
+}
+
+/// Both directions' delay models, compiled from the scene's `[channel]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ChannelModel {
+    /// Master -> slaves, T_f(t).
+    pub forward: DelayModel,
+    /// Slaves -> master, T_b(t).
+    pub backward: DelayModel,
+}
+
+impl Default for ChannelModel {
+    fn default() -> Self {
+        Self {
+            forward: DelayModel::Constant(0.0),
+            backward: DelayModel::Constant(0.0),
+        }
+    }
+}
+
+/// The channel block of the paper's Fig. 2: a delay line each way,
+/// `forward_width` values from the master, `backward_width` from the slaves.
+#[derive(Debug, Clone)]
+pub struct Channel {
+    /// Master -> slaves.
+    pub forward: DelayLine,
+    /// Slaves -> master.
+    pub backward: DelayLine,
+}
+
+impl Channel {
+    /// Empty lines sampled every `dt_s`; each receiver holds zeros until it
+    /// is told what it holds before the first arrival.
+    pub fn new(
+        model: &ChannelModel,
+        forward_width: usize,
+        backward_width: usize,
+        dt_s: f64,
+    ) -> Self {
+        Self {
+            forward: DelayLine::new(model.forward.clone(), vec![0.0; forward_width], dt_s),
+            backward: DelayLine::new(model.backward.clone(), vec![0.0; backward_width], dt_s),
+        }
+    }
 }

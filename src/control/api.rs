@@ -1,11 +1,12 @@
 //! The controller API: what a whole-loop controller sees at a control
 //! update and what it returns. The built-in kinds (`none`, `joint_pd`,
 //! `task_pd` in [`super::pd`], the teleoperation loop `hosmc`, `smc`, `pd`
-//! in [`crate::teleop`]) implement [`Controller`]; so can a researcher's
-//! own controller, installed with
-//! [`crate::runner::Simulation::set_controller`] (see
+//! in [`crate::teleop`]) implement [`Controller`] and are named by
+//! [`super::registry`]; so can a researcher's own controller, installed
+//! with [`crate::runner::Simulation::set_controller`] (see
 //! `examples/custom_controller.rs`).
 
+use crate::compile::RobotId;
 use crate::metrics::Summary;
 use crate::model::{RobotData, RobotModel, TaskSpace};
 use crate::scene::Role;
@@ -16,6 +17,8 @@ use std::any::Any;
 /// measured joint state and everything the model computes from it.
 #[derive(Debug, Clone, Copy)]
 pub struct RobotState<'a> {
+    /// Its handle: `input.robots[id.index()]`, `output.torques[id.index()]`.
+    pub id: RobotId,
     /// Scene name.
     pub name: &'a str,
     /// Whether the model's kernels succeeded on this state. A controller
@@ -96,6 +99,14 @@ pub trait Controller: Any + Send {
     /// axes and the Jacobian of the last computation.
     fn needs_task_dynamics(&self) -> bool {
         true
+    }
+
+    /// Once, before the first update (when the simulation is built, or when
+    /// the controller is installed), on the state then: the controller sets
+    /// what depends on the initial state (a reference, an integral's start,
+    /// what a channel holds before its first sample).
+    fn init(&mut self, _input: &ControlInput<'_>) -> Result<(), ControlError> {
+        Ok(())
     }
 
     /// The commands for the coming control period.

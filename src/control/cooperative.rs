@@ -20,9 +20,9 @@
 
 use super::decomposition::{Decomposition, DecompositionError, SlaveTask};
 use super::differentiator::{Differentiator, DifferentiatorDiscretization};
-use super::ensure_len;
 use super::subsystem::{SubsystemController, SubsystemInput, SubsystemLaw};
 use super::trajectory::Waypoints;
+use super::{ensure_len, recycle};
 use nalgebra::{DMatrix, DVector};
 
 /// One slave's task-space state, from the controller's model.
@@ -40,6 +40,17 @@ pub struct SlaveState<'a> {
     pub xd: &'a [f64],
     /// F_i, the measured environment force on the end effector, N.
     pub force: &'a [f64],
+}
+
+impl<'a> SlaveState<'a> {
+    fn task(&self) -> SlaveTask<'a> {
+        SlaveTask {
+            inertia: self.inertia,
+            coriolis: self.coriolis,
+            gravity: self.gravity,
+            velocity: self.xd,
+        }
+    }
 }
 
 /// Settings of the slaves' controller.
@@ -92,11 +103,16 @@ pub struct Cooperative {
     params: CooperativeParams,
     locked: SubsystemController,
     shape: SubsystemController,
+    /// Built by [`Cooperative::init`].
     decomposition: Option<Decomposition>,
     desired: Vec<Differentiator>,
     locked_acc: Vec<Differentiator>,
     shape_acc: Vec<Differentiator>,
-    started: bool,
+    /// Time since the last observation, s (0 at the first, after init).
+    integrate_over_s: f64,
+    /// Buffers of the views handed to the decomposition (empty between calls).
+    tasks: Vec<SlaveTask<'static>>,
+    forces: Vec<&'static [f64]>,
     /// U_i of the last step, one per slave.
     slave_forces: Vec<DVector<f64>>,
     /// Per-step quantities that are not signals, kept to reuse their buffers.
@@ -140,7 +156,9 @@ impl Cooperative {
             shape_acc: diff(1, params.slave_lipschitz, how, k)?,
             params,
             decomposition: None,
-            started: false,
+            integrate_over_s: 0.0,
+            tasks: Vec::new(),
+            forces: Vec::new(),
             slave_forces: Vec::new(),
             work: ControlWork::default(),
             signals: CooperativeSignals {
@@ -151,40 +169,49 @@ impl Cooperative {
         })
     }
 
-    /// Decomposes the slaves' state at this step and advances X_L; returns
-    /// (X_L, Xdot_L), what the slaves send back to the master.
+    /// The decomposition and X_L at the first update: X_L(0) is the
+    /// Psi-weighted mean of the slaves' positions.
+    pub fn init(&mut self, slaves: &[SlaveState<'_>]) -> Result<(), DecompositionError> {
+        let mut tasks = recycle(std::mem::take(&mut self.tasks));
+        tasks.extend(slaves.iter().map(SlaveState::task));
+        let dec = Decomposition::new(&tasks);
+        self.tasks = recycle(tasks);
+        let dec = self.decomposition.insert(dec?);
+        let sig = &mut self.signals;
+        sig.x_l = DVector::zeros(dec.m);
+        for (p, s) in dec.psi.iter().zip(slaves) {
+            sig.x_l += p * DVector::from_column_slice(s.x);
+        }
+        sig.xd_l.copy_from(&dec.xd_l);
+        self.integrate_over_s = 0.0;
+        Ok(())
+    }
+
+    /// Decomposes the slaves' state at this update and advances X_L over
+    /// the time since the last one (trapezoid); returns (X_L, Xdot_L), what
+    /// the slaves send back to the master. `dt_s` is the control period.
     pub fn observe(
         &mut self,
         slaves: &[SlaveState<'_>],
         dt_s: f64,
     ) -> Result<(&DVector<f64>, &DVector<f64>), DecompositionError> {
-        let tasks: Vec<SlaveTask<'_>> = slaves
-            .iter()
-            .map(|s| SlaveTask {
-                inertia: s.inertia,
-                coriolis: s.coriolis,
-                gravity: s.gravity,
-                velocity: s.xd,
-            })
-            .collect();
-        match &mut self.decomposition {
-            Some(d) => d.update(&tasks)?,
-            None => self.decomposition = Some(Decomposition::new(&tasks)?),
-        }
-        let dec = self.decomposition.as_ref().expect("set above");
+        let dec = self
+            .decomposition
+            .as_mut()
+            .expect("Cooperative::init runs before the first observe");
+        let mut tasks = recycle(std::mem::take(&mut self.tasks));
+        tasks.extend(slaves.iter().map(SlaveState::task));
+        let updated = dec.update(&tasks);
+        self.tasks = recycle(tasks);
+        updated?;
         let m = dec.m;
         let sig = &mut self.signals;
-        if self.started {
-            // Trapezoid, in place (the vector expression allocated every step).
-            for a in 0..m {
-                sig.x_l[a] += (sig.xd_l[a] + dec.xd_l[a]) * (0.5 * dt_s);
-            }
-        } else {
-            sig.x_l = DVector::zeros(m);
-            for (p, s) in dec.psi.iter().zip(slaves) {
-                sig.x_l += p * DVector::from_column_slice(s.x);
-            }
+        // Trapezoid, in place (the vector expression allocated every step).
+        let h = self.integrate_over_s;
+        for a in 0..m {
+            sig.x_l[a] += (sig.xd_l[a] + dec.xd_l[a]) * (0.5 * h);
         }
+        self.integrate_over_s = dt_s;
         sig.xd_l.copy_from(&dec.xd_l);
         ensure_len(&mut sig.x_s, dec.xd_s.len());
         for (p, w) in slaves.windows(2).enumerate() {
@@ -192,8 +219,10 @@ impl Cooperative {
                 sig.x_s[p * m + a] = w[0].x[a] - w[1].x[a];
             }
         }
-        let forces: Vec<&[f64]> = slaves.iter().map(|s| s.force).collect();
+        let mut forces = recycle(std::mem::take(&mut self.forces));
+        forces.extend(slaves.iter().map(|s| s.force));
         dec.decompose_forces(&forces, &mut sig.f_l, &mut sig.f_s);
+        self.forces = recycle(forces);
         Ok((&self.signals.x_l, &self.signals.xd_l))
     }
 
@@ -296,7 +325,6 @@ impl Cooperative {
         ensure_len(&mut sig.u_s, k);
         sig.u_s.copy_from(t_s_force);
         sig.u_s.gemv(1.0, &dec.c_sl, &dec.xd_l, 1.0);
-        self.started = true;
         self.slave_forces
             .resize_with(dec.slaves, || DVector::zeros(m));
         dec.slave_forces(&sig.u_l, &sig.u_s, &mut self.slave_forces);

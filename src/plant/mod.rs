@@ -8,12 +8,25 @@ pub mod mesh;
 pub mod robot;
 pub mod sponge;
 
+use crate::field::FieldError;
 use contact::{Obstacle, ObstacleWrench, ShapeBounds};
 use convert::{iso_from_pose, iso_to_pose, vec_from_glam, vec_to_glam};
 use nalgebra::{Isometry3, Vector3};
 use rapier3d_f64::prelude::*;
 use robot::PlantRobot;
 use sponge::{SpongeModel, SpongeState};
+
+thread_local! {
+    static IN_RAPIER: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Whether this thread is inside a call into rapier made by the plant's
+/// step now (rapier's step, and the writes of body forces). Rapier
+/// allocates its solver's work buffers each step; an allocation count (the
+/// tests' counting allocator) tells those from coteleop's own with this.
+pub fn in_rapier() -> bool {
+    IN_RAPIER.try_with(std::cell::Cell::get).unwrap_or(false)
+}
 
 /// Coulomb friction coefficient of robots, objects, the sponge and the
 /// ground when a scene does not give one.
@@ -24,13 +37,8 @@ pub const DEFAULT_FRICTION: f64 = 0.8;
 #[non_exhaustive]
 pub enum PlantError {
     /// A configuration value the plant cannot use.
-    #[error("{field}: {message}")]
-    Config {
-        /// Scene field (dotted path).
-        field: String,
-        /// What is wrong and how to fix it.
-        message: String,
-    },
+    #[error(transparent)]
+    Field(#[from] FieldError),
     /// A collision mesh that exists but cannot be used.
     #[error("robot '{robot}', link '{link}': {message}")]
     Mesh {
@@ -54,7 +62,7 @@ pub enum PlantError {
 }
 
 /// Global settings of the physics world.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlantConfig {
     /// Step, s.
     pub dt_s: f64,
@@ -64,6 +72,31 @@ pub struct PlantConfig {
     pub gravity: Vector3<f64>,
     /// Ground plane z = 0 (a half-space collider), or none.
     pub ground: bool,
+}
+
+impl PlantConfig {
+    /// Whether the plant can run at these settings.
+    pub fn check(&self) -> Result<(), FieldError> {
+        if !(self.dt_s.is_finite() && self.dt_s > 0.0 && self.dt_s <= 0.01) {
+            return Err(FieldError::new(
+                "sim.dt_s",
+                format!("must be in (0, 0.01] s, got {}", self.dt_s),
+            ));
+        }
+        if self.substeps == 0 || self.substeps > 64 {
+            return Err(FieldError::new(
+                "sim.substeps",
+                format!("must be in 1..=64, got {}", self.substeps),
+            ));
+        }
+        if !self.gravity.iter().all(|g| g.is_finite()) {
+            return Err(FieldError::new(
+                "sim.gravity",
+                "must be three finite numbers, m/s^2",
+            ));
+        }
+        Ok(())
+    }
 }
 
 /// A free rigid box (test objects, props).
@@ -140,26 +173,13 @@ pub struct Plant {
     obstacle_buf: Vec<Obstacle>,
     wrenches: Vec<ObstacleWrench>,
     pads: Vec<PadContact>,
-    /// Non-fatal findings while building (missing meshes...).
-    pub warnings: Vec<String>,
     step_count: u64,
 }
 
 impl Plant {
     /// An empty world.
     pub fn new(config: PlantConfig) -> Result<Self, PlantError> {
-        if !(config.dt_s.is_finite() && config.dt_s > 0.0 && config.dt_s <= 0.01) {
-            return Err(PlantError::Config {
-                field: "sim.dt_s".into(),
-                message: format!("must be in (0, 0.01] s, got {}", config.dt_s),
-            });
-        }
-        if config.substeps == 0 || config.substeps > 64 {
-            return Err(PlantError::Config {
-                field: "sim.substeps".into(),
-                message: format!("must be in 1..=64, got {}", config.substeps),
-            });
-        }
+        config.check()?;
         let mut world = PhysicsWorld::new();
         world.gravity = vec_to_glam(&config.gravity);
         world.integration_parameters.dt = config.dt_s;
@@ -206,15 +226,14 @@ impl Plant {
             obstacle_buf: Vec::new(),
             wrenches: Vec::new(),
             pads: Vec::new(),
-            warnings: Vec::new(),
             step_count: 0,
         })
     }
 
     /// Adds a robot; returns its index.
     pub fn add_robot(&mut self, build: robot::RobotBuild<'_>) -> Result<usize, PlantError> {
-        let touches = build.touches_world;
-        let robot = PlantRobot::build(&mut self.world, build, &mut self.warnings)?;
+        let touches = !build.shapes.links.is_empty();
+        let robot = PlantRobot::build(&mut self.world, build)?;
         let index = self.robots.len();
         let mut obstacle_of = vec![None; robot.colliders.len()];
         if touches {
@@ -241,19 +260,26 @@ impl Plant {
     /// Most lattice substeps per step before a sponge counts as too stiff.
     pub const MAX_SPONGE_SUBSTEPS: usize = 1000;
 
-    /// Adds the sponge; refuses one too stiff (or too light) to integrate
-    /// stably at this step in at most [`Self::MAX_SPONGE_SUBSTEPS`] substeps.
-    pub fn set_sponge(&mut self, model: SpongeModel) -> Result<(), PlantError> {
-        let substeps = model.substeps_for(self.config.dt_s, 1);
+    /// Lattice substeps the sponge needs per step of `dt_s`; refuses one
+    /// too stiff (or too light) to integrate stably in at most
+    /// [`Self::MAX_SPONGE_SUBSTEPS`] substeps.
+    pub fn sponge_substeps(model: &SpongeModel, dt_s: f64) -> Result<usize, FieldError> {
+        let substeps = model.substeps_for(dt_s, 1);
         if substeps > Self::MAX_SPONGE_SUBSTEPS {
-            return Err(PlantError::Config {
-                field: "sponge".into(),
-                message: format!(
-                    "needs {substeps} substeps per {} s step to stay stable (stable substep {:.2e} s); lower stiffness or contact_stiffness, raise mass, or lower sim.dt_s",
-                    self.config.dt_s, model.max_stable_dt_s
+            return Err(FieldError::new(
+                "sponge",
+                format!(
+                    "needs {substeps} substeps per {dt_s} s step to stay stable (stable substep {:.2e} s); lower stiffness_n_per_m or contact_stiffness_n_per_m, raise mass_kg, or lower sim.dt_s",
+                    model.max_stable_dt_s
                 ),
-            });
+            ));
         }
+        Ok(substeps)
+    }
+
+    /// Adds the sponge (see [`Self::sponge_substeps`]).
+    pub fn set_sponge(&mut self, model: SpongeModel) -> Result<(), PlantError> {
+        let substeps = Self::sponge_substeps(&model, self.config.dt_s)?;
         let state = model.rest_state();
         self.sponge = Some(SpongeSim {
             model,
@@ -274,10 +300,10 @@ impl Plant {
     ) -> Result<usize, PlantError> {
         let positive = |v: f64| v.is_finite() && v > 0.0;
         if !positive(mass_kg) || !size_m.iter().all(|s| positive(*s)) {
-            return Err(PlantError::Config {
-                field: format!("objects.{name}"),
-                message: "size and mass must be positive".into(),
-            });
+            return Err(PlantError::Field(FieldError::new(
+                format!("objects.{name}"),
+                "size and mass must be positive",
+            )));
         }
         let body = self.world.bodies.insert(
             RigidBodyBuilder::dynamic()
@@ -354,6 +380,9 @@ impl Plant {
     /// robots' colliders at their start-of-step motion and its reactions act
     /// on them; then rapier steps.
     pub fn step(&mut self, tau: &mut [Vec<f64>]) -> Result<(), PlantError> {
+        // Writing a body's forces marks it modified in rapier, whose list of
+        // modified bodies is reallocated each step: rapier's allocation.
+        IN_RAPIER.set(true);
         for (i, (robot, t)) in self.robots.iter_mut().zip(tau.iter_mut()).enumerate() {
             robot.reset_forces(&mut self.world);
             robot.apply_torques(&mut self.world, t);
@@ -364,6 +393,7 @@ impl Plant {
                 rb.add_torque(vec_to_glam(&(point - com).cross(&force)), false);
             }
         }
+        IN_RAPIER.set(false);
         for w in &mut self.wrenches {
             w.clear();
         }
@@ -399,14 +429,18 @@ impl Plant {
                 if w.contacts == 0 {
                     continue;
                 }
+                IN_RAPIER.set(true);
                 let rb = &mut self.world.bodies[o.body];
                 let com = vec_from_glam(rb.center_of_mass());
                 rb.add_force(vec_to_glam(&w.force_n), false);
                 rb.add_torque(vec_to_glam(&w.torque_about(&com)), false);
+                IN_RAPIER.set(false);
             }
         }
         let t1 = self.profile.then(std::time::Instant::now);
+        IN_RAPIER.set(true);
         self.world.step();
+        IN_RAPIER.set(false);
         if let Some(t1) = t1 {
             self.rapier_s += t1.elapsed().as_secs_f64();
         }
@@ -435,7 +469,7 @@ impl Plant {
             && (s.state.has_non_finite() || s.state.vel.iter().any(|v| v.norm() > 1e3))
         {
             return Err(diverged(
-                "sponge node positions or velocities exploded (lower sponge.stiffness or sim.dt_s)"
+                "sponge node positions or velocities exploded (lower sponge.stiffness_n_per_m or sim.dt_s)"
                     .into(),
             ));
         }
@@ -445,7 +479,13 @@ impl Plant {
     fn update_pad_contacts(&mut self) {
         let dt = self.config.dt_s;
         for (ri, robot) in self.robots.iter().enumerate() {
-            let mut pad = PadContact::default();
+            // The last step's contact point list keeps its storage.
+            let mut points = std::mem::take(&mut self.pads[ri].points);
+            points.clear();
+            let mut pad = PadContact {
+                points,
+                ..Default::default()
+            };
             for (ci, c) in robot.colliders.iter().enumerate() {
                 if !c.is_pad {
                     continue;

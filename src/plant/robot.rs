@@ -5,6 +5,7 @@
 use super::PlantError;
 use super::convert::{iso_to_pose, rot_from_glam, vec_from_glam, vec_to_glam};
 use super::mesh::load_vertices;
+use crate::field::FieldError;
 use crate::model::{JointKind, RobotModel, ShapeKind};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rapier3d_f64::math::Vector;
@@ -144,6 +145,63 @@ fn parry_shape(
     }))
 }
 
+/// A robot's collision shapes, per link, with their poses in the link
+/// frame: loaded once (meshes read, hulls computed) when a scene compiles.
+#[derive(Clone, Default)]
+pub struct RobotShapes {
+    /// Per URDF link (empty for a robot that touches nothing).
+    pub links: Vec<Vec<(SharedShape, Isometry3<f64>)>>,
+}
+
+impl std::fmt::Debug for RobotShapes {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let counts: Vec<usize> = self.links.iter().map(Vec::len).collect();
+        f.debug_struct("RobotShapes")
+            .field("shapes_per_link", &counts)
+            .finish()
+    }
+}
+
+impl RobotShapes {
+    /// The shapes of `model`'s links for robot `name`, plus an extra box pad
+    /// (full size, pose in the link frame) on the end-effector link. A robot
+    /// that touches nothing (the master) gets none: its colliders' bounding
+    /// boxes would still be refit by the broad phase every step, and they
+    /// carry no mass (the URDF inertials give it). A mesh file that cannot
+    /// be found is a warning (the link has no collider); one that cannot be
+    /// used is an error.
+    pub fn load(
+        model: &RobotModel,
+        name: &str,
+        touches_world: bool,
+        extra_pad: Option<(Vector3<f64>, Isometry3<f64>)>,
+        warnings: &mut Vec<String>,
+    ) -> Result<Self, PlantError> {
+        if !touches_world {
+            return Ok(Self::default());
+        }
+        let mut links = Vec::with_capacity(model.links.len());
+        for (li, link) in model.links.iter().enumerate() {
+            let mut shapes = Vec::new();
+            for s in &link.collisions {
+                if let Some((shape, fix)) = parry_shape(&s.kind, name, &link.name, warnings)? {
+                    shapes.push((shape, s.link_from_shape * fix));
+                }
+            }
+            if li == model.ee_link
+                && let Some((size, pose)) = extra_pad
+            {
+                shapes.push((
+                    SharedShape::cuboid(size.x / 2.0, size.y / 2.0, size.z / 2.0),
+                    pose,
+                ));
+            }
+            links.push(shapes);
+        }
+        Ok(Self { links })
+    }
+}
+
 /// Options for building one robot.
 #[derive(Debug, Clone)]
 pub struct RobotBuild<'a> {
@@ -153,40 +211,33 @@ pub struct RobotBuild<'a> {
     pub model: &'a RobotModel,
     /// Initial joint positions.
     pub q0: &'a [f64],
-    /// Whether it touches the world; false (the master) builds no colliders.
-    pub touches_world: bool,
-    /// An extra box pad on the end-effector link: full size and pose in the
-    /// link frame.
-    pub extra_pad: Option<(Vector3<f64>, Isometry3<f64>)>,
+    /// Its collision shapes ([`RobotShapes::load`]).
+    pub shapes: &'a RobotShapes,
     /// Friction coefficient of its colliders.
     pub friction: f64,
 }
 
 impl PlantRobot {
     /// Inserts the robot into `world`.
-    pub fn build(
-        world: &mut PhysicsWorld,
-        b: RobotBuild<'_>,
-        warnings: &mut Vec<String>,
-    ) -> Result<Self, PlantError> {
+    pub fn build(world: &mut PhysicsWorld, b: RobotBuild<'_>) -> Result<Self, PlantError> {
         let model = b.model;
         let n = model.dof();
         if b.q0.len() != n {
-            return Err(PlantError::Config {
-                field: format!("robots.{}.q0", b.name),
-                message: format!(
+            return Err(PlantError::Field(FieldError::new(
+                format!("robots.{}.q0", b.name),
+                format!(
                     "has {} values but the arm has {n} joints ({})",
                     b.q0.len(),
                     model.joint_names().join(", ")
                 ),
-            });
+            )));
         }
         let mut fk = model.make_data();
         crate::model::kinematics::forward_kinematics(model, &mut fk, b.q0).map_err(|e| {
-            PlantError::Config {
-                field: format!("robots.{}.q0", b.name),
-                message: e.to_string(),
-            }
+            PlantError::Field(FieldError::new(
+                format!("robots.{}.q0", b.name),
+                e.to_string(),
+            ))
         })?;
         let base = world
             .bodies
@@ -220,9 +271,11 @@ impl PlantRobot {
             let handle = world
                 .multibody_joints
                 .insert(parent, bodies[k], builder.build(), true)
-                .ok_or_else(|| PlantError::Config {
-                    field: format!("robots.{}", b.name),
-                    message: format!("rapier refused joint '{}'", joint.name),
+                .ok_or_else(|| {
+                    PlantError::Field(FieldError::new(
+                        format!("robots.{}", b.name),
+                        format!("rapier refused joint '{}'", joint.name),
+                    ))
                 })?;
             joints.push(handle);
         }
@@ -258,34 +311,15 @@ impl PlantRobot {
             mb.forward_kinematics(&world.bodies, true);
             mb.update_rigid_bodies(&mut world.bodies, true);
         }
-        // Colliders, for a robot that touches the world only: one that
-        // touches nothing (the master) would still have its colliders'
-        // bounding boxes refit by the broad phase every step, and they carry
-        // no mass (density 0; the URDF inertials give it).
+        // Colliders carry no mass (density 0; the URDF inertials give it).
         let groups = robot_groups();
         let mut colliders = Vec::new();
-        let links = if b.touches_world {
-            &model.links[..]
-        } else {
-            &[]
-        };
-        for (li, link) in links.iter().enumerate() {
+        for (li, shapes) in b.shapes.links.iter().enumerate() {
+            let link = &model.links[li];
             let body = link.body.map(|k| bodies[k]).unwrap_or(base);
             let is_pad = li == model.ee_link;
-            let mut shapes: Vec<(SharedShape, Isometry3<f64>)> = Vec::new();
-            for s in &link.collisions {
-                if let Some((shape, fix)) = parry_shape(&s.kind, b.name, &link.name, warnings)? {
-                    shapes.push((shape, s.link_from_shape * fix));
-                }
-            }
-            if is_pad && let Some((size, pose)) = b.extra_pad {
-                shapes.push((
-                    SharedShape::cuboid(size.x / 2.0, size.y / 2.0, size.z / 2.0),
-                    pose,
-                ));
-            }
             for (shape, link_from_shape) in shapes {
-                let collider = ColliderBuilder::new(shape)
+                let collider = ColliderBuilder::new(shape.clone())
                     .position(iso_to_pose(&(link.body_from_link * link_from_shape)))
                     .density(0.0)
                     .friction(b.friction)

@@ -27,6 +27,7 @@
 //! dashpot the same way (c = damping / K1).
 
 use super::contact::{Frame, Obstacle, ObstacleWrench};
+use crate::field::FieldError;
 use nalgebra::{Isometry3, Matrix3, Point3, UnitQuaternion, Vector3};
 
 /// What a scene says about the sponge.
@@ -53,20 +54,6 @@ pub struct SpongeParams {
     pub contact_stiffness_n_per_m: Option<f64>,
     /// Pose of the sponge frame (its centre) in the world at rest.
     pub world_from_sponge: Isometry3<f64>,
-}
-
-/// Why sponge parameters were refused.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[non_exhaustive]
-pub enum SpongeError {
-    /// A parameter out of its range; names the field and the fix.
-    #[error("sponge.{field}: {message}")]
-    BadParameter {
-        /// Field name as in the scene.
-        field: &'static str,
-        /// What is wrong and how to fix it.
-        message: String,
-    },
 }
 
 /// One spring-damper between two nodes.
@@ -149,9 +136,8 @@ pub struct SpongeState {
 
 impl SpongeModel {
     /// Builds the lattice and derives the spring constants (see module docs).
-    pub fn new(params: SpongeParams) -> Result<Self, SpongeError> {
-        let bad =
-            |field: &'static str, message: String| SpongeError::BadParameter { field, message };
+    pub fn new(params: SpongeParams) -> Result<Self, FieldError> {
+        let bad = |field: &str, message: String| FieldError::new(field, message);
         for (a, &n) in params.resolution.iter().enumerate() {
             if n < 2 {
                 return Err(bad(
@@ -168,22 +154,22 @@ impl SpongeModel {
         }
         if !params.size_m.iter().all(|s| s.is_finite() && *s > 0.0) {
             return Err(bad(
-                "size",
+                "size_m",
                 "every side must be a positive length in m".into(),
             ));
         }
-        let positive = |field: &'static str, v: f64| {
+        let positive = |field: &str, v: f64| {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
                 Err(bad(field, format!("must be > 0, got {v}")))
             }
         };
-        positive("mass", params.mass_kg)?;
-        positive("stiffness", params.stiffness_n_per_m)?;
+        positive("mass_kg", params.mass_kg)?;
+        positive("stiffness_n_per_m", params.stiffness_n_per_m)?;
         if !(params.damping_n_s_per_m.is_finite() && params.damping_n_s_per_m >= 0.0) {
             return Err(bad(
-                "damping",
+                "damping_n_s_per_m",
                 format!("must be >= 0, got {}", params.damping_n_s_per_m),
             ));
         }
@@ -203,7 +189,7 @@ impl SpongeModel {
             .collect();
         let radius = match params.node_radius_m {
             Some(r) => {
-                positive("node_radius", r)?;
+                positive("node_radius_m", r)?;
                 r
             }
             None => 0.25 * spacing0.iter().cloned().fold(f64::INFINITY, f64::min),
@@ -211,7 +197,7 @@ impl SpongeModel {
         let span: Vec<f64> = (0..3).map(|a| params.size_m[a] - 2.0 * radius).collect();
         if span.iter().any(|s| *s <= 0.0) {
             return Err(bad(
-                "node_radius",
+                "node_radius_m",
                 format!(
                     "{radius} m is too large for a sponge of size {:?}",
                     params.size_m.as_slice()
@@ -286,7 +272,7 @@ impl SpongeModel {
         let spring_c = params.damping_n_s_per_m / unit;
         let contact_k = match params.contact_stiffness_n_per_m {
             Some(k) => {
-                positive("contact_stiffness", k)?;
+                positive("contact_stiffness_n_per_m", k)?;
                 k
             }
             None => 20.0 * params.stiffness_n_per_m / face_plus.len() as f64,

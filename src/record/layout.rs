@@ -36,24 +36,50 @@ pub fn object(name: &str) -> String {
 // Scalar signals: one entity per signal, one instance per joint or axis,
 // named by the entity's static SeriesLines names.
 
+/// Groups of signals under [`SIGNALS`].
+pub const ROBOTS: &str = "robots";
+/// Grasp forces.
+pub const GRASP: &str = "grasp";
+/// The sponge's compression, energy and centroid.
+pub const SPONGE: &str = "sponge";
+/// The operator's force.
+pub const OPERATOR: &str = "operator";
+/// The master's position and what it receives.
+pub const MASTER: &str = "master";
+/// The locked system.
+pub const LOCKED: &str = "locked";
+/// The shape system.
+pub const SHAPE: &str = "shape";
+/// Errors.
+pub const ERRORS: &str = "errors";
+/// The sliding variables.
+pub const CONTROL: &str = "control";
+/// The channel's delays.
+pub const CHANNEL: &str = "channel";
+
+/// A group of signals: `signals/<group>`.
+pub fn group(name: &str) -> String {
+    format!("{SIGNALS}/{name}")
+}
+
 /// Joint positions of a robot, rad or m (an instance per joint).
 pub fn joint_q(robot: &str) -> String {
-    format!("{SIGNALS}/robots/{robot}/q")
+    format!("{SIGNALS}/{ROBOTS}/{robot}/q")
 }
 
 /// Applied (clamped) joint torques, N m or N (an instance per joint).
 pub fn joint_tau(robot: &str) -> String {
-    format!("{SIGNALS}/robots/{robot}/tau")
+    format!("{SIGNALS}/{ROBOTS}/{robot}/tau")
 }
 
 /// End-effector position (`x`, `y`, `z`), m.
 pub fn ee_position(robot: &str) -> String {
-    format!("{SIGNALS}/robots/{robot}/ee")
+    format!("{SIGNALS}/{ROBOTS}/{robot}/ee")
 }
 
 /// Magnitude of the sponge's force on a robot's pad, N.
 pub fn grasp_force(robot: &str) -> String {
-    format!("{SIGNALS}/grasp/{robot}/force_n")
+    format!("{SIGNALS}/{GRASP}/{robot}/force_n")
 }
 
 /// Sponge compression along its grasp axis, m.

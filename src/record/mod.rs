@@ -6,6 +6,7 @@
 //! complete, so the requested path never holds a half-written recording.
 
 pub mod layout;
+pub mod observer;
 pub mod world;
 
 use rerun::{RecordingStream, TimeColumn};

@@ -168,21 +168,32 @@ pub fn log_ground(rec: &Recorder) -> Result<(), RecordError> {
         .map_err(|e| err(rec, e))
 }
 
+/// An entity path as a blueprint query (rooted), with `/**` for a subtree.
+fn root(path: &str) -> String {
+    format!("/{path}")
+}
+
+fn subtree(path: &str) -> String {
+    format!("/{path}/**")
+}
+
 /// The embedded layout: the 3D scene beside time series of torques, joint
-/// and end-effector positions, and grasp forces.
+/// and end-effector positions, and grasp forces. Every path comes from
+/// [`layout`], as the recorder writes them.
 pub fn send_blueprint(rec: &Recorder, figures: Vec<TimeSeriesView>) -> Result<(), RecordError> {
+    let robots = root(&layout::group(layout::ROBOTS));
     let series = vec![
         TimeSeriesView::new("Joint torques")
-            .with_origin("/signals/robots")
-            .with_contents(["/signals/robots/*/tau/**"]),
+            .with_origin(robots.as_str())
+            .with_contents([subtree(&layout::joint_tau("*"))]),
         TimeSeriesView::new("Joint positions")
-            .with_origin("/signals/robots")
-            .with_contents(["/signals/robots/*/q/**"]),
+            .with_origin(robots.as_str())
+            .with_contents([subtree(&layout::joint_q("*"))]),
         TimeSeriesView::new("End-effector positions")
-            .with_origin("/signals/robots")
-            .with_contents(["/signals/robots/*/ee/**"]),
-        TimeSeriesView::new("Grasp forces").with_origin("/signals/grasp"),
-        TimeSeriesView::new("Sponge").with_origin("/signals/sponge"),
+            .with_origin(robots.as_str())
+            .with_contents([subtree(&layout::ee_position("*"))]),
+        TimeSeriesView::new("Grasp forces").with_origin(root(&layout::group(layout::GRASP))),
+        TimeSeriesView::new("Sponge").with_origin(root(&layout::group(layout::SPONGE))),
     ];
     let right: rerun::blueprint::ContainerLike = if figures.is_empty() {
         Vertical::new(series.into_iter().map(Into::into)).into()
@@ -195,7 +206,9 @@ pub fn send_blueprint(rec: &Recorder, figures: Vec<TimeSeriesView>) -> Result<()
         .into()
     };
     let blueprint = Blueprint::new(Horizontal::new([
-        Spatial3DView::new("Scene").with_origin("/world").into(),
+        Spatial3DView::new("Scene")
+            .with_origin(root(layout::WORLD))
+            .into(),
         right,
     ]));
     blueprint
@@ -206,29 +219,34 @@ pub fn send_blueprint(rec: &Recorder, figures: Vec<TimeSeriesView>) -> Result<()
 /// Views of the paper's figures (section 6) for a teleoperation run:
 /// `slaves` and `master` name the robots.
 pub fn figure_views(master: &str, slaves: &[String]) -> Vec<TimeSeriesView> {
+    let group = |g: &str| root(&layout::group(g));
     let mut v = vec![
-        TimeSeriesView::new("Fig. 4 operator force").with_origin("/signals/operator"),
+        TimeSeriesView::new("Fig. 4 operator force").with_origin(group(layout::OPERATOR)),
         TimeSeriesView::new("Fig. 5 master and locked positions")
-            .with_origin("/signals")
+            .with_origin(root(layout::SIGNALS))
             .with_contents([
-                "/signals/master/x_m/**",
-                "/signals/locked/x_l/**",
-                "/signals/locked/x_d/**",
+                subtree(&layout::teleop(layout::MASTER, "x_m")),
+                subtree(&layout::teleop(layout::LOCKED, "x_l")),
+                subtree(&layout::teleop(layout::LOCKED, "x_d")),
             ]),
-        TimeSeriesView::new("Fig. 6 shape and set point").with_origin("/signals/shape"),
-        TimeSeriesView::new("Fig. 7 locked error").with_origin("/signals/errors/locked"),
-        TimeSeriesView::new("Fig. 8 shape error").with_origin("/signals/errors/shape"),
-        TimeSeriesView::new("Fig. 9 master torques")
-            .with_origin(format!("/signals/robots/{master}/tau")),
+        TimeSeriesView::new("Fig. 6 shape and set point").with_origin(group(layout::SHAPE)),
+        TimeSeriesView::new("Fig. 7 locked error")
+            .with_origin(root(&layout::teleop(layout::ERRORS, "locked"))),
+        TimeSeriesView::new("Fig. 8 shape error")
+            .with_origin(root(&layout::teleop(layout::ERRORS, "shape"))),
+        TimeSeriesView::new("Fig. 9 master torques").with_origin(root(&layout::joint_tau(master))),
     ];
     for (i, s) in slaves.iter().enumerate() {
         v.push(
             TimeSeriesView::new(format!("Fig. {} {s} torques", 10 + i))
-                .with_origin(format!("/signals/robots/{s}/tau")),
+                .with_origin(root(&layout::joint_tau(s))),
         );
     }
-    v.push(TimeSeriesView::new("Master error").with_origin("/signals/errors/master"));
-    v.push(TimeSeriesView::new("Delays").with_origin("/signals/channel"));
-    v.push(TimeSeriesView::new("Sliding variables").with_origin("/signals/control"));
+    v.push(
+        TimeSeriesView::new("Master error")
+            .with_origin(root(&layout::teleop(layout::ERRORS, "master"))),
+    );
+    v.push(TimeSeriesView::new("Delays").with_origin(group(layout::CHANNEL)));
+    v.push(TimeSeriesView::new("Sliding variables").with_origin(group(layout::CONTROL)));
     v
 }

@@ -5,9 +5,11 @@ pub mod schema;
 
 pub use schema::*;
 
+use crate::field::{FieldError, FieldErrors};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-/// Why a scene could not be read.
+/// One thing wrong with a scene, located where its reader can fix it.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum SceneError {
@@ -19,7 +21,8 @@ pub enum SceneError {
         /// OS error.
         message: String,
     },
-    /// Syntax or schema error in the file itself.
+    /// A syntax, schema or value error at a place in the file (a value the
+    /// file leaves to its default is located at the nearest table it has).
     #[error("{file}:{line}:{column}: {field}: {message}")]
     Invalid {
         /// Scene path.
@@ -30,29 +33,45 @@ pub enum SceneError {
         column: usize,
         /// Dotted field path (or `-` when the syntax is broken).
         field: String,
-        /// What is wrong.
+        /// What is wrong and how to fix it.
         message: String,
     },
-    /// A `--set` override that is malformed or produces an invalid scene.
+    /// A `--set` override that is malformed, or a value it set that cannot
+    /// be used.
     #[error("{file}: --set {key}: {message}")]
     Override {
         /// Scene path.
         file: PathBuf,
         /// The key as given.
         key: String,
-        /// What is wrong.
+        /// What is wrong (naming the field when it is not the key itself).
         message: String,
     },
-    /// A value that parses but is out of range or inconsistent.
-    #[error("{file}: {field}: {message}")]
-    Value {
-        /// Scene path.
-        file: PathBuf,
-        /// Dotted field path.
-        field: String,
-        /// What is wrong and how to fix it.
-        message: String,
-    },
+}
+
+/// Every error found in a scene, in file order; shown one per line.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SceneErrors(pub Vec<SceneError>);
+
+impl std::fmt::Display for SceneErrors {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        for (i, e) in self.0.iter().enumerate() {
+            if i > 0 {
+                writeln!(f)?;
+            }
+            // One line per error, whatever its message holds.
+            write!(f, "{}", e.to_string().replace('\n', " "))?;
+        }
+        Ok(())
+    }
+}
+
+impl std::error::Error for SceneErrors {}
+
+impl From<SceneError> for SceneErrors {
+    fn from(e: SceneError) -> Self {
+        Self(vec![e])
+    }
 }
 
 /// A scene with where it came from.
@@ -64,6 +83,8 @@ pub struct LoadedScene {
     pub path: PathBuf,
     /// Dotted keys set on the command line.
     pub overridden: Vec<String>,
+    /// Line and column of every key of the file, by dotted path.
+    spans: BTreeMap<String, (usize, usize)>,
 }
 
 impl LoadedScene {
@@ -81,25 +102,147 @@ impl LoadedScene {
     /// (the empty path) if `key` or a table holding it was set on the
     /// command line, else the scene file's folder.
     pub fn base_dir(&self, key: &str) -> &Path {
-        let set_here = self.overridden.iter().any(|k| {
-            key.strip_prefix(k.as_str())
-                .is_some_and(|rest| rest.is_empty() || rest.starts_with('.'))
-        });
-        if set_here {
+        if override_of(&self.overridden, key).is_some() {
             Path::new("")
         } else {
             self.path.parent().unwrap_or(Path::new(""))
         }
     }
 
-    /// A value error naming this scene's file.
-    pub fn value_error(&self, field: impl Into<String>, message: impl Into<String>) -> SceneError {
-        SceneError::Value {
-            file: self.path.clone(),
-            field: field.into(),
-            message: message.into(),
+    /// Where `e`'s field is: the `--set` that gave it, or its line and
+    /// column in the file (or those of the nearest table above it that the
+    /// file has, for a value left to its default).
+    pub fn locate(&self, e: FieldError) -> SceneError {
+        locate(&self.path, &self.overridden, &self.spans, e)
+    }
+
+    /// Every error of `errors`, located, in file order.
+    pub fn locate_all(&self, errors: FieldErrors) -> SceneErrors {
+        locate_all(&self.path, &self.overridden, &self.spans, errors)
+    }
+}
+
+/// The override that set `key` or a table holding it.
+fn override_of<'a>(overridden: &'a [String], key: &str) -> Option<&'a str> {
+    overridden
+        .iter()
+        .rev()
+        .find(|k| {
+            key.strip_prefix(k.as_str())
+                .is_some_and(|rest| rest.is_empty() || rest.starts_with(['.', '[']))
+        })
+        .map(String::as_str)
+}
+
+fn locate(
+    file: &Path,
+    overridden: &[String],
+    spans: &BTreeMap<String, (usize, usize)>,
+    e: FieldError,
+) -> SceneError {
+    if let Some(key) = override_of(overridden, &e.field) {
+        let message = if key == e.field {
+            e.message
+        } else {
+            format!("{}: {}", e.field, e.message)
+        };
+        return SceneError::Override {
+            file: file.to_path_buf(),
+            key: key.to_string(),
+            message,
+        };
+    }
+    let (line, column) = ancestors(&e.field)
+        .find_map(|p| spans.get(p).copied())
+        .unwrap_or((1, 1));
+    SceneError::Invalid {
+        file: file.to_path_buf(),
+        line,
+        column,
+        field: e.field,
+        message: e.message,
+    }
+}
+
+fn locate_all(
+    file: &Path,
+    overridden: &[String],
+    spans: &BTreeMap<String, (usize, usize)>,
+    errors: FieldErrors,
+) -> SceneErrors {
+    let mut out: Vec<SceneError> = errors
+        .0
+        .into_iter()
+        .map(|e| locate(file, overridden, spans, e))
+        .collect();
+    out.sort_by_key(|e| match e {
+        SceneError::Invalid { line, column, .. } => (0, *line, *column),
+        _ => (1, 0, 0),
+    });
+    SceneErrors(out)
+}
+
+/// `a.b[2].c`, `a.b[2]`, `a.b`, `a`.
+fn ancestors(field: &str) -> impl Iterator<Item = &str> {
+    let mut cuts: Vec<usize> = field
+        .char_indices()
+        .filter(|&(_, c)| c == '.' || c == '[')
+        .map(|(i, _)| i)
+        .collect();
+    cuts.push(field.len());
+    cuts.reverse();
+    cuts.into_iter()
+        .map(move |i| &field[..i])
+        .filter(|p| !p.is_empty())
+}
+
+/// Line and column of every key (and array item) of the document.
+fn index_spans(text: &str) -> BTreeMap<String, (usize, usize)> {
+    fn walk(
+        text: &str,
+        prefix: &str,
+        value: &toml::de::DeValue<'_>,
+        out: &mut BTreeMap<String, (usize, usize)>,
+    ) {
+        match value {
+            toml::de::DeValue::Table(t) => {
+                for (k, v) in t.iter() {
+                    let path = if prefix.is_empty() {
+                        k.get_ref().to_string()
+                    } else {
+                        format!("{prefix}.{}", k.get_ref())
+                    };
+                    let span = k.span();
+                    if span.end > span.start {
+                        out.entry(path.clone())
+                            .or_insert_with(|| line_col(text, span.start));
+                    }
+                    walk(text, &path, v.get_ref(), out);
+                }
+            }
+            toml::de::DeValue::Array(a) => {
+                for (i, v) in a.iter().enumerate() {
+                    let path = format!("{prefix}[{i}]");
+                    let span = v.span();
+                    if span.end > span.start {
+                        out.insert(path.clone(), line_col(text, span.start));
+                    }
+                    walk(text, &path, v.get_ref(), out);
+                }
+            }
+            _ => {}
         }
     }
+    let mut out = BTreeMap::new();
+    if let Ok(doc) = toml::de::DeTable::parse(text) {
+        walk(
+            text,
+            "",
+            &toml::de::DeValue::Table(doc.into_inner()),
+            &mut out,
+        );
+    }
+    out
 }
 
 fn line_col(text: &str, offset: usize) -> (usize, usize) {
@@ -162,7 +305,7 @@ fn set_path(table: &mut toml::Table, key: &str, value: Option<toml::Value>) -> R
 }
 
 /// Reads a scene file and applies `overrides` (`KEY=VALUE` strings).
-pub fn load(path: &Path, overrides: &[String]) -> Result<LoadedScene, SceneError> {
+pub fn load(path: &Path, overrides: &[String]) -> Result<LoadedScene, SceneErrors> {
     let text = std::fs::read_to_string(path).map_err(|e| SceneError::Io {
         file: path.to_path_buf(),
         message: e.to_string(),
@@ -170,82 +313,63 @@ pub fn load(path: &Path, overrides: &[String]) -> Result<LoadedScene, SceneError
     load_str(&text, path, overrides)
 }
 
-/// As [`load`], from text; `path` names the file and anchors relative paths.
-pub fn load_str(text: &str, path: &Path, overrides: &[String]) -> Result<LoadedScene, SceneError> {
+/// As [`load`], from text; `path` names the file and anchors relative
+/// paths. Every syntax error, every bad override and every schema error
+/// (one per table at most: a table stops at its first) is reported.
+pub fn load_str(text: &str, path: &Path, overrides: &[String]) -> Result<LoadedScene, SceneErrors> {
     let file = path.to_path_buf();
-    // First the file alone, so errors point at its lines.
-    let scene: Scene = match toml::Deserializer::parse(text) {
-        Ok(de) => serde_path_to_error::deserialize(de).map_err(|e| {
-            let field = e.path().to_string();
-            let inner = e.into_inner();
-            let (line, column) = inner
-                .span()
-                .map(|s| line_col(text, s.start))
-                .unwrap_or((1, 1));
-            SceneError::Invalid {
-                file: file.clone(),
-                line,
-                column,
-                field,
-                message: inner.message().trim().to_string(),
-            }
-        })?,
-        Err(e) => {
-            let (line, column) = e.span().map(|s| line_col(text, s.start)).unwrap_or((1, 1));
-            return Err(SceneError::Invalid {
-                file,
-                line,
-                column,
-                field: "-".into(),
-                message: e.message().trim().to_string(),
-            });
-        }
-    };
-    if overrides.is_empty() {
-        return Ok(LoadedScene {
-            scene,
-            path: file,
-            overridden: Vec::new(),
-        });
+    let (_, syntax) = toml::de::DeTable::parse_recoverable(text);
+    if !syntax.is_empty() {
+        return Err(SceneErrors(
+            syntax
+                .iter()
+                .map(|e| {
+                    let (line, column) =
+                        e.span().map(|s| line_col(text, s.start)).unwrap_or((1, 1));
+                    SceneError::Invalid {
+                        file: file.clone(),
+                        line,
+                        column,
+                        field: "-".into(),
+                        message: e.message().trim().to_string(),
+                    }
+                })
+                .collect(),
+        ));
     }
     let mut table: toml::Table = toml::from_str(text).map_err(|e| SceneError::Invalid {
         file: file.clone(),
         line: 1,
         column: 1,
         field: "-".into(),
-        message: e.message().to_string(),
+        message: e.message().trim().to_string(),
     })?;
+    let mut bad_overrides = Vec::new();
     let mut keys = Vec::new();
     for o in overrides {
-        let (key, value) = parse_override(o).map_err(|message| SceneError::Override {
-            file: file.clone(),
-            key: o.clone(),
-            message,
-        })?;
-        set_path(&mut table, &key, value).map_err(|message| SceneError::Override {
-            file: file.clone(),
-            key: key.clone(),
-            message,
-        })?;
-        keys.push(key);
-    }
-    let scene: Scene =
-        serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
-            let field = e.path().to_string();
-            let key = keys
-                .iter()
-                .find(|k| field.starts_with(k.as_str()) || k.starts_with(&field))
-                .cloned()
-                .unwrap_or_else(|| keys.join(", "));
-            SceneError::Override {
+        let set = parse_override(o)
+            .and_then(|(key, value)| set_path(&mut table, &key, value).map(|()| key));
+        match set {
+            Ok(key) => keys.push(key),
+            Err(message) => bad_overrides.push(SceneError::Override {
                 file: file.clone(),
-                key,
-                message: format!("{field}: {}", e.into_inner().message().trim()),
-            }
-        })?;
-    Ok(LoadedScene {
-        scene,
-        path: file,
-        overridden: keys,
-    })
+                key: o.clone(),
+                message,
+            }),
+        }
+    }
+    let spans = index_spans(text);
+    let mut errors = FieldErrors::default();
+    let scene = Scene::from_table(table, &mut errors);
+    let mut all = locate_all(&file, &keys, &spans, errors);
+    all.0.extend(bad_overrides);
+    match scene {
+        Some(scene) if all.0.is_empty() => Ok(LoadedScene {
+            scene,
+            path: file,
+            overridden: keys,
+            spans,
+        }),
+        _ => Err(all),
+    }
 }

@@ -149,6 +149,7 @@ fn task_to_joint_allocates_nothing_on_a_redundant_arm() {
     task.compute(&data).unwrap();
     let u = DVector::from_element(3, 1.0);
     let view = RobotState {
+        id: coteleop::compile::RobotId::from_index(0),
         name: "rrpr",
         observed: true,
         role: coteleop::scene::Role::Slave,

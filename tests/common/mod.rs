@@ -254,8 +254,14 @@ pub fn one_robot_plant(
             name: "arm",
             model,
             q0,
-            touches_world,
-            extra_pad: None,
+            shapes: &coteleop::plant::robot::RobotShapes::load(
+                model,
+                "arm",
+                touches_world,
+                None,
+                &mut Vec::new(),
+            )
+            .unwrap(),
             friction: 0.8,
         })
         .unwrap();
@@ -293,6 +299,6 @@ pub fn run_scene(scene: &str, sets: &[&str]) -> coteleop::metrics::Summary {
 pub fn run_scene_uncached(scene: &str, sets: &[&str]) -> coteleop::metrics::Summary {
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
     let loaded = coteleop::scene::load(&crate_path(scene), &sets).unwrap();
-    let mut sim = coteleop::runner::Simulation::build(loaded).unwrap();
+    let mut sim = coteleop::runner::Simulation::from_loaded(&loaded).unwrap();
     sim.run(&coteleop::runner::RunOptions::default()).unwrap()
 }

@@ -12,7 +12,7 @@ use coteleop::runner::{RunOptions, Simulation};
 fn profiled_phases_are_parts_of_the_wall_time() {
     let sets = vec!["sim.duration_s=0.5".to_string()];
     let loaded = coteleop::scene::load(&crate_path("scenes/paper_sim.toml"), &sets).unwrap();
-    let mut sim = Simulation::build(loaded).unwrap();
+    let mut sim = Simulation::from_loaded(&loaded).unwrap();
     let rrd = temp_dir("bench-phases").join("p.rrd");
     let s = sim
         .run(&RunOptions {
@@ -49,9 +49,9 @@ fn ring_scenes_build_and_run_for_every_slave_count() {
         let file = dir.join(format!("ring{n}.toml"));
         std::fs::write(&file, text).unwrap();
         let loaded = coteleop::scene::load(&file, &["sim.duration_s=0.3".to_string()]).unwrap();
-        let mut sim = Simulation::build(loaded).unwrap();
-        for step in 0..sim.total_steps {
-            sim.advance(step).unwrap();
+        let mut sim = Simulation::from_loaded(&loaded).unwrap();
+        while !sim.is_finished() {
+            sim.step().unwrap();
         }
         let tp = sim.teleop().unwrap();
         assert_eq!(tp.slaves.len(), n);

@@ -10,11 +10,11 @@ use coteleop::runner::Simulation;
 fn torques_per_step(sets: &[&str], steps: u64) -> Vec<Vec<f64>> {
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
     let loaded = coteleop::scene::load(&crate_path("scenes/paper_sim.toml"), &sets).unwrap();
-    let mut sim = Simulation::build(loaded).unwrap();
+    let mut sim = Simulation::from_loaded(&loaded).unwrap();
     (0..steps)
-        .map(|step| {
-            sim.advance(step).unwrap();
-            sim.robots.iter().flat_map(|r| r.tau.clone()).collect()
+        .map(|_| {
+            sim.step().unwrap();
+            sim.commands().iter().flat_map(|tau| tau.clone()).collect()
         })
         .collect()
 }

@@ -10,7 +10,7 @@ use std::path::Path;
 
 const DT: f64 = 1e-3;
 
-fn model(spec: DelaySpec) -> Result<DelayModel, coteleop::channel::ChannelError> {
+fn model(spec: DelaySpec) -> Result<DelayModel, coteleop::field::FieldError> {
     DelayModel::from_spec(&spec, "channel.forward", Path::new("."), 30.0, 7)
 }
 

@@ -8,7 +8,7 @@ use coteleop::runner::{RunOptions, Simulation};
 fn sim(overrides: &[&str]) -> Simulation {
     let set: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     let loaded = coteleop::scene::load(&crate_path("scenes/grasp_lift.toml"), &set).unwrap();
-    Simulation::build(loaded).unwrap()
+    Simulation::from_loaded(&loaded).unwrap()
 }
 
 #[test]
@@ -16,8 +16,8 @@ fn grasp_lift_holds_the_sponge() {
     let mut s = sim(&[]);
     let mut lifted_steps = 0;
     let mut worst_offset: f64 = 0.0;
-    for step in 0..s.total_steps {
-        s.advance(step).unwrap();
+    while !s.is_finished() {
+        s.step().unwrap();
         let (ee, shape) = s.grasp_geometry();
         let shape = shape.unwrap();
         // Lifted: the sponge centroid more than 2 cm above its resting height.
@@ -27,7 +27,7 @@ fn grasp_lift_holds_the_sponge() {
             worst_offset = worst_offset.max((shape.centroid_m - mid).norm());
         }
     }
-    let summary = s.summary(s.total_steps, 1.0, None);
+    let summary = s.summary(1.0, None);
     assert!(
         lifted_steps > 2000,
         "the sponge was lifted for only {lifted_steps} steps"

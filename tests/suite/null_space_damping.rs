@@ -35,6 +35,7 @@ fn null_space_torque_does_not_accelerate_the_task() {
             let u = random_dvector(k, seed + 200, 1.0);
             let q0 = pseudo_random(n, seed + 300, 0.5);
             let view = RobotState {
+                id: coteleop::compile::RobotId::from_index(0),
                 name: "arm",
                 observed: true,
                 role: coteleop::scene::Role::Slave,

@@ -9,17 +9,18 @@ use coteleop::runner::Simulation;
 #[test]
 fn box_on_pad_weighs_m_g() {
     let loaded = coteleop::scene::load(&crate_path("tests/fixtures/box_on_pad.toml"), &[]).unwrap();
-    let mut s = Simulation::build(loaded).unwrap();
+    let mut s = Simulation::from_loaded(&loaded).unwrap();
     let mut samples = Vec::new();
-    for step in 0..s.total_steps {
-        s.advance(step).unwrap();
-        if step >= s.total_steps - 500 {
-            samples.push(s.plant.pad_contact(0).force_n);
+    for step in 0..s.model().total_steps {
+        s.step().unwrap();
+        if step >= s.model().total_steps - 500 {
+            samples.push(s.data().plant.pad_contact(0).force_n);
         }
     }
     let b = s
+        .data()
         .plant
-        .body_pose(s.plant.objects[0].body)
+        .body_pose(s.data().plant.objects[0].body)
         .translation
         .vector;
     eprintln!("box at {b}, last pad force {:?}", samples.last());
@@ -32,8 +33,9 @@ fn box_on_pad_weighs_m_g() {
     assert!(mean.xy().norm() < 0.01 * weight, "sideways force {mean}");
     // The box is still on the pad.
     let b = s
+        .data()
         .plant
-        .body_pose(s.plant.objects[0].body)
+        .body_pose(s.data().plant.objects[0].body)
         .translation
         .vector;
     assert!((b.z - 0.34).abs() < 0.005, "box at {b}");
@@ -46,14 +48,14 @@ fn squeeze_force_matches_stiffness_times_compression() {
         &["sim.duration_s=1.5".to_string()],
     )
     .unwrap();
-    let mut s = Simulation::build(loaded).unwrap();
-    for step in 0..s.total_steps {
-        s.advance(step).unwrap();
+    let mut s = Simulation::from_loaded(&loaded).unwrap();
+    while !s.is_finished() {
+        s.step().unwrap();
     }
     let (_, shape) = s.grasp_geometry();
     let shape = shape.unwrap();
-    let f1 = s.plant.pad_contact(1).sponge_force_n;
-    let f2 = s.plant.pad_contact(2).sponge_force_n;
+    let f1 = s.data().plant.pad_contact(1).sponge_force_n;
+    let f2 = s.data().plant.pad_contact(2).sponge_force_n;
     // Sign: the sponge pushes slave1 (at -x) towards -x and slave2 towards +x.
     assert!(f1.x < -0.5 && f2.x > 0.5, "{f1} {f2}");
     assert!(

@@ -215,17 +215,17 @@ fn joint_pd_with_gravity_compensation_holds_its_pose() {
         ],
     )
     .unwrap();
-    let mut sim = coteleop::runner::Simulation::build(loaded).unwrap();
-    let q0: Vec<Vec<f64>> = sim.robots.iter().map(|r| r.q.clone()).collect();
-    for step in 0..sim.total_steps {
-        sim.advance(step).unwrap();
+    let mut sim = coteleop::runner::Simulation::from_loaded(&loaded).unwrap();
+    let q0: Vec<Vec<f64>> = sim.data().robots.iter().map(|r| r.q.clone()).collect();
+    while !sim.is_finished() {
+        sim.step().unwrap();
     }
-    for (r, q0) in sim.robots.iter().zip(&q0) {
+    let names = sim.model().robots.iter().map(|r| &r.name);
+    for ((r, name), q0) in sim.data().robots.iter().zip(names).zip(&q0) {
         for (q, q0) in r.q.iter().zip(q0) {
             assert!(
                 (q - q0).abs() < 1e-3,
-                "robot {} drifted from {q0} to {q}",
-                r.name
+                "robot {name} drifted from {q0} to {q}"
             );
         }
     }

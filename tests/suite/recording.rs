@@ -160,12 +160,12 @@ fn bad_scene_input_leaves_no_file() {
     let out = coteleop()
         .arg("run")
         .arg(crate_path("scenes/grasp_lift.toml"))
-        .args(["--set", "sponge.stiffness=-5", "--rrd"])
+        .args(["--set", "sponge.stiffness_n_per_m=-5", "--rrd"])
         .arg(&rrd)
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("sponge.stiffness"));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("sponge.stiffness_n_per_m"));
     assert!(!rrd.exists() && !dir.join("never.rrd.partial").exists());
 }
 

@@ -227,3 +227,120 @@ fn an_empty_set_value_removes_the_key() {
         .to_string();
     assert!(err.contains("duration_s"), "{err}");
 }
+
+/// `scenes/paper_sim.toml` with `edits` applied to its text, written where
+/// its relative paths still resolve.
+fn paper_sim_with(name: &str, edits: &[(&str, &str)]) -> std::path::PathBuf {
+    let mut text = std::fs::read_to_string(crate_path("scenes/paper_sim.toml")).unwrap();
+    for (from, to) in edits {
+        assert!(text.contains(from), "paper_sim has {from}");
+        text = text.replacen(from, to, 1);
+    }
+    let p = crate_path("scenes").join(format!(".{name}-{}.toml", std::process::id()));
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn line_of(path: &std::path::Path, needle: &str) -> usize {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .position(|l| l.contains(needle))
+        .unwrap()
+        + 1
+}
+
+#[test]
+fn three_independent_mistakes_are_all_named_with_their_lines() {
+    // A plant value, a channel that breaks |dT/dt| < 1, a controller gain.
+    let p = paper_sim_with(
+        "three-mistakes",
+        &[
+            ("stiffness_n_per_m = 200.0", "stiffness_n_per_m = -200.0"),
+            (
+                "omega_rad_s = 1.0\noffset_s = 0.2",
+                "omega_rad_s = 20.0\noffset_s = 0.2",
+            ),
+            ("k_l = [600.0, 600.0]", "k_l = [600.0, 600.0, 600.0]"),
+        ],
+    );
+    let (code, _, err) = run(&p, &[]);
+    let lines = [
+        (
+            line_of(&p, "stiffness_n_per_m = -200.0"),
+            "sponge.stiffness_n_per_m",
+        ),
+        (line_of(&p, "[channel.forward]"), "channel.forward"),
+        (
+            line_of(&p, "k_l = [600.0, 600.0, 600.0]"),
+            "control.hosmc.k_l",
+        ),
+    ];
+    std::fs::remove_file(&p).unwrap();
+    assert_eq!(code, Some(2), "{err}");
+    assert_eq!(
+        err.trim_end().lines().count(),
+        3,
+        "one line per mistake: {err}"
+    );
+    for ((line, field), got) in lines.iter().zip(err.lines()) {
+        let file = p.file_name().unwrap().to_str().unwrap();
+        assert!(
+            got.contains(&format!("{file}:{line}:")),
+            "{field} at line {line}: {got}"
+        );
+        assert!(got.contains(field), "{field}: {got}");
+    }
+    assert!(err.contains("|dT/dt|") || err.contains("dT/dt"), "{err}");
+    assert!(err.contains("has 3 values"), "{err}");
+}
+
+#[test]
+fn every_table_that_does_not_fit_the_schema_is_named() {
+    // Unknown keys and a wrong type in three tables: the schema pass
+    // reports each (value checks follow once the schema holds).
+    let p = paper_sim_with(
+        "three-schema",
+        &[
+            ("substeps = 1", "substepz = 1"),
+            ("grasp_axis", "grasp_axes"),
+            ("kind = \"hosmc\"", "kind = 3"),
+        ],
+    );
+    let (code, _, err) = run(&p, &[]);
+    std::fs::remove_file(&p).unwrap();
+    assert_eq!(code, Some(2), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 3, "{err}");
+    for needle in ["sim.substepz", "sponge.grasp_axes", "control.kind"] {
+        assert!(err.contains(needle), "{needle}: {err}");
+    }
+}
+
+#[test]
+fn an_unknown_controller_or_table_lists_the_known_ones() {
+    let (code, _, err) = run(
+        &crate_path("scenes/paper_sim.toml"),
+        &[
+            "--set",
+            "control.kind=hosmcc",
+            "--set",
+            "control.hosmcc.k_l=1",
+        ],
+    );
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("unknown controller \"hosmcc\""), "{err}");
+    for kind in ["none", "joint_pd", "task_pd", "hosmc", "smc", "pd"] {
+        assert!(err.contains(kind), "{kind}: {err}");
+    }
+    assert!(
+        err.contains("control.hosmcc") && err.contains("unknown key"),
+        "{err}"
+    );
+    // A table of a kind that is not running is still checked.
+    let (code, _, err) = run(
+        &crate_path("scenes/paper_sim.toml"),
+        &["--set", "control.smc.k_x=1"],
+    );
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("control.smc.k_x"), "{err}");
+}

@@ -84,23 +84,25 @@ fn the_explicit_discretization_chatters_at_the_same_rate() {
 fn an_independent_high_pass_agrees() {
     // The slave torques of paper_sim as the plant applied them, every step.
     let loaded = coteleop::scene::load(&crate_path("scenes/paper_sim.toml"), &[]).unwrap();
-    let mut sim = Simulation::build(loaded).unwrap();
-    let slaves: Vec<usize> = (0..sim.robots.len())
-        .filter(|&i| sim.robots[i].role == Role::Slave)
+    let mut sim = Simulation::from_loaded(&loaded).unwrap();
+    let slaves: Vec<usize> = sim
+        .model()
+        .robots_of(Role::Slave)
+        .map(|r| r.id.index())
         .collect();
     let mut series: Vec<Vec<f64>> = Vec::new();
-    for step in 0..sim.total_steps {
-        sim.advance(step).unwrap();
+    while !sim.is_finished() {
+        sim.step().unwrap();
         let row: Vec<f64> = slaves
             .iter()
-            .flat_map(|&i| sim.robots[i].tau.iter().copied())
+            .flat_map(|&i| sim.commands()[i].iter().copied())
             .collect();
         series.resize(row.len(), Vec::new());
         for (s, x) in series.iter_mut().zip(row) {
             s.push(x);
         }
     }
-    let dt = sim.plant.config.dt_s;
+    let dt = sim.data().plant.config.dt_s;
     let (half, settle, window) = (
         (0.1 / dt) as usize,
         (2.0 / dt) as usize,

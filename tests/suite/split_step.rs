@@ -1,4 +1,4 @@
-//! The step's two halves: `step_control` then `step_apply` is `advance`,
+//! The step's two halves: `step_control` then `step_apply` is `step`,
 //! bit for bit; commands replaced in between are what the plant applies
 //! (clamped to the effort limits) and change the run.
 
@@ -11,25 +11,27 @@ fn build() -> Simulation {
         &["sim.duration_s=0.6".to_string()],
     )
     .unwrap();
-    Simulation::build(loaded).unwrap()
+    Simulation::from_loaded(&loaded).unwrap()
 }
 
 fn state(sim: &Simulation) -> Vec<f64> {
-    sim.robots
+    let d = sim.data();
+    d.robots
         .iter()
-        .flat_map(|r| r.q.iter().chain(&r.qd).chain(&r.tau).copied())
+        .zip(&d.commands)
+        .flat_map(|(r, tau)| r.q.iter().chain(&r.qd).chain(tau).copied())
         .collect()
 }
 
 #[test]
 fn the_halves_are_the_step_and_commands_can_be_replaced() {
     let (mut a, mut b, mut c) = (build(), build(), build());
-    let slave = c.robots.iter().position(|r| r.name == "slave1").unwrap();
-    for step in 0..a.total_steps {
-        a.advance(step).unwrap();
-        b.step_control(step).unwrap();
-        b.step_apply(step).unwrap();
-        c.step_control(step).unwrap();
+    let slave = c.model().robot_id("slave1").unwrap().index();
+    for step in 0..a.model().total_steps {
+        a.step().unwrap();
+        b.step_control().unwrap();
+        b.step_apply().unwrap();
+        c.step_control().unwrap();
         let commanded = c.commands()[slave][0];
         let replaced = match step {
             // Beyond the effort limit for one step: the plant clamps it.
@@ -39,9 +41,12 @@ fn the_halves_are_the_step_and_commands_can_be_replaced() {
             _ => commanded,
         };
         c.commands_mut()[slave][0] = replaced;
-        c.step_apply(step).unwrap();
-        let limit = c.robots[slave].model.joints[0].limits.effort.unwrap();
-        assert_eq!(c.robots[slave].tau[0], replaced.min(limit), "step {step}");
+        c.step_apply().unwrap();
+        let limit = c.model().robots[slave].model.joints[0]
+            .limits
+            .effort
+            .unwrap();
+        assert_eq!(c.commands()[slave][0], replaced.min(limit), "step {step}");
     }
     assert_eq!(state(&a), state(&b));
     assert_ne!(state(&a), state(&c));

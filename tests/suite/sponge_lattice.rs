@@ -287,25 +287,27 @@ fn no_energy_growth_over_60_s() {
 
 #[test]
 fn bad_parameters_name_the_field() {
+    // Fields relative to the sponge's table; the compile stage prefixes them.
     let mut p = params(200.0, 1.0, 0.5);
     p.resolution = [1, 4, 4];
-    let e = SpongeModel::new(p).unwrap_err().to_string();
-    assert!(e.contains("sponge.resolution"), "{e}");
+    assert_eq!(SpongeModel::new(p).unwrap_err().field, "resolution");
     let mut p = params(-1.0, 1.0, 0.5);
     p.stiffness_n_per_m = -1.0;
-    assert!(
-        SpongeModel::new(p)
-            .unwrap_err()
-            .to_string()
-            .contains("sponge.stiffness")
-    );
+    assert_eq!(SpongeModel::new(p).unwrap_err().field, "stiffness_n_per_m");
     let mut p = params(200.0, 1.0, 0.5);
     p.mass_kg = 0.0;
+    assert_eq!(SpongeModel::new(p).unwrap_err().field, "mass_kg");
+    // Through a scene, the field is the scene's.
+    let err = coteleop::scene::load(
+        &crate::common::crate_path("scenes/grasp_lift.toml"),
+        &["sponge.mass_kg=0".to_string()],
+    )
+    .and_then(|l| coteleop::compile::compile(&l).map(|_| ()))
+    .unwrap_err()
+    .to_string();
     assert!(
-        SpongeModel::new(p)
-            .unwrap_err()
-            .to_string()
-            .contains("sponge.mass")
+        err.contains("--set sponge.mass_kg") && err.contains("> 0"),
+        "{err}"
     );
 }
 

@@ -14,19 +14,19 @@ fn held_sponge_forces_balance_its_weight_and_match_its_stiffness() {
         .map(String::from)
         .to_vec();
     let loaded = coteleop::scene::load(&crate_path("scenes/paper_sim.toml"), &sets).unwrap();
-    let stiffness = loaded.scene.sponge.as_ref().unwrap().stiffness;
-    let mass = loaded.scene.sponge.as_ref().unwrap().mass;
-    let mut sim = Simulation::build(loaded).unwrap();
-    let upper = sim.robots.iter().position(|r| r.name == "slave1").unwrap();
-    let lower = sim.robots.iter().position(|r| r.name == "slave2").unwrap();
+    let stiffness = loaded.scene.sponge.as_ref().unwrap().stiffness_n_per_m;
+    let mass = loaded.scene.sponge.as_ref().unwrap().mass_kg;
+    let mut sim = Simulation::from_loaded(&loaded).unwrap();
+    let upper = sim.model().robot_id("slave1").unwrap().index();
+    let lower = sim.model().robot_id("slave2").unwrap().index();
     let (mut f_up, mut f_low, mut compression, mut n) =
         (Vector3::zeros(), Vector3::zeros(), 0.0, 0);
-    for step in 0..sim.total_steps {
-        sim.advance(step).unwrap();
+    for step in 0..sim.model().total_steps {
+        sim.step().unwrap();
         // Average over the last second (the sponge's small oscillations).
-        if step >= sim.total_steps - 1000 {
-            f_up += sim.plant.pad_contact(upper).sponge_force_n;
-            f_low += sim.plant.pad_contact(lower).sponge_force_n;
+        if step >= sim.model().total_steps - 1000 {
+            f_up += sim.data().plant.pad_contact(upper).sponge_force_n;
+            f_low += sim.data().plant.pad_contact(lower).sponge_force_n;
             let (_, shape) = sim.grasp_geometry();
             compression += shape.unwrap().compression_m;
             n += 1;

@@ -47,17 +47,17 @@ fn paper_sim_meets_the_targets() {
 #[test]
 fn paper_experiment_holds_and_tracks_in_x_y_z() {
     let loaded = coteleop::scene::load(&crate_path("scenes/paper_experiment.toml"), &[]).unwrap();
-    let mut sim = Simulation::build(loaded).unwrap();
+    let mut sim = Simulation::from_loaded(&loaded).unwrap();
     let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-    for step in 0..sim.total_steps {
-        sim.advance(step).unwrap();
+    while !sim.is_finished() {
+        sim.step().unwrap();
         let x_l = &sim.teleop().unwrap().cooperative.signals.x_l;
         for a in 0..3 {
             lo[a] = lo[a].min(x_l[a]);
             hi[a] = hi[a].max(x_l[a]);
         }
     }
-    let s = sim.summary(sim.total_steps, 1.0, None);
+    let s = sim.summary(1.0, None);
     let range: Vec<f64> = (0..3).map(|a| hi[a] - lo[a]).collect();
     let report = format!(
         "locked rms {:.3} mm, shape rms {:.3} mm, master rms {:.3} mm, locked range {:?} m, dropped {}, grasp force min {:.3} N",

@@ -1,0 +1,771 @@
+//! The compile stage: a loaded scene becomes a [`SimModel`], the constant
+//! part of a simulation (robot models, task axes, collision shapes, the
+//! sponge's lattice, the channel's delay models, the operator, the
+//! controller's model with its gains and targets). Every value is checked
+//! here, once, and every error found is reported, each at its place in the
+//! scene. Nothing after this stage reads the scene.
+
+use crate::channel::{ChannelModel, DelayModel};
+use crate::control::registry::{self, ControlContext, ControllerKind, ControllerModel};
+use crate::field::{FieldError, FieldErrors, finite};
+use crate::metrics::RippleSpec;
+use crate::metrics::ripple::{DEFAULT_CUTOFF_HZ, DEFAULT_WINDOW_S};
+use crate::model::{MassPerturbation, RobotModel, TaskAxes, TaskSpace, dynamics};
+use crate::operator::{ForceProfile, Operator, read_force_trace};
+use crate::plant::robot::RobotShapes;
+use crate::plant::sponge::{SpongeModel, SpongeParams};
+use crate::plant::{Plant, PlantConfig};
+use crate::scene::{LoadedScene, RobotSpec, Role, SceneErrors, UncertaintyKind};
+use crate::seed::Direction;
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use std::path::PathBuf;
+
+/// A robot of a simulation: an index into [`SimModel::robots`] and
+/// [`crate::runner::SimData`]'s robots (scene name order).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct RobotId(pub(crate) usize);
+
+impl RobotId {
+    /// The robot at position `index` in scene (name) order (for a
+    /// controller's view built outside a simulation, in tests).
+    pub fn from_index(index: usize) -> Self {
+        Self(index)
+    }
+
+    /// The position in scene (name) order.
+    pub fn index(self) -> usize {
+        self.0
+    }
+}
+
+/// One robot, compiled.
+#[derive(Clone)]
+pub struct SimRobotModel {
+    /// Its handle.
+    pub id: RobotId,
+    /// Scene name.
+    pub name: String,
+    /// Master or slave.
+    pub role: Role,
+    /// The URDF it was loaded from.
+    pub urdf: PathBuf,
+    /// The model from the URDF, base pose and gravity set (the plant is
+    /// built from it).
+    pub model: RobotModel,
+    /// The model the controllers use (its masses may be deliberately wrong,
+    /// `[uncertainty]`).
+    pub ctrl_model: RobotModel,
+    /// Task axes of the end effector.
+    pub axes: TaskAxes,
+    /// Initial joint positions.
+    pub q0: Vec<f64>,
+    /// Initial task position (of the controller model at `q0`).
+    pub x0: Vec<f64>,
+    /// Extra box pad on the end effector: full size, pose in the link frame.
+    pub extra_pad: Option<(Vector3<f64>, Isometry3<f64>)>,
+    /// Friction coefficient of its colliders.
+    pub friction: f64,
+    /// Its collision shapes (none for a robot that touches nothing).
+    pub shapes: RobotShapes,
+    /// Task-space work space of `ctrl_model` (each run clones it).
+    pub(crate) task: TaskSpace,
+}
+
+/// A free rigid box, compiled.
+#[derive(Debug, Clone)]
+pub struct ObjectModel {
+    /// Scene name.
+    pub name: String,
+    /// Full size, m.
+    pub size_m: Vector3<f64>,
+    /// Mass, kg.
+    pub mass_kg: f64,
+    /// Initial pose.
+    pub pose: Isometry3<f64>,
+    /// Friction coefficient.
+    pub friction: f64,
+}
+
+/// The operator's hand: a plant input on one robot's end effector.
+#[derive(Debug, Clone)]
+pub struct OperatorModel {
+    /// The robot it pushes (the master).
+    pub robot: RobotId,
+    /// F_h = F_h* - Z_h (Xdot_m, X_m - X_m(0)) on its task axes.
+    pub hand: Operator,
+}
+
+/// What the metrics measure and when.
+#[derive(Debug, Clone)]
+pub struct MetricsModel {
+    /// Errors are measured after this time, s.
+    pub settle_s: f64,
+    /// Grasp forces are measured this long after the grasp closes, s.
+    pub grasp_settle_s: f64,
+    /// Ripple settings (none when the defaults do not fit a coarse step).
+    pub ripple: Option<RippleSpec>,
+    /// The sponge's weight, N (0 without a sponge).
+    pub sponge_weight_n: f64,
+}
+
+/// The constant part of a simulation.
+pub struct SimModel {
+    /// The scene file it was compiled from.
+    pub scene: PathBuf,
+    /// Physics settings.
+    pub plant: PlantConfig,
+    /// Steps of a run.
+    pub total_steps: u64,
+    /// Physics steps per control update (`control.rate_hz`).
+    pub control_every: u64,
+    /// Physics steps per recorded pose (`record.pose_rate_hz`).
+    pub pose_every: u64,
+    /// Robots, scene (name) order: `robots[id.index()]`.
+    pub robots: Vec<SimRobotModel>,
+    /// The sponge's lattice.
+    pub sponge: Option<SpongeModel>,
+    /// Free rigid boxes.
+    pub objects: Vec<ObjectModel>,
+    /// Delay models of both directions.
+    pub channel: ChannelModel,
+    /// The operator's hand, if the scene has one.
+    pub operator: Option<OperatorModel>,
+    /// The scene's controller kind.
+    pub controller_kind: &'static ControllerKind,
+    /// Its compiled model (gains, targets).
+    pub controller: Box<dyn ControllerModel>,
+    /// Metric settings.
+    pub metrics: MetricsModel,
+    /// Findings that do not stop a run (a missing mesh...).
+    pub warnings: Vec<String>,
+}
+
+impl SimModel {
+    /// The robot named `name`.
+    pub fn robot_id(&self, name: &str) -> Option<RobotId> {
+        self.robots.iter().find(|r| r.name == name).map(|r| r.id)
+    }
+
+    /// The robot of `id`.
+    pub fn robot(&self, id: RobotId) -> &SimRobotModel {
+        &self.robots[id.0]
+    }
+
+    /// The robots of `role`, in scene order.
+    pub fn robots_of(&self, role: Role) -> impl Iterator<Item = &SimRobotModel> {
+        self.robots.iter().filter(move |r| r.role == role)
+    }
+
+    /// The physics step, s.
+    pub fn dt_s(&self) -> f64 {
+        self.plant.dt_s
+    }
+
+    /// The control period, s.
+    pub fn control_dt_s(&self) -> f64 {
+        self.control_every as f64 * self.plant.dt_s
+    }
+}
+
+fn iso(xyz: &[f64; 3], rpy: &[f64; 3]) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::new(xyz[0], xyz[1], xyz[2]),
+        UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]),
+    )
+}
+
+/// Compiles a loaded scene, checking every value; the errors, all of them,
+/// name their place in the scene file (or the `--set` that gave them).
+pub fn compile(loaded: &LoadedScene) -> Result<SimModel, SceneErrors> {
+    let mut errors = FieldErrors::default();
+    let model = compile_into(loaded, &mut errors);
+    match model {
+        Some(m) if errors.is_empty() => Ok(m),
+        _ => Err(loaded.locate_all(errors)),
+    }
+}
+
+fn compile_into(loaded: &LoadedScene, errors: &mut FieldErrors) -> Option<SimModel> {
+    let sc = &loaded.scene;
+    let before = errors.0.len();
+    let duration_s = sc.sim.duration_s;
+    let duration_ok = duration_s.is_finite() && duration_s > 0.0;
+    if !duration_ok {
+        errors.push("sim.duration_s", format!("must be > 0 s, got {duration_s}"));
+    }
+    let gravity = Vector3::from(sc.sim.gravity);
+    let plant = PlantConfig {
+        dt_s: sc.sim.dt_s,
+        substeps: sc.sim.substeps,
+        gravity,
+        ground: sc.sim.ground,
+    };
+    let plant_ok = errors.take("", plant.check()).is_some();
+    let rate = sc.record.pose_rate_hz;
+    if !(rate.is_finite() && rate > 0.0) {
+        errors.push("record.pose_rate_hz", format!("must be > 0 Hz, got {rate}"));
+    }
+    let mut warnings = Vec::new();
+
+    // Robots.
+    if sc.robots.is_empty() {
+        errors.push(
+            "robots",
+            "the scene has no robot; add a [robots.<name>] table",
+        );
+    }
+    let mut robots = Vec::with_capacity(sc.robots.len());
+    let mut robots_ok = true;
+    for (i, (name, spec)) in sc.robots.iter().enumerate() {
+        let mut robot_errors = FieldErrors::default();
+        match compile_robot(
+            loaded,
+            RobotId(i),
+            name,
+            spec,
+            gravity,
+            &mut warnings,
+            &mut robot_errors,
+        ) {
+            Some(r) if robot_errors.is_empty() => robots.push(r),
+            _ => robots_ok = false,
+        }
+        errors.0.extend(robot_errors.0);
+    }
+    if let Some(u) = &sc.uncertainty {
+        for name in u.robots.iter().flatten() {
+            if !sc.robots.contains_key(name) {
+                errors.push("uncertainty.robots", format!("no robot named '{name}'"));
+            }
+        }
+    }
+
+    // Sponge and objects.
+    let mut sponge = None;
+    if let Some(sp) = &sc.sponge {
+        let pose_ok = errors.take("sponge.xyz", finite("", &sp.xyz)).is_some()
+            & errors.take("sponge.rpy", finite("", &sp.rpy)).is_some();
+        let params = SpongeParams {
+            size_m: Vector3::from(sp.size_m),
+            resolution: sp.resolution,
+            mass_kg: sp.mass_kg,
+            stiffness_n_per_m: sp.stiffness_n_per_m,
+            damping_n_s_per_m: sp.damping_n_s_per_m,
+            friction: sp.friction,
+            grasp_axis: sp.grasp_axis.index(),
+            node_radius_m: sp.node_radius_m,
+            contact_stiffness_n_per_m: sp.contact_stiffness_n_per_m,
+            world_from_sponge: iso(&sp.xyz, &sp.rpy),
+        };
+        if let Some(model) = errors.take("sponge", SpongeModel::new(params))
+            && pose_ok
+            && (!plant_ok
+                || errors
+                    .take("", Plant::sponge_substeps(&model, plant.dt_s))
+                    .is_some())
+        {
+            sponge = Some(model);
+        }
+    }
+    let mut objects = Vec::with_capacity(sc.objects.len());
+    for (name, o) in &sc.objects {
+        let field = format!("objects.{name}");
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        let mut ok = errors
+            .take(&format!("{field}.xyz"), finite("", &o.xyz))
+            .is_some()
+            & errors
+                .take(&format!("{field}.rpy"), finite("", &o.rpy))
+                .is_some();
+        if !o.size_m.iter().all(|s| positive(*s)) {
+            errors.push(format!("{field}.size_m"), "must be three lengths > 0 m");
+            ok = false;
+        }
+        if !positive(o.mass_kg) {
+            errors.push(
+                format!("{field}.mass_kg"),
+                format!("must be > 0 kg, got {}", o.mass_kg),
+            );
+            ok = false;
+        }
+        if !(o.friction.is_finite() && o.friction >= 0.0) {
+            errors.push(format!("{field}.friction"), "must be >= 0");
+            ok = false;
+        }
+        if ok {
+            objects.push(ObjectModel {
+                name: name.clone(),
+                size_m: Vector3::from(o.size_m),
+                mass_kg: o.mass_kg,
+                pose: iso(&o.xyz, &o.rpy),
+                friction: o.friction,
+            });
+        }
+    }
+
+    // Rates and metrics.
+    let control_every = if duration_ok && plant_ok {
+        errors.take("control.rate_hz", control_every(loaded))
+    } else {
+        None
+    };
+    let ripple = if plant_ok {
+        ripple_spec(loaded, errors, &mut warnings)
+    } else {
+        None
+    };
+
+    // Channel and operator.
+    let channel = compile_channel(loaded, errors);
+    let masters: Vec<&SimRobotModel> = robots.iter().filter(|r| r.role == Role::Master).collect();
+    let operator = match &sc.operator {
+        None => None,
+        Some(op) if robots_ok => match masters.as_slice() {
+            [master] => compile_operator(loaded, op, master, errors),
+            _ => {
+                errors.push(
+                    "operator",
+                    format!(
+                        "the operator's hand pushes on the master; the scene has {} robots with role = \"master\", it needs exactly one",
+                        masters.len()
+                    ),
+                );
+                None
+            }
+        },
+        Some(_) => None,
+    };
+
+    // The controller.
+    let kind = match registry::find(&sc.control.kind) {
+        Some(k) => Some(k),
+        None => {
+            errors.push(
+                "control.kind",
+                format!(
+                    "unknown controller \"{}\"; the kinds are {}",
+                    sc.control.kind,
+                    registry::names()
+                ),
+            );
+            None
+        }
+    };
+    for (name, value) in &sc.control.tables {
+        let field = format!("control.{name}");
+        match registry::KINDS
+            .iter()
+            .flat_map(|k| k.tables)
+            .find(|t| t.name == name)
+        {
+            Some(table) => (table.check)(&field, value.clone(), errors),
+            None => errors.push(
+                field,
+                format!(
+                    "unknown key; [control] has kind, rate_hz and the controllers' tables: {}",
+                    control_tables()
+                ),
+            ),
+        }
+    }
+    // The kind's own checks need sound robots, channel and tables.
+    let tables_ok = !errors.0[before..]
+        .iter()
+        .any(|e| e.field.starts_with("control."));
+    // A bad channel or rate does not hide the controller's own errors: it
+    // is checked with defaults in their place.
+    let (Some(kind), true, true) = (kind, robots_ok, tables_ok) else {
+        return None;
+    };
+    let fallback_channel = ChannelModel::default();
+    let ctx = ControlContext {
+        kind,
+        tables: &sc.control.tables,
+        robots: &robots,
+        control_dt_s: control_every.unwrap_or(1) as f64 * plant.dt_s,
+        settle_s: sc.metrics.settle_s,
+        channel: channel.as_ref().unwrap_or(&fallback_channel),
+    };
+    let controller = match (kind.compile)(&ctx) {
+        Ok(c) => c,
+        Err(e) => {
+            errors.0.extend(e.0);
+            return None;
+        }
+    };
+    let (Some(channel), Some(control_every), true) = (channel, control_every, duration_ok) else {
+        return None;
+    };
+    let sponge_weight_n = sponge
+        .as_ref()
+        .map_or(0.0, |s| s.mass_kg() * gravity.norm());
+    Some(SimModel {
+        scene: loaded.path.clone(),
+        plant,
+        total_steps: (duration_s / plant.dt_s).round() as u64,
+        control_every,
+        pose_every: ((1.0 / (rate * plant.dt_s)).round() as u64).max(1),
+        robots,
+        sponge,
+        objects,
+        channel,
+        operator,
+        controller_kind: kind,
+        controller,
+        metrics: MetricsModel {
+            settle_s: sc.metrics.settle_s,
+            grasp_settle_s: sc.metrics.grasp_settle_s,
+            ripple,
+            sponge_weight_n,
+        },
+        warnings,
+    })
+}
+
+/// Every table a kind reads, for the unknown-key message.
+fn control_tables() -> String {
+    let mut names: Vec<&str> = registry::KINDS
+        .iter()
+        .flat_map(|k| k.tables)
+        .map(|t| t.name)
+        .collect();
+    names.sort_unstable();
+    names.dedup();
+    names.join(", ")
+}
+
+fn compile_robot(
+    loaded: &LoadedScene,
+    id: RobotId,
+    name: &str,
+    spec: &RobotSpec,
+    gravity: Vector3<f64>,
+    warnings: &mut Vec<String>,
+    errors: &mut FieldErrors,
+) -> Option<SimRobotModel> {
+    let field = |f: &str| format!("robots.{name}.{f}");
+    let urdf = loaded.resolve(&field("urdf"), &spec.urdf);
+    if !urdf.is_file() {
+        errors.push(
+            field("urdf"),
+            format!(
+                "robot '{name}': URDF file '{}' not found; set it to an existing file",
+                urdf.display()
+            ),
+        );
+        return None;
+    }
+    let mut model = match RobotModel::from_urdf_file(&urdf, spec.ee_link.as_deref()) {
+        Ok(m) => m,
+        Err(e) => {
+            errors.push(field("urdf"), format!("robot '{name}': {e}"));
+            return None;
+        }
+    };
+    let pose_ok = errors
+        .take(&field("base_xyz"), finite("", &spec.base_xyz))
+        .is_some()
+        & errors
+            .take(&field("base_rpy"), finite("", &spec.base_rpy))
+            .is_some();
+    model.set_base_pose(iso(&spec.base_xyz, &spec.base_rpy));
+    model.set_gravity(gravity);
+    let n = model.dof();
+    let q0 = spec.q0.clone().unwrap_or_else(|| vec![0.0; n]);
+    let mut q0_ok = true;
+    if q0.len() != n {
+        errors.push(
+            field("q0"),
+            format!(
+                "has {} values but '{}' has {n} joints ({})",
+                q0.len(),
+                urdf.display(),
+                model.joint_names().join(", ")
+            ),
+        );
+        q0_ok = false;
+    } else if errors.take(&field("q0"), finite("", &q0)).is_none() {
+        q0_ok = false;
+    } else {
+        // Starting beyond a limit, the plant's limit constraint throws the
+        // arm within a few steps (seen on Kinova's URDF, whose limits
+        // exclude the zero posture).
+        for (k, (q, j)) in q0.iter().zip(&model.joints).enumerate() {
+            if *q < j.limits.lower || *q > j.limits.upper {
+                errors.push(
+                    field("q0"),
+                    format!(
+                        "q0[{k}] = {q}{} is outside the limits [{}, {}] of joint '{}' in '{}'; start inside them",
+                        if spec.q0.is_none() {
+                            " (q0 defaults to zeros)"
+                        } else {
+                            ""
+                        },
+                        j.limits.lower,
+                        j.limits.upper,
+                        j.name,
+                        urdf.display()
+                    ),
+                );
+                q0_ok = false;
+            }
+        }
+    }
+    let task = TaskAxes::parse(&spec.task_axes)
+        .and_then(|axes| TaskSpace::new(&model, axes))
+        .map_err(|e| FieldError::new(field("task_axes"), e.to_string()));
+    let task = errors.take("", task);
+    let extra_pad = match &spec.pad {
+        Some(p) => {
+            let ok = p.size_m.iter().all(|s| s.is_finite() && *s > 0.0);
+            if !ok {
+                errors.push(field("pad.size_m"), "must be three lengths > 0 m");
+            }
+            let pose_ok = errors.take(&field("pad.xyz"), finite("", &p.xyz)).is_some()
+                & errors.take(&field("pad.rpy"), finite("", &p.rpy)).is_some();
+            if !(ok && pose_ok) {
+                return None;
+            }
+            Some((Vector3::from(p.size_m), iso(&p.xyz, &p.rpy)))
+        }
+        None => None,
+    };
+    if !(spec.friction.is_finite() && spec.friction >= 0.0) {
+        errors.push(field("friction"), "must be >= 0");
+    }
+    let ctrl_model = errors.take("", controller_model(loaded, name, spec.role, &model));
+    let (Some(task), Some(ctrl_model), true, true) = (task, ctrl_model, q0_ok, pose_ok) else {
+        return None;
+    };
+    let shapes =
+        match RobotShapes::load(&model, name, spec.role == Role::Slave, extra_pad, warnings) {
+            Ok(s) => s,
+            Err(e) => {
+                errors.push(
+                    field("urdf"),
+                    format!("robot '{name}' ('{}'): {e}", urdf.display()),
+                );
+                return None;
+            }
+        };
+    for w in model.warnings.iter() {
+        warnings.push(format!("robot '{name}' ({}): {w}", urdf.display()));
+    }
+    let mut data = ctrl_model.make_data();
+    if let Err(e) = dynamics::compute_all(&ctrl_model, &mut data, &q0, &vec![0.0; n]) {
+        errors.push(field("q0"), e.to_string());
+        return None;
+    }
+    let mut x0 = vec![0.0; task.axes.len()];
+    task.axes.position(&data.world_from_ee, &mut x0);
+    Some(SimRobotModel {
+        id,
+        name: name.to_string(),
+        role: spec.role,
+        urdf,
+        axes: task.axes.clone(),
+        model,
+        ctrl_model,
+        q0,
+        x0,
+        extra_pad,
+        friction: spec.friction,
+        shapes,
+        task,
+    })
+}
+
+/// The model the controllers of robot `name` use: the URDF's, or with
+/// perturbed masses when `[uncertainty]` selects the robot (default: every
+/// slave).
+fn controller_model(
+    loaded: &LoadedScene,
+    name: &str,
+    role: Role,
+    model: &RobotModel,
+) -> Result<RobotModel, FieldError> {
+    let Some(u) = &loaded.scene.uncertainty else {
+        return Ok(model.clone());
+    };
+    let selected = match &u.robots {
+        Some(list) => list.iter().any(|r| r == name),
+        None => role == Role::Slave,
+    };
+    if !selected {
+        return Ok(model.clone());
+    }
+    let (field, perturbation) = match u.kind {
+        UncertaintyKind::Scale => (
+            "uncertainty.factor",
+            MassPerturbation::Scale {
+                factor: u.factor.ok_or_else(|| {
+                    FieldError::new(
+                        "uncertainty.factor",
+                        "kind = \"scale\" needs a factor (e.g. 1.5)",
+                    )
+                })?,
+                links: Vec::new(),
+            },
+        ),
+        UncertaintyKind::Random => (
+            "uncertainty.fraction",
+            MassPerturbation::Random {
+                fraction: u.fraction.ok_or_else(|| {
+                    FieldError::new(
+                        "uncertainty.fraction",
+                        "kind = \"random\" needs a fraction (e.g. 0.5 for +-50 %)",
+                    )
+                })?,
+                seed: crate::seed::robot_perturbation(loaded.scene.sim.seed, name),
+                links: Vec::new(),
+            },
+        ),
+    };
+    model
+        .perturbed(&perturbation)
+        .map(|(m, _)| m)
+        .map_err(|e| match e {
+            // The scene field says what to fix; the URDF is not at fault.
+            crate::model::ModelError::BadPerturbation { message, .. } => {
+                FieldError::new(field, message)
+            }
+            other => FieldError::new(field, other.to_string()),
+        })
+}
+
+/// Physics steps per control update: `control.rate_hz` must divide the
+/// physics rate 1 / `sim.dt_s` (default: every step).
+fn control_every(loaded: &LoadedScene) -> Result<u64, FieldError> {
+    let sc = &loaded.scene;
+    let Some(rate) = sc.control.rate_hz else {
+        return Ok(1);
+    };
+    let dt = sc.sim.dt_s;
+    let err = |msg: String| FieldError::new("", msg);
+    if !(rate.is_finite() && rate > 0.0) {
+        return Err(err(format!("must be > 0 Hz, got {rate}")));
+    }
+    let ratio = 1.0 / (rate * dt);
+    let every = ratio.round();
+    if every < 1.0 || (ratio - every).abs() > 1e-6 * ratio {
+        let physics_hz = 1.0 / dt;
+        return Err(err(format!(
+            "{rate} Hz is not the physics rate ({physics_hz} Hz, sim.dt_s = {dt} s) divided by a whole number; use {physics_hz} / n Hz, e.g. {}",
+            physics_hz / every.max(1.0)
+        )));
+    }
+    let steps = (sc.sim.duration_s / dt).round().max(1.0);
+    if every > steps {
+        return Err(err(format!(
+            "{rate} Hz updates the controllers less than once in the run ({} s); use at least {} Hz",
+            sc.sim.duration_s,
+            1.0 / sc.sim.duration_s
+        )));
+    }
+    Ok(every as u64)
+}
+
+/// Ripple settings. Settings a scene gives must fit its step; when the
+/// defaults do not (a coarse step), the run has no ripple measures and a
+/// warning says so.
+fn ripple_spec(
+    loaded: &LoadedScene,
+    errors: &mut FieldErrors,
+    warnings: &mut Vec<String>,
+) -> Option<RippleSpec> {
+    let sc = &loaded.scene;
+    let m = &sc.metrics;
+    let spec = RippleSpec {
+        dt_s: sc.sim.dt_s,
+        cutoff_hz: m.ripple_cutoff_hz.unwrap_or(DEFAULT_CUTOFF_HZ),
+        window_s: m.ripple_window_s.unwrap_or(DEFAULT_WINDOW_S),
+        start_s: m.settle_s,
+    };
+    match spec.check() {
+        Ok(()) => Some(spec),
+        Err((setting, message)) => {
+            let field = match setting {
+                "window" => "metrics.ripple_window_s",
+                _ => "metrics.ripple_cutoff_hz",
+            };
+            if m.ripple_cutoff_hz.is_some() || m.ripple_window_s.is_some() {
+                errors.push(field, message);
+            } else {
+                warnings.push(format!(
+                    "no ripple measures: with sim.dt_s = {} s the default {field} {message}; set metrics.ripple_cutoff_hz and metrics.ripple_window_s",
+                    sc.sim.dt_s
+                ));
+            }
+            None
+        }
+    }
+}
+
+/// Both directions' delay models.
+fn compile_channel(loaded: &LoadedScene, errors: &mut FieldErrors) -> Option<ChannelModel> {
+    let sc = &loaded.scene;
+    let mut model = |spec, field: &str, direction| {
+        errors.take(
+            "",
+            DelayModel::from_spec(
+                spec,
+                field,
+                loaded.base_dir(&format!("{field}.file")),
+                sc.sim.duration_s,
+                crate::seed::channel(sc.sim.seed, direction),
+            ),
+        )
+    };
+    let forward = model(&sc.channel.forward, "channel.forward", Direction::Forward);
+    let backward = model(
+        &sc.channel.backward,
+        "channel.backward",
+        Direction::Backward,
+    );
+    Some(ChannelModel {
+        forward: forward?,
+        backward: backward?,
+    })
+}
+
+fn compile_operator(
+    loaded: &LoadedScene,
+    op: &crate::scene::OperatorSpec,
+    master: &SimRobotModel,
+    errors: &mut FieldErrors,
+) -> Option<OperatorModel> {
+    let m = master.axes.len();
+    let profile = match (&op.force, &op.trace) {
+        (Some(_), Some(_)) => {
+            errors.push(
+                "operator.trace",
+                "give operator.force or operator.trace, not both",
+            );
+            return None;
+        }
+        (Some(terms), None) => ForceProfile::Terms(terms.clone()),
+        (None, Some(p)) => {
+            let path = loaded.resolve("operator.trace", p);
+            match read_force_trace(&path, m) {
+                Ok(p) => p,
+                Err(e) => {
+                    errors.push("operator.trace", e.to_string());
+                    return None;
+                }
+            }
+        }
+        (None, None) => ForceProfile::Terms(vec![Vec::new(); m]),
+    };
+    let zeros = || vec![0.0; m];
+    let hand = Operator::new(
+        profile,
+        op.damping_n_s_per_m.clone().unwrap_or_else(zeros),
+        op.stiffness_n_per_m.clone().unwrap_or_else(zeros),
+        master.x0.clone(),
+        "operator",
+    );
+    errors.take("", hand).map(|hand| OperatorModel {
+        robot: master.id,
+        hand,
+    })
+}

@@ -1,0 +1,85 @@
+//! Observers: what watches a simulation step by step without changing it.
+//! The metrics and the recording are observers; each reads the constant
+//! [`SimModel`] and the [`SimData`] after every step.
+
+use crate::compile::SimModel;
+use crate::control::recycle;
+use crate::metrics::{GraspMetrics, RippleMetrics, RippleRobot, Summary};
+use crate::runner::{SimData, ee_position};
+use crate::scene::Role;
+
+/// Why an observer could not go on.
+#[derive(Debug, thiserror::Error)]
+#[error(transparent)]
+pub struct ObserveError(pub Box<dyn std::error::Error + Send + Sync>);
+
+/// Something that watches every step.
+pub trait Observer {
+    /// After every step (`data.step` steps done), with the commands as the
+    /// plant applied them.
+    fn step(&mut self, model: &SimModel, data: &SimData) -> Result<(), ObserveError>;
+}
+
+/// The grasp and ripple measures of a run.
+pub struct MetricsObserver {
+    grasp: GraspMetrics,
+    ripple: RippleMetrics,
+    /// The slaves' pads and end effectors of a step (buffers kept across steps).
+    pads: Vec<&'static crate::plant::PadContact>,
+    ee: Vec<nalgebra::Vector3<f64>>,
+}
+
+impl MetricsObserver {
+    /// Measures for `model`'s robots and sponge.
+    pub fn new(model: &SimModel) -> Self {
+        let names: Vec<Vec<&str>> = model.robots.iter().map(|r| r.model.joint_names()).collect();
+        let views: Vec<RippleRobot<'_>> = model
+            .robots
+            .iter()
+            .zip(&names)
+            .map(|(r, joints)| RippleRobot {
+                name: &r.name,
+                slave: r.role == Role::Slave,
+                joints,
+            })
+            .collect();
+        let m = &model.metrics;
+        Self {
+            grasp: GraspMetrics::new(m.grasp_settle_s, m.sponge_weight_n),
+            ripple: RippleMetrics::new(m.ripple, &views, model.sponge.is_some()),
+            pads: Vec::new(),
+            ee: Vec::new(),
+        }
+    }
+
+    /// Writes the measures into a summary.
+    pub fn write(&self, s: &mut Summary) {
+        self.grasp.write(s);
+        self.ripple.write(s);
+    }
+}
+
+impl Observer for MetricsObserver {
+    fn step(&mut self, model: &SimModel, data: &SimData) -> Result<(), ObserveError> {
+        let plant = &data.plant;
+        let slaves = || model.robots_of(Role::Slave);
+        self.ripple.update(
+            &data.commands,
+            slaves().map(|r| plant.pad_contact(r.id.index()).sponge_force_n.norm()),
+        );
+        let (Some(shape), Some(sponge)) = (&data.sponge_shape, &plant.sponge) else {
+            return Ok(());
+        };
+        // The end of the step just done (as t + dt, the step's start plus one step).
+        let dt = model.dt_s();
+        let t = (data.step - 1) as f64 * dt + dt;
+        let mut pads = recycle(std::mem::take(&mut self.pads));
+        pads.extend(slaves().map(|r| plant.pad_contact(r.id.index())));
+        self.ee.clear();
+        self.ee.extend(slaves().map(|r| ee_position(r, plant)));
+        self.grasp
+            .update(t, &pads, &self.ee, shape, &sponge.state.ground_force_n);
+        self.pads = recycle(pads);
+        Ok(())
+    }
+}

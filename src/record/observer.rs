@@ -1,0 +1,327 @@
+//! The recording as an observer: it registers every series at the start
+//! of a run, writes the step's scalars (and at the pose rate the poses,
+//! the sponge and the contact arrows) after every step, and finishes the
+//! file at the end. Paths come from [`layout`].
+
+use super::{BatchId, BatchKind, PoseId, RecordError, Recorder, SeriesId, layout, world};
+use crate::compile::SimModel;
+use crate::observe::{ObserveError, Observer};
+use crate::runner::SimData;
+use crate::scene::Role;
+use nalgebra::Vector3;
+use std::path::{Path, PathBuf};
+
+/// A run's recording.
+pub struct RecordingObserver {
+    rec: Recorder,
+    ids: Series,
+}
+
+/// Series of one robot in the recording.
+struct RobotSeries {
+    links: Vec<PoseId>,
+    /// Joint positions and torques (an instance per joint).
+    q: SeriesId,
+    tau: SeriesId,
+    /// End-effector position (x, y, z).
+    ee: SeriesId,
+    grasp: Option<SeriesId>,
+    arrows: Option<BatchId>,
+}
+
+/// Series of the teleoperation loop (the paper's figures): an instance per
+/// task axis; the pair signals one series per adjacent slave pair.
+struct TeleopSeries {
+    f_h: SeriesId,
+    x_m: SeriesId,
+    x_l: SeriesId,
+    x_d: SeriesId,
+    x_l_received: SeriesId,
+    x_s: Vec<SeriesId>,
+    x_s_desired: Vec<SeriesId>,
+    e_l: SeriesId,
+    e_s: Vec<SeriesId>,
+    e_m: SeriesId,
+    s_l: SeriesId,
+    s_s: Vec<SeriesId>,
+    delays: [SeriesId; 2],
+}
+
+const AXIS_NAMES: [&str; 6] = ["x", "y", "z", "rx", "ry", "rz"];
+
+/// Every scalar series of a run, registered once.
+struct Series {
+    teleop: Option<TeleopSeries>,
+    robots: Vec<RobotSeries>,
+    objects: Vec<PoseId>,
+    /// Compression, elastic energy, centroid.
+    sponge: Option<[SeriesId; 3]>,
+    /// Sponge nodes, spring polylines and the node path of each polyline.
+    sponge_nodes: Option<(BatchId, BatchId, Vec<Vec<usize>>)>,
+}
+
+impl RecordingObserver {
+    /// Creates the file (under a temporary name until [`Self::finish`]),
+    /// logs the static geometry and the blueprint, registers every series.
+    pub fn create(path: &Path, model: &SimModel, data: &SimData) -> Result<Self, RecordError> {
+        let mut rec = start_recording(path, model, data)?;
+        let ids = register_series(&mut rec, model, data)?;
+        Ok(Self { rec, ids })
+    }
+
+    /// Finishes the file; its final path.
+    pub fn finish(self) -> Result<PathBuf, RecordError> {
+        self.rec.finish()
+    }
+}
+
+impl Observer for RecordingObserver {
+    fn step(&mut self, model: &SimModel, data: &SimData) -> Result<(), ObserveError> {
+        let step = data.step - 1;
+        let t = step as f64 * model.dt_s();
+        record_step(
+            &mut self.rec,
+            &self.ids,
+            model,
+            data,
+            step,
+            t,
+            step.is_multiple_of(model.pose_every),
+        )
+        .map_err(|e| ObserveError(Box::new(e)))
+    }
+}
+
+fn start_recording(path: &Path, model: &SimModel, data: &SimData) -> Result<Recorder, RecordError> {
+    let rec = Recorder::create("coteleop", path)?;
+    for r in &model.robots {
+        world::log_robot_geometry(&rec, &r.name, &r.model, r.role == Role::Master, r.extra_pad)?;
+    }
+    for o in &data.plant.objects {
+        world::log_object_shape(&rec, &o.name, &o.size_m)?;
+    }
+    if model.plant.ground {
+        world::log_ground(&rec)?;
+    }
+    if let Some(sim) = &data.plant.sponge {
+        world::log_sponge_style(&rec, sim.model.node_radius_m)?;
+    }
+    for r in model.robots_of(Role::Slave) {
+        world::log_arrow_style(&rec, &r.name)?;
+    }
+    let figures = match data.teleop() {
+        Some(tp) => {
+            let slaves: Vec<String> = tp
+                .slaves
+                .iter()
+                .map(|&i| model.robot(i).name.clone())
+                .collect();
+            world::figure_views(&model.robot(tp.master).name, &slaves)
+        }
+        None => Vec::new(),
+    };
+    world::send_blueprint(&rec, figures)?;
+    Ok(rec)
+}
+
+fn register_series(
+    rec: &mut Recorder,
+    model: &SimModel,
+    data: &SimData,
+) -> Result<Series, RecordError> {
+    let mut robots = Vec::with_capacity(model.robots.len());
+    for r in &model.robots {
+        let joints: Vec<&str> = r.model.joints.iter().map(|j| j.name.as_str()).collect();
+        robots.push(RobotSeries {
+            links: r
+                .model
+                .links
+                .iter()
+                .map(|l| rec.pose_series(layout::link(&r.name, &l.name)))
+                .collect(),
+            q: rec.series(layout::joint_q(&r.name), &joints)?,
+            tau: rec.series(layout::joint_tau(&r.name), &joints)?,
+            ee: rec.series(layout::ee_position(&r.name), &["x", "y", "z"])?,
+            grasp: (r.role == Role::Slave && data.plant.sponge.is_some())
+                .then(|| rec.series(layout::grasp_force(&r.name), &["force_n"]))
+                .transpose()?,
+            arrows: (r.role == Role::Slave)
+                .then(|| rec.batch_series(layout::contact_arrows(&r.name), BatchKind::Arrows)),
+        });
+    }
+    let sponge = data
+        .plant
+        .sponge
+        .is_some()
+        .then(|| -> Result<_, RecordError> {
+            Ok([
+                rec.series(layout::SPONGE_COMPRESSION, &["compression_m"])?,
+                rec.series(layout::SPONGE_ELASTIC_ENERGY, &["elastic_energy_j"])?,
+                rec.series(layout::SPONGE_CENTROID, &["x", "y", "z"])?,
+            ])
+        })
+        .transpose()?;
+    let objects = data
+        .plant
+        .objects
+        .iter()
+        .map(|o| rec.pose_series(layout::object(&o.name)))
+        .collect();
+    let sponge_nodes = data.plant.sponge.as_ref().map(|sim| {
+        (
+            rec.batch_series(layout::SPONGE_NODES, BatchKind::Points),
+            rec.batch_series(layout::SPONGE_SPRINGS, BatchKind::Strips),
+            sim.model.spring_paths(),
+        )
+    });
+    let teleop = match data.teleop() {
+        None => None,
+        Some(tp) => {
+            let axes: Vec<&str> = model
+                .robot(tp.master)
+                .axes
+                .rows()
+                .iter()
+                .map(|&r| AXIS_NAMES[r])
+                .collect();
+            let mut per_axis =
+                |group: &str, name: &str| rec.series(layout::teleop(group, name), &axes);
+            let (f_h, x_m, x_l, x_d) = (
+                per_axis("operator", "force_n")?,
+                per_axis("master", "x_m")?,
+                per_axis("locked", "x_l")?,
+                per_axis("locked", "x_d")?,
+            );
+            let (x_l_received, e_l, e_m, s_l) = (
+                per_axis("master", "x_l_received")?,
+                per_axis("errors", "locked")?,
+                per_axis("errors", "master")?,
+                per_axis("control", "s_locked")?,
+            );
+            let pairs: Vec<String> = tp
+                .slaves
+                .windows(2)
+                .map(|w| format!("{}-{}", model.robot(w[0]).name, model.robot(w[1]).name))
+                .collect();
+            let mut per_pair = |group: &str, name: &str| -> Result<Vec<SeriesId>, RecordError> {
+                pairs
+                    .iter()
+                    .map(|p| rec.series(layout::teleop_pair(group, name, p), &axes))
+                    .collect()
+            };
+            Some(TeleopSeries {
+                f_h,
+                x_m,
+                x_l,
+                x_d,
+                x_l_received,
+                x_s: per_pair("shape", "x_s")?,
+                x_s_desired: per_pair("shape", "x_s_desired")?,
+                e_l,
+                e_s: per_pair("errors", "shape")?,
+                e_m,
+                s_l,
+                s_s: per_pair("control", "s_shape")?,
+                delays: [
+                    rec.series(layout::DELAY_FORWARD, &["forward_delay_s"])?,
+                    rec.series(layout::DELAY_BACKWARD, &["backward_delay_s"])?,
+                ],
+            })
+        }
+    };
+    Ok(Series {
+        teleop,
+        robots,
+        objects,
+        sponge,
+        sponge_nodes,
+    })
+}
+
+fn record_step(
+    rec: &mut Recorder,
+    ids: &Series,
+    model: &SimModel,
+    data: &SimData,
+    step: u64,
+    t: f64,
+    poses: bool,
+) -> Result<(), RecordError> {
+    rec.begin_scalars(step, t)?;
+    for (i, (r, s)) in data.robots.iter().zip(&ids.robots).enumerate() {
+        rec.scalars(s.q, &r.q);
+        rec.scalars(s.tau, &data.commands[i]);
+        rec.scalars(s.ee, r.kernels.world_from_ee.translation.vector.as_slice());
+        if let Some(g) = s.grasp {
+            rec.scalars(g, &[data.plant.pad_contact(i).sponge_force_n.norm()]);
+        }
+    }
+    if let (Some(tp), Some(ts)) = (data.teleop(), &ids.teleop) {
+        let c = &tp.cooperative.signals;
+        let sig = &tp.signals;
+        let (s_l, s_s) = tp.cooperative.surfaces();
+        rec.scalars(ts.f_h, &data.operator_force_n);
+        rec.scalars(ts.x_m, &sig.x_m);
+        rec.scalars(ts.x_l, c.x_l.as_slice());
+        rec.scalars(ts.x_d, c.x_d.as_slice());
+        rec.scalars(ts.x_l_received, &sig.x_l_received);
+        rec.scalars(ts.e_l, c.e_l.as_slice());
+        rec.scalars(ts.e_m, &sig.e_m);
+        rec.scalars(ts.s_l, s_l.as_slice());
+        // Pair signals: the pairs' axes one after the other.
+        let m = sig.x_m.len();
+        let mut per_pair = |ids: &[SeriesId], values: &[f64]| {
+            for (&id, v) in ids.iter().zip(values.chunks(m)) {
+                rec.scalars(id, v);
+            }
+        };
+        per_pair(&ts.x_s, c.x_s.as_slice());
+        per_pair(&ts.x_s_desired, c.x_s_desired.as_slice());
+        per_pair(&ts.e_s, c.e_s.as_slice());
+        per_pair(&ts.s_s, s_s.as_slice());
+        rec.scalars(ts.delays[0], &[sig.delay_forward_s]);
+        rec.scalars(ts.delays[1], &[sig.delay_backward_s]);
+    }
+    // The sponge's shape after this step, computed once by the metrics.
+    if let (Some(o), Some(sp)) = (&data.sponge_shape, &ids.sponge) {
+        rec.scalars(sp[0], &[o.compression_m]);
+        rec.scalars(sp[1], &[o.elastic_energy_j]);
+        rec.scalars(sp[2], o.centroid_m.as_slice());
+    }
+    if !poses {
+        return Ok(());
+    }
+    rec.set_time(step, t);
+    rec.begin_poses(step, t)?;
+    for (i, (r, s)) in model.robots.iter().zip(&ids.robots).enumerate() {
+        for (link, &id) in r.model.links.iter().zip(&s.links) {
+            rec.pose(id, &data.plant.link_pose(i, link));
+        }
+        if let Some(id) = s.arrows {
+            let pad = data.plant.pad_contact(i);
+            let f = pad.force_n * world::ARROW_M_PER_N;
+            match pad.points.last().filter(|_| f.norm() > 0.0) {
+                Some(p) => rec.batch(
+                    id,
+                    [[p.x as f32, p.y as f32, p.z as f32]],
+                    [[f.x as f32, f.y as f32, f.z as f32]],
+                ),
+                None => rec.batch(id, [], []),
+            }
+        }
+    }
+    for (o, &id) in data.plant.objects.iter().zip(&ids.objects) {
+        rec.pose(id, &data.plant.body_pose(o.body));
+    }
+    if let (Some(sim), Some((nodes, springs, paths))) = (&data.plant.sponge, &ids.sponge_nodes) {
+        let p = |v: &Vector3<f64>| [v.x as f32, v.y as f32, v.z as f32];
+        rec.batch(*nodes, sim.state.pos.iter().map(p), []);
+        let pos = &sim.state.pos;
+        rec.strips(
+            *springs,
+            paths.iter().flatten().map(|&v| p(&pos[v])),
+            paths.iter().map(Vec::len),
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,793 @@
+//! One step of the paper's teleoperation loop (Fig. 2) on top of the
+//! robots' controller models: the master sends X_m forward with delay
+//! T_f(t); the slaves decompose their dynamics and send (X_L, Xdot_L) back
+//! with delay T_b(t); the master runs eq. 16-22 on what it receives, the
+//! slaves run their locked and shape laws on X_m(t - T_f); every task force
+//! reaches the joints as tau = J^T U (plus null-space damping on redundant
+//! arms); the operator's hand pushes on the master's end effector.
+
+mod tables;
+
+pub use tables::*;
+
+use crate::channel::{Channel, ChannelModel};
+use crate::compile::{RobotId, SimRobotModel};
+use crate::control::cooperative::{Cooperative, CooperativeParams, SlaveState};
+use crate::control::differentiator::DifferentiatorDiscretization;
+use crate::control::ensure_len;
+use crate::control::master::{MasterGains, MasterInput, MasterOutput, master_force_into};
+use crate::control::registry::{ControlContext, ControllerKind, ControllerModel, Table};
+use crate::control::subsystem::{HosmcDiscretization, SubsystemLaw};
+use crate::control::trajectory::Waypoints;
+use crate::control::{ControlError, ControlInput, ControlOutput, Controller, RobotState, recycle};
+use crate::field::{FieldError, FieldErrors};
+use crate::metrics::{Summary, TeleopErrors, TeleopMetrics};
+use crate::scene::Role;
+use nalgebra::{DMatrix, DVector};
+
+/// Signals of the last step, for the recording.
+#[derive(Debug, Clone, Default)]
+pub struct TeleopSignals {
+    /// X_m, m.
+    pub x_m: Vec<f64>,
+    /// X_L(t - T_b) as the master receives it, offset removed, m.
+    pub x_l_received: Vec<f64>,
+    /// e_m = X_m - X_L(t - T_b).
+    pub e_m: Vec<f64>,
+    /// T_f(t), s.
+    pub delay_forward_s: f64,
+    /// T_b(t), s.
+    pub delay_backward_s: f64,
+}
+
+/// The teleoperation loop of a scene: the channel, the master's law and the
+/// slaves' cooperative law, wired as in the paper's Fig. 2. The operator's
+/// hand is a plant input of the simulation, not part of the loop.
+pub struct Teleop {
+    model: std::sync::Arc<TeleopModel>,
+    /// The master.
+    pub master: RobotId,
+    /// The slaves, in scene order (X_S = X_1 - X_2, ...).
+    pub slaves: Vec<RobotId>,
+    channel: Channel,
+    /// The slaves' controller.
+    pub cooperative: Cooperative,
+    offset: DVector<f64>,
+    /// Signals of the last step.
+    pub signals: TeleopSignals,
+    /// Tracking, chattering and effort.
+    pub metrics: TeleopMetrics,
+    backward_buf: Vec<f64>,
+    /// Buffers of one step, reused.
+    work: StepWork,
+    /// Measure the delay lines' time into `channel_s`.
+    pub profile: bool,
+    /// Seconds in the delay lines (when profiling).
+    pub channel_s: f64,
+}
+
+/// The constant part of the loop, compiled from the scene.
+pub struct TeleopModel {
+    kind_name: &'static str,
+    master: RobotId,
+    slaves: Vec<RobotId>,
+    channel: ChannelModel,
+    cooperative: CooperativeParams,
+    master_gains: MasterGains,
+    master_rate_bound: f64,
+    /// Fixed workspace offset, or measured at the first update.
+    offset: WorkspaceOffset,
+    null_space_rate: f64,
+    settle_s: f64,
+    dofs: Vec<usize>,
+    control_dt_s: f64,
+}
+
+#[derive(Debug, Clone)]
+enum WorkspaceOffset {
+    Fixed(DVector<f64>),
+    /// X_L(0) - X_m(0), measured at the first update.
+    Aligned,
+}
+
+impl ControllerModel for std::sync::Arc<TeleopModel> {
+    fn instantiate(&self) -> Box<dyn Controller> {
+        Box::new(Teleop::new(self.clone()))
+    }
+}
+
+/// Per-step vectors of [`Teleop::control`], kept to reuse their buffers.
+#[derive(Debug, Clone, Default)]
+struct StepWork {
+    /// X_m + offset, sent forward.
+    x_m_sent: Vec<f64>,
+    master: MasterOutput,
+    scratch: DVector<f64>,
+    /// One per robot.
+    null_space: Vec<NullSpaceWork>,
+    /// The slaves' views (empty between updates).
+    views: Vec<SlaveState<'static>>,
+}
+
+/// A vector of `m` gains from a scene list: one value for every axis, or
+/// exactly `m`.
+fn gains(v: &[f64], m: usize, positive: bool) -> Result<DVector<f64>, FieldError> {
+    let out = match v.len() {
+        1 => DVector::from_element(m, v[0]),
+        n if n == m => DVector::from_column_slice(v),
+        n => {
+            return Err(FieldError::new(
+                "",
+                format!("has {n} values; give one (for every axis) or {m} (one per axis)"),
+            ));
+        }
+    };
+    if out
+        .iter()
+        .any(|x| !x.is_finite() || *x < 0.0 || (positive && *x == 0.0))
+    {
+        return Err(FieldError::new(
+            "",
+            format!(
+                "must be {} numbers, got {v:?}",
+                if positive { "positive" } else { "non-negative" }
+            ),
+        ));
+    }
+    Ok(out)
+}
+
+/// tau = J^T U + (I - J^T Jbar^T) tau_0 with
+/// tau_0 = g + M (-(r/2)^2 (q - q0) - r qd): the task force through the
+/// Jacobian transpose and, on redundant arms, a self-motion controller that
+/// does not disturb the task (Jbar is the dynamically consistent inverse,
+/// so the null-space torque produces no task acceleration). tau_0 carries
+/// the part of gravity the task force G_x = Jbar^T g leaves out and holds
+/// the posture q0 critically damped at rate r (1/s); scaling by M keeps it
+/// stable at the step on light and heavy joints alike.
+pub fn task_to_joint(
+    robot: &RobotState<'_>,
+    u: &DVector<f64>,
+    rate_per_s: f64,
+    tau: &mut [f64],
+    work: &mut NullSpaceWork,
+) {
+    let j = &robot.task.jacobian;
+    let n = tau.len();
+    // tau = J^T U, written in place.
+    nalgebra::DVectorViewMut::from_slice(tau, n).gemv_tr(1.0, j, u, 0.0);
+    if n > j.nrows() {
+        let m = j.nrows();
+        let w = work;
+        ensure_len(&mut w.acc, n);
+        ensure_len(&mut w.t0, n);
+        ensure_len(&mut w.task, m);
+        ensure_len(&mut w.correction, n);
+        if w.jacobian_t.shape() != (n, m) {
+            w.jacobian_t = DMatrix::zeros(n, m);
+            w.inverse_t = DMatrix::zeros(m, n);
+        }
+        let k = 0.25 * rate_per_s * rate_per_s;
+        for i in 0..n {
+            w.acc[i] = -k * (robot.q[i] - robot.q0[i]) - rate_per_s * robot.qd[i];
+        }
+        // t0 = M acc + g.
+        w.t0.gemv(1.0, &robot.data.mass_matrix, &w.acc, 0.0);
+        w.t0 += &robot.data.gravity;
+        // (I - J^T Jbar^T) tau_0, through the same products as the
+        // transposes written out.
+        robot.task.jacobian_inverse.transpose_to(&mut w.inverse_t);
+        w.task.gemv(1.0, &w.inverse_t, &w.t0, 0.0);
+        j.transpose_to(&mut w.jacobian_t);
+        w.correction.gemv(1.0, &w.jacobian_t, &w.task, 0.0);
+        for i in 0..n {
+            tau[i] += w.t0[i] - w.correction[i];
+        }
+    }
+}
+
+/// Buffers of [`task_to_joint`], sized at the first call on a redundant arm.
+#[derive(Debug, Clone, Default)]
+pub struct NullSpaceWork {
+    acc: DVector<f64>,
+    t0: DVector<f64>,
+    task: DVector<f64>,
+    correction: DVector<f64>,
+    jacobian_t: DMatrix<f64>,
+    inverse_t: DMatrix<f64>,
+}
+
+/// `control.kind = "hosmc"`: the paper's controller.
+pub const HOSMC: ControllerKind = ControllerKind {
+    name: "hosmc",
+    summary: "the paper: master synchronization (eq. 16-22), passive decomposition (eq. 6-15, 26) and higher-order sliding mode on the locked and shape systems (eq. 29-40)",
+    tables: &[
+        SHARED_TABLES[0],
+        SHARED_TABLES[1],
+        SHARED_TABLES[2],
+        Table::of::<HosmcSpec>("hosmc"),
+    ],
+    compile: |ctx| {
+        compile(ctx, |ctx, m, k| {
+            let h: HosmcSpec = ctx.table("hosmc")?;
+            let mut errors = FieldErrors::default();
+            let kl = errors.take("control.hosmc.k_l", gains(&h.k_l, m, false));
+            let ks = errors.take("control.hosmc.k_s", gains(&h.k_s, k, false));
+            let discretization = errors.take(
+                "control.hosmc.boundary_layer_m_s2",
+                hosmc_discretization(&h),
+            );
+            let (Some(kl), Some(ks), Some(discretization)) = (kl, ks, discretization) else {
+                return Err(errors);
+            };
+            Ok((
+                Law::Hosmc {
+                    k: kl,
+                    discretization,
+                },
+                Law::Hosmc {
+                    k: ks,
+                    discretization,
+                },
+            ))
+        })
+    },
+};
+
+/// `control.kind = "smc"`: first-order sliding mode, same loop.
+pub const SMC: ControllerKind = ControllerKind {
+    name: "smc",
+    summary: "first-order sliding mode on s = e' + lambda e (eq. 24), the sign on the force itself; same decomposition and master",
+    tables: &[
+        SHARED_TABLES[0],
+        SHARED_TABLES[1],
+        SHARED_TABLES[2],
+        Table::of::<SmcSpec>("smc"),
+    ],
+    compile: |ctx| {
+        compile(ctx, |ctx, m, k| {
+            let g: SmcSpec = ctx.table("smc")?;
+            let mut errors = FieldErrors::default();
+            let kl = errors.take("control.smc.k_l", gains(&g.k_l, m, false));
+            let ks = errors.take("control.smc.k_s", gains(&g.k_s, k, false));
+            let (Some(kl), Some(ks)) = (kl, ks) else {
+                return Err(errors);
+            };
+            Ok((Law::Smc { k: kl }, Law::Smc { k: ks }))
+        })
+    },
+};
+
+/// `control.kind = "pd"`: the passive-decomposition PD baseline.
+pub const PD: ControllerKind = ControllerKind {
+    name: "pd",
+    summary: "PD on the shape and PID on the locked system with the model's gravity (the passive-decomposition controllers of the paper's refs. 7, 10-12); same decomposition and master",
+    tables: &[
+        SHARED_TABLES[0],
+        SHARED_TABLES[1],
+        SHARED_TABLES[2],
+        Table::of::<CoopPdSpec>("pd"),
+    ],
+    compile: |ctx| {
+        compile(ctx, |ctx, m, k| {
+            let pd: CoopPdSpec = ctx.table("pd")?;
+            let ki = if pd.ki_l.is_empty() {
+                vec![0.0]
+            } else {
+                pd.ki_l.clone()
+            };
+            let mut errors = FieldErrors::default();
+            let kp_l = errors.take("control.pd.kp_l", gains(&pd.kp_l, m, false));
+            let kd_l = errors.take("control.pd.kd_l", gains(&pd.kd_l, m, false));
+            let ki_l = errors.take("control.pd.ki_l", gains(&ki, m, false));
+            let kp_s = errors.take("control.pd.kp_s", gains(&pd.kp_s, k, false));
+            let kd_s = errors.take("control.pd.kd_s", gains(&pd.kd_s, k, false));
+            let (Some(kp_l), Some(kd_l), Some(ki_l), Some(kp_s), Some(kd_s)) =
+                (kp_l, kd_l, ki_l, kp_s, kd_s)
+            else {
+                return Err(errors);
+            };
+            Ok((
+                Law::Pd {
+                    kp: kp_l,
+                    kd: kd_l,
+                    ki: ki_l,
+                },
+                Law::Pd {
+                    kp: kp_s,
+                    kd: kd_s,
+                    ki: DVector::zeros(k),
+                },
+            ))
+        })
+    },
+};
+
+/// The tables every teleoperation kind reads.
+const SHARED_TABLES: [Table; 3] = [
+    Table::of::<CooperativeSpec>("cooperative"),
+    Table::of::<MasterSpec>("master"),
+    Table::of::<DifferentiatorSpec>("differentiator"),
+];
+
+/// A subsystem law without its lambda (the cooperative table gives it).
+enum Law {
+    Hosmc {
+        k: DVector<f64>,
+        discretization: HosmcDiscretization,
+    },
+    Smc {
+        k: DVector<f64>,
+    },
+    Pd {
+        kp: DVector<f64>,
+        kd: DVector<f64>,
+        ki: DVector<f64>,
+    },
+}
+
+impl Law {
+    fn with_lambda(self, lambda: DVector<f64>) -> SubsystemLaw {
+        match self {
+            Law::Hosmc { k, discretization } => SubsystemLaw::Hosmc {
+                lambda,
+                k,
+                discretization,
+            },
+            Law::Smc { k } => SubsystemLaw::Smc { lambda, k },
+            Law::Pd { kp, kd, ki } => SubsystemLaw::Pd { kp, kd, ki },
+        }
+    }
+}
+
+/// The laws of the locked (m axes) and shape (k axes) systems from the
+/// kind's table.
+type LawsOf = fn(&ControlContext<'_>, usize, usize) -> Result<(Law, Law), FieldErrors>;
+
+fn hosmc_discretization(h: &HosmcSpec) -> Result<HosmcDiscretization, FieldError> {
+    let err = |m: String| FieldError::new("", m);
+    match (h.discretization, h.boundary_layer_m_s2) {
+        (HosmcDiscretizationSpec::Implicit, None) => Ok(HosmcDiscretization::Implicit),
+        (HosmcDiscretizationSpec::Explicit, None) => Ok(HosmcDiscretization::Explicit),
+        (HosmcDiscretizationSpec::BoundaryLayer, Some(w)) if w.is_finite() && w > 0.0 => {
+            Ok(HosmcDiscretization::BoundaryLayer { width_m_s2: w })
+        }
+        (HosmcDiscretizationSpec::BoundaryLayer, Some(w)) => Err(err(format!(
+            "must be a width > 0 on s, m/s^2 (e.g. 20), got {w}"
+        ))),
+        (HosmcDiscretizationSpec::BoundaryLayer, None) => Err(err(
+            "discretization = \"boundary_layer\" needs the layer's width on s, m/s^2 (e.g. 20)"
+                .into(),
+        )),
+        (_, Some(_)) => Err(err(
+            "is used by discretization = \"boundary_layer\" only; remove it or set that discretization"
+                .into(),
+        )),
+    }
+}
+
+/// The loop's model: one master and at least two slaves on the same task
+/// axes, the shared tables and the kind's laws; every error found.
+fn compile(
+    ctx: &ControlContext<'_>,
+    laws: LawsOf,
+) -> Result<Box<dyn ControllerModel>, FieldErrors> {
+    let kind = ctx.kind.name;
+    let mut errors = FieldErrors::default();
+    if let Some(toml::Value::Table(targets)) = ctx.tables.get("targets") {
+        for name in targets.keys() {
+            errors.add(ctx.error(
+                &format!("targets.{name}"),
+                format!(
+                    "control.kind = \"{kind}\" moves the slaves after the master, not after targets; remove the target or use task_pd/joint_pd"
+                ),
+            ));
+        }
+    }
+    let masters: Vec<&SimRobotModel> = ctx
+        .robots
+        .iter()
+        .filter(|r| r.role == Role::Master)
+        .collect();
+    let slaves: Vec<&SimRobotModel> = ctx
+        .robots
+        .iter()
+        .filter(|r| r.role == Role::Slave)
+        .collect();
+    if masters.len() != 1 || slaves.len() < 2 {
+        errors.add(ctx.error(
+            "kind",
+            format!(
+                "\"{kind}\" needs exactly one master and at least two slaves; the scene has {} master(s) and {} slave(s)",
+                masters.len(),
+                slaves.len()
+            ),
+        ));
+        return Err(errors);
+    }
+    let master = masters[0];
+    let m = master.axes.len();
+    for r in &slaves {
+        if r.axes.len() != m {
+            errors.push(
+                format!("robots.{}.task_axes", r.name),
+                format!(
+                    "has {} axes but the master '{}' has {m}; master and slaves must share the task axes",
+                    r.axes.len(),
+                    master.name
+                ),
+            );
+        }
+    }
+    if !errors.is_empty() {
+        return Err(errors);
+    }
+    let k = m * (slaves.len() - 1);
+    let coop: CooperativeSpec = ctx.table("cooperative")?;
+    let master_spec: MasterSpec = ctx.table("master")?;
+    let diff: DifferentiatorSpec = ctx.table("differentiator")?;
+    let lambda_l = errors.take(
+        "control.cooperative.lambda_l",
+        gains(&coop.lambda_l, m, true),
+    );
+    let lambda_s = errors.take(
+        "control.cooperative.lambda_s",
+        gains(&coop.lambda_s, k, true),
+    );
+    let laws = match laws(ctx, m, k) {
+        Ok(l) => Some(l),
+        Err(e) => {
+            errors.0.extend(e.0);
+            None
+        }
+    };
+    let initial_shape: Vec<f64> = slaves
+        .windows(2)
+        .flat_map(|w| (0..m).map(move |a| w[0].x0[a] - w[1].x0[a]))
+        .collect();
+    let shape_target = match (&coop.x_s_desired, &coop.x_s_waypoints) {
+        (Some(_), Some(_)) => {
+            errors.add(ctx.error(
+                "cooperative.x_s_waypoints",
+                "give x_s_desired or x_s_waypoints, not both",
+            ));
+            None
+        }
+        (Some(v), None) if v.len() != k || v.iter().any(|x| !x.is_finite()) => {
+            errors.add(ctx.error(
+                "cooperative.x_s_desired",
+                format!(
+                    "needs {k} finite values (X_1 - X_2, ... stacked, {m} per pair of slaves), got {}",
+                    v.len()
+                ),
+            ));
+            None
+        }
+        (Some(v), None) => Some(Waypoints::hold(v)),
+        (None, Some(rows)) => match Waypoints::new(rows, k) {
+            Ok(w) => Some(w),
+            Err(e) => {
+                errors.add(ctx.error("cooperative.x_s_waypoints", e));
+                None
+            }
+        },
+        (None, None) => Some(Waypoints::hold(&initial_shape)),
+    };
+    let offset = match (&coop.workspace_offset_m, coop.align_workspaces) {
+        (Some(_), true) => {
+            errors.add(ctx.error(
+                "cooperative.align_workspaces",
+                "give workspace_offset_m or align_workspaces = true, not both",
+            ));
+            None
+        }
+        (None, true) => Some(WorkspaceOffset::Aligned),
+        (None, false) => Some(WorkspaceOffset::Fixed(DVector::zeros(m))),
+        (Some(v), false) if v.len() == m && v.iter().all(|x| x.is_finite()) => {
+            Some(WorkspaceOffset::Fixed(DVector::from_column_slice(v)))
+        }
+        (Some(v), false) => {
+            errors.add(ctx.error(
+                "cooperative.workspace_offset_m",
+                format!(
+                    "needs {m} finite values (one per task axis), got {}",
+                    v.len()
+                ),
+            ));
+            None
+        }
+    };
+    if !(coop.null_space_rate_per_s.is_finite() && coop.null_space_rate_per_s >= 0.0) {
+        errors.add(ctx.error("cooperative.null_space_rate_per_s", "must be >= 0"));
+    }
+    for (field, v) in [
+        ("differentiator.desired_lipschitz", diff.desired_lipschitz),
+        ("differentiator.slave_lipschitz", diff.slave_lipschitz),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            errors.add(ctx.error(field, format!("must be > 0, got {v}")));
+        }
+    }
+    let master_rate_bound = match master_spec.delay_rate_bound {
+        None => Some(ctx.channel.backward.rate_bound()),
+        Some(b) if b.is_finite() && (0.0..1.0).contains(&b) => Some(b),
+        Some(b) => {
+            errors.add(ctx.error(
+                "master.delay_rate_bound",
+                format!("must be in [0, 1) (the theory needs |dT_b/dt| < 1), got {b}"),
+            ));
+            None
+        }
+    };
+    let lambda = errors.take("control.master.lambda", gains(&master_spec.lambda, m, true));
+    let k_m = errors.take("control.master.k_m", gains(&master_spec.k_m, m, false));
+    let (
+        Some(lambda_l),
+        Some(lambda_s),
+        Some((locked, shape)),
+        Some(shape_target),
+        Some(offset),
+        Some(master_rate_bound),
+        Some(lambda),
+        Some(k_m),
+        true,
+    ) = (
+        lambda_l,
+        lambda_s,
+        laws,
+        shape_target,
+        offset,
+        master_rate_bound,
+        lambda,
+        k_m,
+        errors.is_empty(),
+    )
+    else {
+        return Err(errors);
+    };
+    let cooperative = CooperativeParams {
+        locked: locked.with_lambda(lambda_l),
+        shape: shape.with_lambda(lambda_s),
+        shape_target,
+        desired_lipschitz: diff.desired_lipschitz,
+        slave_lipschitz: diff.slave_lipschitz,
+        discretization: match diff.discretization {
+            DifferentiatorDiscretizationSpec::Implicit => DifferentiatorDiscretization::Implicit,
+            DifferentiatorDiscretizationSpec::Explicit => DifferentiatorDiscretization::Explicit,
+        },
+    };
+    // Checks the differentiators' settings once, here.
+    if let Err(e) = Cooperative::new(cooperative.clone(), m, slaves.len()) {
+        errors.add(ctx.error("differentiator", e));
+        return Err(errors);
+    }
+    Ok(Box::new(std::sync::Arc::new(TeleopModel {
+        kind_name: ctx.kind.name,
+        master: master.id,
+        slaves: slaves.iter().map(|r| r.id).collect(),
+        channel: ctx.channel.clone(),
+        cooperative,
+        master_gains: MasterGains { lambda, k_m },
+        master_rate_bound,
+        offset,
+        null_space_rate: coop.null_space_rate_per_s,
+        settle_s: ctx.settle_s,
+        dofs: ctx.robots.iter().map(|r| r.q0.len()).collect(),
+        control_dt_s: ctx.control_dt_s,
+    })))
+}
+
+impl Teleop {
+    /// The loop in its initial state.
+    pub fn new(model: std::sync::Arc<TeleopModel>) -> Self {
+        let m = model.master_gains.lambda.len();
+        let cooperative = Cooperative::new(model.cooperative.clone(), m, model.slaves.len())
+            .expect("checked when the scene compiled");
+        Self {
+            master: model.master,
+            slaves: model.slaves.clone(),
+            channel: Channel::new(&model.channel, m, 2 * m, model.control_dt_s),
+            cooperative,
+            offset: match &model.offset {
+                WorkspaceOffset::Fixed(v) => v.clone(),
+                WorkspaceOffset::Aligned => DVector::zeros(m),
+            },
+            signals: TeleopSignals {
+                x_m: vec![0.0; m],
+                x_l_received: vec![0.0; m],
+                e_m: vec![0.0; m],
+                ..Default::default()
+            },
+            metrics: TeleopMetrics::new(model.settle_s, &model.dofs),
+            backward_buf: vec![0.0; 2 * m],
+            work: StepWork::default(),
+            profile: false,
+            channel_s: 0.0,
+            model,
+        }
+    }
+
+    /// Task dimension.
+    pub fn task_dim(&self) -> usize {
+        self.offset.len()
+    }
+
+    /// The slaves' task-space states, into a buffer kept across updates.
+    fn slave_views<'a>(
+        slaves: &[RobotId],
+        robots: &[RobotState<'a>],
+        buffer: Vec<SlaveState<'static>>,
+    ) -> Vec<SlaveState<'a>> {
+        let mut views = recycle(buffer);
+        views.extend(slaves.iter().map(|&id| {
+            let r = &robots[id.index()];
+            SlaveState {
+                inertia: &r.task.inertia,
+                coriolis: &r.task.coriolis,
+                gravity: &r.task.gravity,
+                x: r.x,
+                xd: r.xd,
+                force: r.force,
+            }
+        }));
+        views
+    }
+
+    /// The loop's state at the first update: X_L(0), the workspace offset
+    /// when it is measured, and what each receiver holds before the first
+    /// sample arrives (the other side's initial value, as a real receiver
+    /// holds its last known value).
+    pub fn init(&mut self, robots: &[RobotState<'_>]) -> Result<(), String> {
+        let m = self.task_dim();
+        let views = Self::slave_views(&self.slaves, robots, std::mem::take(&mut self.work.views));
+        let init = self.cooperative.init(&views);
+        self.work.views = recycle(views);
+        init.map_err(|e| e.to_string())?;
+        let x_l = &self.cooperative.signals.x_l;
+        let x_m = robots[self.master.index()].x;
+        if matches!(self.model.offset, WorkspaceOffset::Aligned) {
+            for a in 0..m {
+                self.offset[a] = x_l[a] - x_m[a];
+            }
+        }
+        for a in 0..m {
+            self.backward_buf[a] = x_l[a] - self.offset[a];
+            self.backward_buf[m + a] = self.cooperative.signals.xd_l[a];
+        }
+        let sent: Vec<f64> = (0..m).map(|a| x_m[a] + self.offset[a]).collect();
+        self.channel
+            .backward
+            .hold_until_first_arrival(&self.backward_buf);
+        self.channel.forward.hold_until_first_arrival(&sent);
+        Ok(())
+    }
+
+    /// Runs the loop at time `t_s` (after [`Teleop::init`]): fills `taus`
+    /// (one per robot, robots not in the loop untouched).
+    pub fn step(
+        &mut self,
+        t_s: f64,
+        dt_s: f64,
+        robots: &[RobotState<'_>],
+        taus: &mut [Vec<f64>],
+    ) -> Result<(), String> {
+        let m = self.task_dim();
+        // Slaves: decompose and send (X_L, Xdot_L) back.
+        let views = Self::slave_views(&self.slaves, robots, std::mem::take(&mut self.work.views));
+        let observed = self
+            .cooperative
+            .observe(&views, dt_s)
+            .map(|(x_l, xd_l)| {
+                for a in 0..m {
+                    self.backward_buf[a] = x_l[a] - self.offset[a];
+                    self.backward_buf[m + a] = xd_l[a];
+                }
+            })
+            .map_err(|e| e.to_string());
+        self.work.views = recycle(views);
+        observed?;
+        // Master: send X_m (+ offset) forward.
+        let mv = &robots[self.master.index()];
+        let w = &mut self.work;
+        w.x_m_sent.clear();
+        w.x_m_sent.extend((0..m).map(|a| mv.x[a] + self.offset[a]));
+        let t0 = self.profile.then(std::time::Instant::now);
+        self.channel.backward.send(t_s, &self.backward_buf);
+        self.channel.forward.send(t_s, &w.x_m_sent);
+        // Slaves get X_d = X_m(t - T_f) + offset, the master X_L(t - T_b)
+        // and Xdot_L(t - T_b).
+        let x_d = self.channel.forward.receive(t_s);
+        let received = self.channel.backward.receive(t_s);
+        let (x_l_delayed, xd_l_delayed) = received.split_at(m);
+        if let Some(t0) = t0 {
+            self.channel_s += t0.elapsed().as_secs_f64();
+        }
+
+        let model = &self.model;
+        let u = self.cooperative.control(t_s, x_d, dt_s);
+        w.null_space.resize_with(robots.len(), Default::default);
+        for (&id, ui) in self.slaves.iter().zip(u) {
+            let i = id.index();
+            task_to_joint(
+                &robots[i],
+                ui,
+                model.null_space_rate,
+                &mut taus[i],
+                &mut w.null_space[i],
+            );
+        }
+
+        // Master: eq. 21-22.
+        let out = &mut w.master;
+        master_force_into(
+            &model.master_gains,
+            &MasterInput {
+                inertia: &mv.task.inertia,
+                coriolis: &mv.task.coriolis,
+                gravity: &mv.task.gravity,
+                x_m: mv.x,
+                xd_m: mv.xd,
+                x_l_delayed,
+                xd_l_delayed,
+                rate_bound: model.master_rate_bound,
+            },
+            out,
+            &mut w.scratch,
+        );
+        let master = self.master.index();
+        task_to_joint(
+            mv,
+            &out.force,
+            model.null_space_rate,
+            &mut taus[master],
+            &mut w.null_space[master],
+        );
+
+        let sig = &mut self.signals;
+        sig.x_m.copy_from_slice(mv.x);
+        sig.x_l_received.copy_from_slice(x_l_delayed);
+        sig.e_m.copy_from_slice(out.error.as_slice());
+        sig.delay_forward_s = self.channel.forward.model().delay_at(t_s);
+        sig.delay_backward_s = self.channel.backward.model().delay_at(t_s);
+        Ok(())
+    }
+
+    /// After the plant step: metrics of the step at `t_s` with the torques
+    /// as the plant applied them.
+    pub fn update_metrics(&mut self, t_s: f64, taus: &[Vec<f64>]) {
+        let c = &self.cooperative.signals;
+        let errors = TeleopErrors {
+            locked_m: c.e_l.norm(),
+            shape_m: c.e_s.norm(),
+            master_m: self.signals.e_m.iter().map(|x| x * x).sum::<f64>().sqrt(),
+        };
+        self.metrics.update(t_s, &errors, taus);
+    }
+}
+
+impl Controller for Teleop {
+    fn name(&self) -> &str {
+        self.model.kind_name
+    }
+
+    fn init(&mut self, input: &ControlInput<'_>) -> Result<(), ControlError> {
+        Teleop::init(self, input.robots).map_err(ControlError::Failed)
+    }
+
+    fn control(
+        &mut self,
+        input: &ControlInput<'_>,
+        output: &mut ControlOutput<'_>,
+    ) -> Result<(), ControlError> {
+        self.step(input.t_s, input.dt_s, input.robots, output.torques)
+            .map_err(ControlError::Failed)
+    }
+
+    fn after_step(&mut self, t_s: f64, applied: &[Vec<f64>]) {
+        self.update_metrics(t_s, applied);
+    }
+
+    fn summarize(&self, summary: &mut Summary, robots: &[String], dt_s: f64) {
+        self.metrics.write(summary, robots, dt_s);
+    }
+}

@@ -1,0 +1,264 @@
+//! The tables the teleoperation kinds read under `[control]`: the shared
+//! `cooperative`, `master` and `differentiator` tables and each law's gains.
+//! Vectors have one value per task axis (a single value is used for all).
+
+use crate::scene::one_or_many;
+use serde::{Deserialize, Serialize};
+
+/// `[control.cooperative]`: what every teleoperation controller shares.
+/// Vectors have one value per task axis (a single value is used for all).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct CooperativeSpec {
+    /// lambda_L of the locked sliding surface (eq. 29), 1/s.
+    #[serde(default = "default_lambda_l", deserialize_with = "one_or_many")]
+    pub lambda_l: Vec<f64>,
+    /// lambda_S of the shape sliding surface (eq. 35), 1/s.
+    #[serde(default = "default_lambda_s", deserialize_with = "one_or_many")]
+    pub lambda_s: Vec<f64>,
+    /// Constant X_S^d (eq. 61): X_1 - X_2, X_2 - X_3, ... stacked, m.
+    /// Default: the initial shape.
+    #[serde(default)]
+    pub x_s_desired: Option<Vec<f64>>,
+    /// A time profile of X_S^d instead: rows `[t_s, values...]` joined
+    /// smoothly (C1) and held after the last.
+    #[serde(default)]
+    pub x_s_waypoints: Option<Vec<Vec<f64>>>,
+    /// Workspace offset: the locked system follows X_m(t - T_f) + offset
+    /// and the master follows X_L(t - T_b) - offset, m (default zeros).
+    #[serde(default)]
+    pub workspace_offset_m: Option<Vec<f64>>,
+    /// Engage the master where the grasp is: the workspace offset is
+    /// X_L(0) - X_m(0), measured at the first step (instead of
+    /// `workspace_offset_m`).
+    #[serde(default)]
+    pub align_workspaces: bool,
+    /// Rate of the self-motion control of redundant arms, 1/s: in the null
+    /// space the torque (I - J^T Jbar^T)(g + M (-(r/2)^2 (q - q0) - r qd))
+    /// holds the initial posture q0 critically damped (scaled by the joint
+    /// inertia, so it is stable at the step for light joints such as a tool
+    /// roll) and carries the gravity the task force leaves out.
+    #[serde(default = "default_null_damping")]
+    pub null_space_rate_per_s: f64,
+}
+
+fn default_lambda_l() -> Vec<f64> {
+    vec![15.0, 10.0]
+}
+fn default_lambda_s() -> Vec<f64> {
+    vec![20.0]
+}
+fn default_null_damping() -> f64 {
+    20.0
+}
+
+impl Default for CooperativeSpec {
+    fn default() -> Self {
+        Self {
+            lambda_l: default_lambda_l(),
+            lambda_s: default_lambda_s(),
+            x_s_desired: None,
+            x_s_waypoints: None,
+            workspace_offset_m: None,
+            align_workspaces: false,
+            null_space_rate_per_s: default_null_damping(),
+        }
+    }
+}
+
+/// `[control.master]` (eq. 17, 22).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct MasterSpec {
+    /// lambda, 1/s.
+    #[serde(default = "default_master_lambda", deserialize_with = "one_or_many")]
+    pub lambda: Vec<f64>,
+    /// K_m, N s/m.
+    #[serde(default = "default_k_m", deserialize_with = "one_or_many")]
+    pub k_m: Vec<f64>,
+    /// Tbar_b, the bound on |dT_b/dt| the master law uses (default: the
+    /// backward delay model's own bound).
+    #[serde(default)]
+    pub delay_rate_bound: Option<f64>,
+}
+
+fn default_master_lambda() -> Vec<f64> {
+    vec![1.0]
+}
+fn default_k_m() -> Vec<f64> {
+    vec![2.0]
+}
+
+impl Default for MasterSpec {
+    fn default() -> Self {
+        Self {
+            lambda: default_master_lambda(),
+            k_m: default_k_m(),
+            delay_rate_bound: None,
+        }
+    }
+}
+
+/// `[control.smc]`: switching gains of the locked and shape systems, N
+/// (the sign acts on the force itself).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SmcSpec {
+    /// k_L.
+    #[serde(default = "default_smc_k", deserialize_with = "one_or_many")]
+    pub k_l: Vec<f64>,
+    /// k_S.
+    #[serde(default = "default_smc_k", deserialize_with = "one_or_many")]
+    pub k_s: Vec<f64>,
+}
+
+fn default_smc_k() -> Vec<f64> {
+    vec![5.0]
+}
+
+impl Default for SmcSpec {
+    fn default() -> Self {
+        Self {
+            k_l: default_smc_k(),
+            k_s: default_smc_k(),
+        }
+    }
+}
+
+fn default_k_l() -> Vec<f64> {
+    vec![600.0]
+}
+fn default_k_s() -> Vec<f64> {
+    vec![300.0]
+}
+
+/// `control.hosmc.discretization`: how the switching rate k sign(s) is
+/// stepped from one control update to the next.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HosmcDiscretizationSpec {
+    /// Backward Euler of the set-valued sign (chattering-free).
+    #[default]
+    Implicit,
+    /// Forward Euler of sign(s) (chatters at haptic rates).
+    Explicit,
+    /// Forward Euler of sat(s / boundary_layer_m_s2).
+    BoundaryLayer,
+}
+
+/// `[control.hosmc]`: switching gains of the locked and shape systems
+/// (N/s: the sign acts on dT/dt) and their discretization.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct HosmcSpec {
+    /// k_L.
+    #[serde(default = "default_k_l", deserialize_with = "one_or_many")]
+    pub k_l: Vec<f64>,
+    /// k_S.
+    #[serde(default = "default_k_s", deserialize_with = "one_or_many")]
+    pub k_s: Vec<f64>,
+    /// Default implicit.
+    #[serde(default)]
+    pub discretization: HosmcDiscretizationSpec,
+    /// Width of the boundary layer on s, m/s^2 (`boundary_layer` only).
+    #[serde(default)]
+    pub boundary_layer_m_s2: Option<f64>,
+}
+
+impl Default for HosmcSpec {
+    fn default() -> Self {
+        Self {
+            k_l: default_k_l(),
+            k_s: default_k_s(),
+            discretization: HosmcDiscretizationSpec::default(),
+            boundary_layer_m_s2: None,
+        }
+    }
+}
+
+/// `control.differentiator.discretization`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DifferentiatorDiscretizationSpec {
+    /// Backward Euler (chattering-free).
+    #[default]
+    Implicit,
+    /// Forward Euler.
+    Explicit,
+}
+
+/// `[control.pd]`: T_L = G_L - kp_l e_L - kd_l e_L' - ki_l int e_L,
+/// T_S = G_S - kp_s e_S - kd_s e_S'.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct CoopPdSpec {
+    /// N/m.
+    #[serde(default = "default_pd_kp", deserialize_with = "one_or_many")]
+    pub kp_l: Vec<f64>,
+    /// N s/m.
+    #[serde(default = "default_pd_kd", deserialize_with = "one_or_many")]
+    pub kd_l: Vec<f64>,
+    /// N/(m s).
+    #[serde(default, deserialize_with = "one_or_many")]
+    pub ki_l: Vec<f64>,
+    /// N/m.
+    #[serde(default = "default_pd_kp", deserialize_with = "one_or_many")]
+    pub kp_s: Vec<f64>,
+    /// N s/m.
+    #[serde(default = "default_pd_kd", deserialize_with = "one_or_many")]
+    pub kd_s: Vec<f64>,
+}
+
+fn default_pd_kp() -> Vec<f64> {
+    vec![400.0]
+}
+fn default_pd_kd() -> Vec<f64> {
+    vec![40.0]
+}
+
+impl Default for CoopPdSpec {
+    fn default() -> Self {
+        Self {
+            kp_l: default_pd_kp(),
+            kd_l: default_pd_kd(),
+            ki_l: Vec::new(),
+            kp_s: default_pd_kp(),
+            kd_s: default_pd_kd(),
+        }
+    }
+}
+
+/// `[control.differentiator]`: Lipschitz constants L of Levant's
+/// differentiators (bounds on the highest derivative of the signal).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct DifferentiatorSpec {
+    /// Order 2 on the received X_m(t - T_f): bound on its third
+    /// derivative, m/s^3.
+    #[serde(default = "default_desired_lipschitz")]
+    pub desired_lipschitz: f64,
+    /// Order 1 on the slaves' Xdot_L and Xdot_S: bound on their third
+    /// derivative, m/s^3.
+    #[serde(default = "default_slave_lipschitz")]
+    pub slave_lipschitz: f64,
+    /// Discretization of both differentiators (default implicit).
+    #[serde(default)]
+    pub discretization: DifferentiatorDiscretizationSpec,
+}
+
+fn default_desired_lipschitz() -> f64 {
+    10.0
+}
+fn default_slave_lipschitz() -> f64 {
+    10000.0
+}
+
+impl Default for DifferentiatorSpec {
+    fn default() -> Self {
+        Self {
+            desired_lipschitz: default_desired_lipschitz(),
+            slave_lipschitz: default_slave_lipschitz(),
+            discretization: DifferentiatorDiscretizationSpec::default(),
+        }
+    }
+}
