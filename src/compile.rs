@@ -6,8 +6,8 @@
 //! scene. Nothing after this stage reads the scene.
 
 use crate::channel::{ChannelModel, DelayModel};
-use crate::control::registry::{self, ControlContext, ControllerKind, ControllerModel};
-use crate::field::{FieldError, FieldErrors, finite};
+use crate::control::registry::{self, ControlContext, ControllerModel};
+use crate::field::{FieldError, FieldErrors};
 use crate::metrics::RippleSpec;
 use crate::metrics::ripple::{DEFAULT_CUTOFF_HZ, DEFAULT_WINDOW_S};
 use crate::model::{MassPerturbation, RobotModel, TaskAxes, TaskSpace, dynamics};
@@ -55,8 +55,6 @@ pub struct SimRobotModel {
     /// The model the controllers use (its masses may be deliberately wrong,
     /// `[uncertainty]`).
     pub ctrl_model: RobotModel,
-    /// Task axes of the end effector.
-    pub axes: TaskAxes,
     /// Initial joint positions.
     pub q0: Vec<f64>,
     /// Initial task position (of the controller model at `q0`).
@@ -67,8 +65,15 @@ pub struct SimRobotModel {
     pub friction: f64,
     /// Its collision shapes (none for a robot that touches nothing).
     pub shapes: RobotShapes,
-    /// Task-space work space of `ctrl_model` (each run clones it).
+    /// Task-space work space of `ctrl_model` on its axes (each run clones it).
     pub(crate) task: TaskSpace,
+}
+
+impl SimRobotModel {
+    /// Task axes of the end effector.
+    pub fn axes(&self) -> &TaskAxes {
+        &self.task.axes
+    }
 }
 
 /// A free rigid box, compiled.
@@ -130,8 +135,6 @@ pub struct SimModel {
     pub channel: ChannelModel,
     /// The operator's hand, if the scene has one.
     pub operator: Option<OperatorModel>,
-    /// The scene's controller kind.
-    pub controller_kind: &'static ControllerKind,
     /// Its compiled model (gains, targets).
     pub controller: Box<dyn ControllerModel>,
     /// Metric settings.
@@ -187,7 +190,6 @@ pub fn compile(loaded: &LoadedScene) -> Result<SimModel, SceneErrors> {
 
 fn compile_into(loaded: &LoadedScene, errors: &mut FieldErrors) -> Option<SimModel> {
     let sc = &loaded.scene;
-    let before = errors.0.len();
     let duration_s = sc.sim.duration_s;
     let duration_ok = duration_s.is_finite() && duration_s > 0.0;
     if !duration_ok {
@@ -217,7 +219,7 @@ fn compile_into(loaded: &LoadedScene, errors: &mut FieldErrors) -> Option<SimMod
     let mut robots = Vec::with_capacity(sc.robots.len());
     let mut robots_ok = true;
     for (i, (name, spec)) in sc.robots.iter().enumerate() {
-        let mut robot_errors = FieldErrors::default();
+        let found = errors.0.len();
         match compile_robot(
             loaded,
             RobotId(i),
@@ -225,12 +227,11 @@ fn compile_into(loaded: &LoadedScene, errors: &mut FieldErrors) -> Option<SimMod
             spec,
             gravity,
             &mut warnings,
-            &mut robot_errors,
+            errors,
         ) {
-            Some(r) if robot_errors.is_empty() => robots.push(r),
+            Some(r) if errors.0.len() == found => robots.push(r),
             _ => robots_ok = false,
         }
-        errors.0.extend(robot_errors.0);
     }
     if let Some(u) = &sc.uncertainty {
         for name in u.robots.iter().flatten() {
@@ -243,8 +244,7 @@ fn compile_into(loaded: &LoadedScene, errors: &mut FieldErrors) -> Option<SimMod
     // Sponge and objects.
     let mut sponge = None;
     if let Some(sp) = &sc.sponge {
-        let pose_ok = errors.take("sponge.xyz", finite("", &sp.xyz)).is_some()
-            & errors.take("sponge.rpy", finite("", &sp.rpy)).is_some();
+        let pose_ok = errors.finite("sponge.xyz", &sp.xyz) & errors.finite("sponge.rpy", &sp.rpy);
         let params = SpongeParams {
             size_m: Vector3::from(sp.size_m),
             resolution: sp.resolution,
@@ -271,12 +271,8 @@ fn compile_into(loaded: &LoadedScene, errors: &mut FieldErrors) -> Option<SimMod
     for (name, o) in &sc.objects {
         let field = format!("objects.{name}");
         let positive = |v: f64| v.is_finite() && v > 0.0;
-        let mut ok = errors
-            .take(&format!("{field}.xyz"), finite("", &o.xyz))
-            .is_some()
-            & errors
-                .take(&format!("{field}.rpy"), finite("", &o.rpy))
-                .is_some();
+        let mut ok = errors.finite(&format!("{field}.xyz"), &o.xyz)
+            & errors.finite(&format!("{field}.rpy"), &o.rpy);
         if !o.size_m.iter().all(|s| positive(*s)) {
             errors.push(format!("{field}.size_m"), "must be three lengths > 0 m");
             ok = false;
@@ -351,6 +347,7 @@ fn compile_into(loaded: &LoadedScene, errors: &mut FieldErrors) -> Option<SimMod
             None
         }
     };
+    let before_tables = errors.0.len();
     for (name, value) in &sc.control.tables {
         let field = format!("control.{name}");
         match registry::KINDS
@@ -368,10 +365,8 @@ fn compile_into(loaded: &LoadedScene, errors: &mut FieldErrors) -> Option<SimMod
             ),
         }
     }
-    // The kind's own checks need sound robots, channel and tables.
-    let tables_ok = !errors.0[before..]
-        .iter()
-        .any(|e| e.field.starts_with("control."));
+    // The kind's own checks need sound robots and tables.
+    let tables_ok = errors.0.len() == before_tables;
     // A bad channel or rate does not hide the controller's own errors: it
     // is checked with defaults in their place.
     let (Some(kind), true, true) = (kind, robots_ok, tables_ok) else {
@@ -410,7 +405,6 @@ fn compile_into(loaded: &LoadedScene, errors: &mut FieldErrors) -> Option<SimMod
         objects,
         channel,
         operator,
-        controller_kind: kind,
         controller,
         metrics: MetricsModel {
             settle_s: sc.metrics.settle_s,
@@ -462,12 +456,8 @@ fn compile_robot(
             return None;
         }
     };
-    let pose_ok = errors
-        .take(&field("base_xyz"), finite("", &spec.base_xyz))
-        .is_some()
-        & errors
-            .take(&field("base_rpy"), finite("", &spec.base_rpy))
-            .is_some();
+    let pose_ok = errors.finite(&field("base_xyz"), &spec.base_xyz)
+        & errors.finite(&field("base_rpy"), &spec.base_rpy);
     model.set_base_pose(iso(&spec.base_xyz, &spec.base_rpy));
     model.set_gravity(gravity);
     let n = model.dof();
@@ -484,7 +474,7 @@ fn compile_robot(
             ),
         );
         q0_ok = false;
-    } else if errors.take(&field("q0"), finite("", &q0)).is_none() {
+    } else if !errors.finite(&field("q0"), &q0) {
         q0_ok = false;
     } else {
         // Starting beyond a limit, the plant's limit constraint throws the
@@ -521,8 +511,8 @@ fn compile_robot(
             if !ok {
                 errors.push(field("pad.size_m"), "must be three lengths > 0 m");
             }
-            let pose_ok = errors.take(&field("pad.xyz"), finite("", &p.xyz)).is_some()
-                & errors.take(&field("pad.rpy"), finite("", &p.rpy)).is_some();
+            let pose_ok =
+                errors.finite(&field("pad.xyz"), &p.xyz) & errors.finite(&field("pad.rpy"), &p.rpy);
             if !(ok && pose_ok) {
                 return None;
             }
@@ -563,7 +553,6 @@ fn compile_robot(
         name: name.to_string(),
         role: spec.role,
         urdf,
-        axes: task.axes.clone(),
         model,
         ctrl_model,
         q0,
@@ -734,7 +723,7 @@ fn compile_operator(
     master: &SimRobotModel,
     errors: &mut FieldErrors,
 ) -> Option<OperatorModel> {
-    let m = master.axes.len();
+    let m = master.axes().len();
     let profile = match (&op.force, &op.trace) {
         (Some(_), Some(_)) => {
             errors.push(

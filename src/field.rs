@@ -65,9 +65,19 @@ impl FieldErrors {
         }
     }
 
-    /// Records every error of `other`, prefixed by `prefix`.
-    pub fn extend_within(&mut self, prefix: &str, other: FieldErrors) {
-        self.0.extend(other.0.into_iter().map(|e| e.within(prefix)));
+    /// Whether every value of `v` is finite, recording the first that is
+    /// not as `field[i]`.
+    pub fn finite(&mut self, field: &str, v: &[f64]) -> bool {
+        match v.iter().position(|x| !x.is_finite()) {
+            None => true,
+            Some(i) => {
+                self.push(
+                    format!("{field}[{i}]"),
+                    format!("must be a finite number, got {}", v[i]),
+                );
+                false
+            }
+        }
     }
 
     /// Whether none was found.
@@ -82,35 +92,6 @@ impl FieldErrors {
         } else {
             Err(self)
         }
-    }
-}
-
-impl From<FieldError> for FieldErrors {
-    fn from(e: FieldError) -> Self {
-        Self(vec![e])
-    }
-}
-
-/// Checks that `v` is a finite value above zero.
-pub fn positive(field: &str, v: f64, unit: &str) -> Result<f64, FieldError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(v)
-    } else {
-        Err(FieldError::new(
-            field,
-            format!("must be a finite value > 0 {unit}, got {v}"),
-        ))
-    }
-}
-
-/// Checks that every value of `v` is finite.
-pub fn finite(field: &str, v: &[f64]) -> Result<(), FieldError> {
-    match v.iter().position(|x| !x.is_finite()) {
-        None => Ok(()),
-        Some(i) => Err(FieldError::new(
-            format!("{field}[{i}]"),
-            format!("must be a finite number, got {}", v[i]),
-        )),
     }
 }
 

@@ -195,7 +195,7 @@ pub struct SimData {
     pub plant: Plant,
     /// The controller of every robot.
     pub controller: Box<dyn Controller>,
-    /// The sponge's shape after the last step.
+    /// The sponge's shape after the last step (at rest before the first).
     pub sponge_shape: Option<crate::plant::sponge::SpongeShape>,
     /// Views of the robots handed to the controller (empty between updates).
     states: Vec<RobotState<'static>>,
@@ -313,6 +313,10 @@ impl Simulation {
                 .map_err(plant_err)?;
         }
         let n = model.robots.len();
+        let sponge_shape = plant
+            .sponge
+            .as_ref()
+            .map(|s| s.state.observe_shape(&s.model));
         let data = SimData {
             step: 0,
             robots: model.robots.iter().map(SimRobotData::new).collect(),
@@ -328,7 +332,7 @@ impl Simulation {
             ],
             plant,
             controller: model.controller.instantiate(),
-            sponge_shape: None,
+            sponge_shape,
             states: Vec::with_capacity(n),
         };
         let metrics = MetricsObserver::new(&model);
@@ -354,18 +358,11 @@ impl Simulation {
         if let Some(message) = failed.filter(|_| with_task_dynamics) {
             return Err(ControlError::Failed(message));
         }
-        let t_s = self.data.time_s(&self.model);
-        let dt_s = self.model.control_dt_s();
+        let (t_s, dt_s) = (self.data.time_s(&self.model), self.model.control_dt_s());
         let d = &mut self.data;
-        let mut states = recycle(std::mem::take(&mut d.states));
-        states.extend(robot_states(&self.model, &d.robots));
-        let r = d.controller.init(&ControlInput {
-            t_s,
-            dt_s,
-            robots: &states,
-        });
-        d.states = recycle(states);
-        r
+        with_robot_states(&self.model, &d.robots, &mut d.states, |robots| {
+            d.controller.init(&ControlInput { t_s, dt_s, robots })
+        })
     }
 
     /// The constant model.
@@ -452,14 +449,7 @@ impl Simulation {
             .robots_of(crate::scene::Role::Slave)
             .map(|r| ee_position(r, &self.data.plant))
             .collect();
-        (
-            ee,
-            self.data
-                .plant
-                .sponge
-                .as_ref()
-                .map(|s| s.state.observe_shape(&s.model)),
-        )
+        (ee, self.data.sponge_shape.clone())
     }
 
     /// Reads every robot's joint state and end-effector pose and velocity
@@ -518,21 +508,20 @@ impl Simulation {
             self.timings.model_s += lap.lap();
         }
         let d = &mut self.data;
-        let mut states = recycle(std::mem::take(&mut d.states));
-        states.extend(robot_states(&self.model, &d.robots));
-        let result = d.controller.control(
-            &ControlInput {
-                t_s: t,
-                dt_s: dt,
-                robots: &states,
-            },
-            &mut ControlOutput {
-                torques: &mut d.commands,
-                end_effector_forces_n: &mut d.end_effector_forces_n,
-            },
-        );
-        d.states = recycle(states);
-        result.map_err(|e| e.to_string())?;
+        with_robot_states(&self.model, &d.robots, &mut d.states, |robots| {
+            d.controller.control(
+                &ControlInput {
+                    t_s: t,
+                    dt_s: dt,
+                    robots,
+                },
+                &mut ControlOutput {
+                    torques: &mut d.commands,
+                    end_effector_forces_n: &mut d.end_effector_forces_n,
+                },
+            )
+        })
+        .map_err(|e| e.to_string())?;
         for (tau, s) in d.commands.iter_mut().zip(&d.robots) {
             if !s.observed {
                 tau.iter_mut().for_each(|x| *x = 0.0);
@@ -710,12 +699,16 @@ impl Simulation {
     }
 }
 
-/// The controller's view of every robot.
-fn robot_states<'a>(
-    model: &'a SimModel,
-    robots: &'a [SimRobotData],
-) -> impl Iterator<Item = RobotState<'a>> {
-    model.robots.iter().zip(robots).map(|(r, s)| RobotState {
+/// Calls `f` with the controller's view of every robot, built in `buffer`
+/// (kept empty between calls, so no update allocates).
+fn with_robot_states<R>(
+    model: &SimModel,
+    robots: &[SimRobotData],
+    buffer: &mut Vec<RobotState<'static>>,
+    f: impl FnOnce(&[RobotState<'_>]) -> R,
+) -> R {
+    let mut states = recycle(std::mem::take(buffer));
+    states.extend(model.robots.iter().zip(robots).map(|(r, s)| RobotState {
         id: r.id,
         name: &r.name,
         observed: s.observed,
@@ -729,7 +722,10 @@ fn robot_states<'a>(
         x: &s.x,
         xd: &s.xd,
         force: &s.force,
-    })
+    }));
+    let r = f(&states);
+    *buffer = recycle(states);
+    r
 }
 
 /// The controller's end-effector forces, plus the operator's hand on its

@@ -112,11 +112,11 @@ fn start_recording(path: &Path, model: &SimModel, data: &SimData) -> Result<Reco
     let figures = match data.teleop() {
         Some(tp) => {
             let slaves: Vec<String> = tp
-                .slaves
+                .slaves()
                 .iter()
                 .map(|&i| model.robot(i).name.clone())
                 .collect();
-            world::figure_views(&model.robot(tp.master).name, &slaves)
+            world::figure_views(&model.robot(tp.master()).name, &slaves)
         }
         None => Vec::new(),
     };
@@ -178,8 +178,8 @@ fn register_series(
         None => None,
         Some(tp) => {
             let axes: Vec<&str> = model
-                .robot(tp.master)
-                .axes
+                .robot(tp.master())
+                .axes()
                 .rows()
                 .iter()
                 .map(|&r| AXIS_NAMES[r])
@@ -199,7 +199,7 @@ fn register_series(
                 per_axis("control", "s_locked")?,
             );
             let pairs: Vec<String> = tp
-                .slaves
+                .slaves()
                 .windows(2)
                 .map(|w| format!("{}-{}", model.robot(w[0]).name, model.robot(w[1]).name))
                 .collect();

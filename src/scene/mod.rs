@@ -109,14 +109,10 @@ impl LoadedScene {
         }
     }
 
-    /// Where `e`'s field is: the `--set` that gave it, or its line and
-    /// column in the file (or those of the nearest table above it that the
-    /// file has, for a value left to its default).
-    pub fn locate(&self, e: FieldError) -> SceneError {
-        locate(&self.path, &self.overridden, &self.spans, e)
-    }
-
-    /// Every error of `errors`, located, in file order.
+    /// Every error of `errors`, located, in file order: the `--set` that
+    /// gave its field, or the field's line and column in the file (or those
+    /// of the nearest table above it that the file has, for a value left to
+    /// its default).
     pub fn locate_all(&self, errors: FieldErrors) -> SceneErrors {
         locate_all(&self.path, &self.overridden, &self.spans, errors)
     }
@@ -196,10 +192,13 @@ fn ancestors(field: &str) -> impl Iterator<Item = &str> {
         .filter(|p| !p.is_empty())
 }
 
-/// Line and column of every key (and array item) of the document.
-fn index_spans(text: &str) -> BTreeMap<String, (usize, usize)> {
+/// Line and column of every key (and array item) of the parsed document.
+fn index_spans(
+    lines: &LineIndex<'_>,
+    doc: toml::de::DeTable<'_>,
+) -> BTreeMap<String, (usize, usize)> {
     fn walk(
-        text: &str,
+        lines: &LineIndex<'_>,
         prefix: &str,
         value: &toml::de::DeValue<'_>,
         out: &mut BTreeMap<String, (usize, usize)>,
@@ -215,9 +214,9 @@ fn index_spans(text: &str) -> BTreeMap<String, (usize, usize)> {
                     let span = k.span();
                     if span.end > span.start {
                         out.entry(path.clone())
-                            .or_insert_with(|| line_col(text, span.start));
+                            .or_insert_with(|| lines.line_col(span.start));
                     }
-                    walk(text, &path, v.get_ref(), out);
+                    walk(lines, &path, v.get_ref(), out);
                 }
             }
             toml::de::DeValue::Array(a) => {
@@ -225,36 +224,41 @@ fn index_spans(text: &str) -> BTreeMap<String, (usize, usize)> {
                     let path = format!("{prefix}[{i}]");
                     let span = v.span();
                     if span.end > span.start {
-                        out.insert(path.clone(), line_col(text, span.start));
+                        out.insert(path.clone(), lines.line_col(span.start));
                     }
-                    walk(text, &path, v.get_ref(), out);
+                    walk(lines, &path, v.get_ref(), out);
                 }
             }
             _ => {}
         }
     }
     let mut out = BTreeMap::new();
-    if let Ok(doc) = toml::de::DeTable::parse(text) {
-        walk(
-            text,
-            "",
-            &toml::de::DeValue::Table(doc.into_inner()),
-            &mut out,
-        );
-    }
+    walk(lines, "", &toml::de::DeValue::Table(doc), &mut out);
     out
 }
 
-fn line_col(text: &str, offset: usize) -> (usize, usize) {
-    let before = &text[..offset.min(text.len())];
-    let line = before.matches('\n').count() + 1;
-    let column = before
-        .rsplit('\n')
-        .next()
-        .map(|l| l.chars().count())
-        .unwrap_or(0)
-        + 1;
-    (line, column)
+/// Where each line of a text starts, to turn byte offsets into 1-based
+/// lines and columns (characters) without rescanning the text each time.
+struct LineIndex<'a> {
+    text: &'a str,
+    starts: Vec<usize>,
+}
+
+impl<'a> LineIndex<'a> {
+    fn new(text: &'a str) -> Self {
+        let starts = std::iter::once(0)
+            .chain(text.match_indices('\n').map(|(i, _)| i + 1))
+            .collect();
+        Self { text, starts }
+    }
+
+    fn line_col(&self, offset: usize) -> (usize, usize) {
+        let offset = offset.min(self.text.len());
+        let line = self.starts.partition_point(|&s| s <= offset);
+        let start = self.starts[line - 1];
+        let column = self.text[start..offset].chars().count() + 1;
+        (line, column)
+    }
 }
 
 /// Parses `KEY=VALUE`; the value is TOML (`5`, `"a"`, `[1, 2]`) or, if it
@@ -318,14 +322,15 @@ pub fn load(path: &Path, overrides: &[String]) -> Result<LoadedScene, SceneError
 /// (one per table at most: a table stops at its first) is reported.
 pub fn load_str(text: &str, path: &Path, overrides: &[String]) -> Result<LoadedScene, SceneErrors> {
     let file = path.to_path_buf();
-    let (_, syntax) = toml::de::DeTable::parse_recoverable(text);
+    let (doc, syntax) = toml::de::DeTable::parse_recoverable(text);
+    let lines = LineIndex::new(text);
     if !syntax.is_empty() {
         return Err(SceneErrors(
             syntax
                 .iter()
                 .map(|e| {
                     let (line, column) =
-                        e.span().map(|s| line_col(text, s.start)).unwrap_or((1, 1));
+                        e.span().map(|s| lines.line_col(s.start)).unwrap_or((1, 1));
                     SceneError::Invalid {
                         file: file.clone(),
                         line,
@@ -358,7 +363,7 @@ pub fn load_str(text: &str, path: &Path, overrides: &[String]) -> Result<LoadedS
             }),
         }
     }
-    let spans = index_spans(text);
+    let spans = index_spans(&lines, doc.into_inner());
     let mut errors = FieldErrors::default();
     let scene = Scene::from_table(table, &mut errors);
     let mut all = locate_all(&file, &keys, &spans, errors);

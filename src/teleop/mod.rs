@@ -45,10 +45,6 @@ pub struct TeleopSignals {
 /// hand is a plant input of the simulation, not part of the loop.
 pub struct Teleop {
     model: std::sync::Arc<TeleopModel>,
-    /// The master.
-    pub master: RobotId,
-    /// The slaves, in scene order (X_S = X_1 - X_2, ...).
-    pub slaves: Vec<RobotId>,
     channel: Channel,
     /// The slaves' controller.
     pub cooperative: Cooperative,
@@ -72,7 +68,8 @@ pub struct TeleopModel {
     master: RobotId,
     slaves: Vec<RobotId>,
     channel: ChannelModel,
-    cooperative: CooperativeParams,
+    /// The slaves' controller in its initial state (its settings checked).
+    cooperative: Cooperative,
     master_gains: MasterGains,
     master_rate_bound: f64,
     /// Fixed workspace offset, or measured at the first update.
@@ -406,14 +403,14 @@ fn compile(
         return Err(errors);
     }
     let master = masters[0];
-    let m = master.axes.len();
+    let m = master.axes().len();
     for r in &slaves {
-        if r.axes.len() != m {
+        if r.axes().len() != m {
             errors.push(
                 format!("robots.{}.task_axes", r.name),
                 format!(
                     "has {} axes but the master '{}' has {m}; master and slaves must share the task axes",
-                    r.axes.len(),
+                    r.axes().len(),
                     master.name
                 ),
             );
@@ -545,7 +542,7 @@ fn compile(
     else {
         return Err(errors);
     };
-    let cooperative = CooperativeParams {
+    let params = CooperativeParams {
         locked: locked.with_lambda(lambda_l),
         shape: shape.with_lambda(lambda_s),
         shape_target,
@@ -556,11 +553,13 @@ fn compile(
             DifferentiatorDiscretizationSpec::Explicit => DifferentiatorDiscretization::Explicit,
         },
     };
-    // Checks the differentiators' settings once, here.
-    if let Err(e) = Cooperative::new(cooperative.clone(), m, slaves.len()) {
-        errors.add(ctx.error("differentiator", e));
-        return Err(errors);
-    }
+    let cooperative = match Cooperative::new(params, m, slaves.len()) {
+        Ok(c) => c,
+        Err(e) => {
+            errors.add(ctx.error("differentiator", e));
+            return Err(errors);
+        }
+    };
     Ok(Box::new(std::sync::Arc::new(TeleopModel {
         kind_name: ctx.kind.name,
         master: master.id,
@@ -581,13 +580,9 @@ impl Teleop {
     /// The loop in its initial state.
     pub fn new(model: std::sync::Arc<TeleopModel>) -> Self {
         let m = model.master_gains.lambda.len();
-        let cooperative = Cooperative::new(model.cooperative.clone(), m, model.slaves.len())
-            .expect("checked when the scene compiled");
         Self {
-            master: model.master,
-            slaves: model.slaves.clone(),
+            cooperative: model.cooperative.clone(),
             channel: Channel::new(&model.channel, m, 2 * m, model.control_dt_s),
-            cooperative,
             offset: match &model.offset {
                 WorkspaceOffset::Fixed(v) => v.clone(),
                 WorkspaceOffset::Aligned => DVector::zeros(m),
@@ -610,6 +605,30 @@ impl Teleop {
     /// Task dimension.
     pub fn task_dim(&self) -> usize {
         self.offset.len()
+    }
+
+    /// The master.
+    pub fn master(&self) -> RobotId {
+        self.model.master
+    }
+
+    /// The slaves, in scene order (X_S = X_1 - X_2, ...).
+    pub fn slaves(&self) -> &[RobotId] {
+        &self.model.slaves
+    }
+
+    /// What each side sends now: (X_L - offset, Xdot_L) back from the
+    /// slaves, X_m + offset forward from the master.
+    fn fill_outgoing(&mut self, x_m: &[f64]) {
+        let m = self.task_dim();
+        let sig = &self.cooperative.signals;
+        for a in 0..m {
+            self.backward_buf[a] = sig.x_l[a] - self.offset[a];
+            self.backward_buf[m + a] = sig.xd_l[a];
+        }
+        let sent = &mut self.work.x_m_sent;
+        sent.clear();
+        sent.extend((0..m).map(|a| x_m[a] + self.offset[a]));
     }
 
     /// The slaves' task-space states, into a buffer kept across updates.
@@ -639,26 +658,28 @@ impl Teleop {
     /// holds its last known value).
     pub fn init(&mut self, robots: &[RobotState<'_>]) -> Result<(), String> {
         let m = self.task_dim();
-        let views = Self::slave_views(&self.slaves, robots, std::mem::take(&mut self.work.views));
+        let views = Self::slave_views(
+            &self.model.slaves,
+            robots,
+            std::mem::take(&mut self.work.views),
+        );
         let init = self.cooperative.init(&views);
         self.work.views = recycle(views);
         init.map_err(|e| e.to_string())?;
-        let x_l = &self.cooperative.signals.x_l;
-        let x_m = robots[self.master.index()].x;
+        let x_m = robots[self.master().index()].x;
         if matches!(self.model.offset, WorkspaceOffset::Aligned) {
+            let x_l = &self.cooperative.signals.x_l;
             for a in 0..m {
                 self.offset[a] = x_l[a] - x_m[a];
             }
         }
-        for a in 0..m {
-            self.backward_buf[a] = x_l[a] - self.offset[a];
-            self.backward_buf[m + a] = self.cooperative.signals.xd_l[a];
-        }
-        let sent: Vec<f64> = (0..m).map(|a| x_m[a] + self.offset[a]).collect();
+        self.fill_outgoing(x_m);
         self.channel
             .backward
             .hold_until_first_arrival(&self.backward_buf);
-        self.channel.forward.hold_until_first_arrival(&sent);
+        self.channel
+            .forward
+            .hold_until_first_arrival(&self.work.x_m_sent);
         Ok(())
     }
 
@@ -672,25 +693,19 @@ impl Teleop {
         taus: &mut [Vec<f64>],
     ) -> Result<(), String> {
         let m = self.task_dim();
-        // Slaves: decompose and send (X_L, Xdot_L) back.
-        let views = Self::slave_views(&self.slaves, robots, std::mem::take(&mut self.work.views));
-        let observed = self
-            .cooperative
-            .observe(&views, dt_s)
-            .map(|(x_l, xd_l)| {
-                for a in 0..m {
-                    self.backward_buf[a] = x_l[a] - self.offset[a];
-                    self.backward_buf[m + a] = xd_l[a];
-                }
-            })
-            .map_err(|e| e.to_string());
+        // Slaves: decompose; they send (X_L, Xdot_L) back, the master X_m
+        // forward.
+        let views = Self::slave_views(
+            &self.model.slaves,
+            robots,
+            std::mem::take(&mut self.work.views),
+        );
+        let observed = self.cooperative.observe(&views, dt_s).map(|_| ());
         self.work.views = recycle(views);
-        observed?;
-        // Master: send X_m (+ offset) forward.
-        let mv = &robots[self.master.index()];
+        observed.map_err(|e| e.to_string())?;
+        let mv = &robots[self.master().index()];
+        self.fill_outgoing(mv.x);
         let w = &mut self.work;
-        w.x_m_sent.clear();
-        w.x_m_sent.extend((0..m).map(|a| mv.x[a] + self.offset[a]));
         let t0 = self.profile.then(std::time::Instant::now);
         self.channel.backward.send(t_s, &self.backward_buf);
         self.channel.forward.send(t_s, &w.x_m_sent);
@@ -706,7 +721,7 @@ impl Teleop {
         let model = &self.model;
         let u = self.cooperative.control(t_s, x_d, dt_s);
         w.null_space.resize_with(robots.len(), Default::default);
-        for (&id, ui) in self.slaves.iter().zip(u) {
+        for (&id, ui) in model.slaves.iter().zip(u) {
             let i = id.index();
             task_to_joint(
                 &robots[i],
@@ -734,7 +749,7 @@ impl Teleop {
             out,
             &mut w.scratch,
         );
-        let master = self.master.index();
+        let master = model.master.index();
         task_to_joint(
             mv,
             &out.force,

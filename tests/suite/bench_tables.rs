@@ -54,7 +54,7 @@ fn ring_scenes_build_and_run_for_every_slave_count() {
             sim.step().unwrap();
         }
         let tp = sim.teleop().unwrap();
-        assert_eq!(tp.slaves.len(), n);
+        assert_eq!(tp.slaves().len(), n);
         assert_eq!(tp.cooperative.signals.x_s.len(), 3 * (n - 1));
     }
     // The shipped four-slave scene is the n = 4 ring.

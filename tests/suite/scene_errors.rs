@@ -344,3 +344,25 @@ fn an_unknown_controller_or_table_lists_the_known_ones() {
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("control.smc.k_x"), "{err}");
 }
+
+#[test]
+fn a_bad_rate_or_channel_does_not_hide_the_controllers_errors() {
+    let (code, _, err) = run(
+        &crate_path("scenes/paper_sim.toml"),
+        &[
+            "--set",
+            "control.rate_hz=333",
+            "--set",
+            "channel.backward.omega_rad_s=20",
+            "--set",
+            "control.hosmc.k_l=[1.0, 2.0, 3.0]",
+        ],
+    );
+    assert_eq!(code, Some(2), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 3, "{err}");
+    for key in ["control.rate_hz", "control.hosmc.k_l"] {
+        assert!(err.contains(&format!("--set {key}")), "{key}: {err}");
+    }
+    // The delay model is refused as a whole, at its table in the file.
+    assert!(err.contains("channel.backward: |dT/dt|"), "{err}");
+}
