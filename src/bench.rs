@@ -24,6 +24,9 @@ pub struct BenchRow {
     /// Median CPU time of the whole process per step, us: all threads
     /// (the recording SDK's encoders too), i.e. the cost on one core.
     pub cpu_us_per_step: Option<f64>,
+    /// The 99th percentile of the wall time of one step (the recording
+    /// included when recorded), us: the median over the repeats.
+    pub step_p99_us: f64,
     /// Per-phase medians, us per step.
     pub phases_us: PhaseTimes,
     /// Locked and shape error RMS of the run, m (teleoperation scenes).
@@ -62,6 +65,7 @@ fn bench_loaded(
     let mut walls = Vec::new();
     let mut cpus = Vec::new();
     let mut phases: Vec<PhaseTimes> = Vec::new();
+    let mut p99s = Vec::new();
     let mut errors = None;
     let mut ripple = (None, None);
     let mut sponge = None;
@@ -97,7 +101,9 @@ fn bench_loaded(
         let steps = s.steps.max(1) as f64;
         walls.push(wall / steps * 1e6);
         cpus.extend(cpu.map(|c| c / steps * 1e6));
-        let t = sim.timings;
+        let profile = sim.profile.take().expect("a profiled run has a profile");
+        p99s.extend(profile.step_us.quantile_us(0.99));
+        let t = profile.phases;
         let per = |x: f64| x / steps * 1e6;
         phases.push(PhaseTimes {
             model_s: per(t.model_s),
@@ -123,6 +129,7 @@ fn bench_loaded(
         us_per_step: us,
         real_time_factor: dt_us / us,
         cpu_us_per_step: cpu_us,
+        step_p99_us: if p99s.is_empty() { 0.0 } else { median(p99s) },
         phases_us: PhaseTimes {
             model_s: m(|p| p.model_s),
             channel_s: m(|p| p.channel_s),
@@ -142,11 +149,12 @@ fn bench_loaded(
 /// The table header of [`render_row`].
 pub fn header() -> String {
     format!(
-        "{:<44} {:>8} {:>7} {:>7} | {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} | {:>8} {:>8} | {:>8} {:>8}",
+        "{:<44} {:>8} {:>7} {:>7} {:>7} | {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} | {:>8} {:>8} | {:>8} {:>8}",
         "scenario",
         "us/step",
         "x real",
         "cpu us",
+        "p99 us",
         "model",
         "chan",
         "ctrl",
@@ -172,11 +180,12 @@ pub fn render_row(r: &BenchRow) -> String {
     let cpu = r.cpu_us_per_step.map_or("-".into(), |c| format!("{c:.1}"));
     let sig = |x: Option<f64>, scale: f64| x.map_or("-".into(), |v| format!("{:.3}", v * scale));
     format!(
-        "{:<44} {:>8.1} {:>7.1} {:>7} | {:>6.1} {:>6.2} {:>6.1} {:>6.1} {:>6.1} {:>6.1} {:>6.1} | {:>8} {:>8} | {:>8} {:>8}",
+        "{:<44} {:>8.1} {:>7.1} {:>7} {:>7.1} | {:>6.1} {:>6.2} {:>6.1} {:>6.1} {:>6.1} {:>6.1} {:>6.1} | {:>8} {:>8} | {:>8} {:>8}",
         r.label,
         r.us_per_step,
         r.real_time_factor,
         cpu,
+        r.step_p99_us,
         p.model_s,
         p.channel_s,
         p.control_s,

@@ -669,6 +669,7 @@ fn ripple_spec(
         cutoff_hz: m.ripple_cutoff_hz.unwrap_or(DEFAULT_CUTOFF_HZ),
         window_s: m.ripple_window_s.unwrap_or(DEFAULT_WINDOW_S),
         start_s: m.settle_s,
+        end_s: sc.sim.duration_s,
     };
     match spec.check() {
         Ok(()) => Some(spec),

@@ -1,12 +1,14 @@
 //! Observers: what watches a simulation step by step without changing it.
-//! The metrics and the recording are observers; each reads the constant
-//! [`SimModel`] and the [`SimData`] after every step.
+//! The metrics, the recording and the profile are observers; each reads
+//! the constant [`SimModel`] and the [`SimData`] after every step.
 
 use crate::compile::SimModel;
 use crate::control::recycle;
 use crate::metrics::{GraspMetrics, RippleMetrics, RippleRobot, Summary};
 use crate::runner::{SimData, ee_position};
 use crate::scene::Role;
+use crate::timing::{PhaseTimes, StepTimes};
+use std::time::Instant;
 
 /// Why an observer could not go on.
 #[derive(Debug, thiserror::Error)]
@@ -80,6 +82,62 @@ impl Observer for MetricsObserver {
         self.grasp
             .update(t, &pads, &self.ee, shape, &sponge.state.ground_force_n);
         self.pads = recycle(pads);
+        Ok(())
+    }
+}
+
+/// Where a run's time went: its phases and the distribution of its steps'
+/// wall times.
+#[derive(Debug, Clone)]
+pub struct Profile {
+    /// Seconds in each phase, summed over the steps (see
+    /// [`SimData::phase_times`]); `steps` is the steps measured.
+    pub phases: PhaseTimes,
+    /// Wall time of each step, the observers before the profiler included
+    /// (the metrics, the recording), us.
+    pub step_us: StepTimes,
+}
+
+/// Times every step: the wall time from one call to the next is one step
+/// and the observers that ran before this one.
+pub struct ProfileObserver {
+    last: Instant,
+    step_us: StepTimes,
+}
+
+impl ProfileObserver {
+    /// Starts the clock of the first step now.
+    pub fn new() -> Self {
+        Self {
+            last: Instant::now(),
+            step_us: StepTimes::new(),
+        }
+    }
+
+    /// The profile of the `steps` steps watched, with the phase timers of `data`.
+    pub fn finish(self, data: &SimData, steps: u64) -> Profile {
+        Profile {
+            phases: PhaseTimes {
+                steps,
+                ..data.phase_times()
+            },
+            step_us: self.step_us,
+        }
+    }
+}
+
+impl Default for ProfileObserver {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Observer for ProfileObserver {
+    fn step(&mut self, _: &SimModel, _: &SimData) -> Result<(), ObserveError> {
+        let now = Instant::now();
+        self.step_us
+            .add(now.duration_since(self.last).as_secs_f64() * 1e6);
+        self.last = now;
         Ok(())
     }
 }

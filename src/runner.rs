@@ -10,7 +10,7 @@ use crate::compile::{RobotId, SimModel, SimRobotModel, compile};
 use crate::control::{ControlError, ControlInput, ControlOutput, Controller, RobotState, recycle};
 use crate::metrics::Summary;
 use crate::model::{RobotData, TaskSpace, dynamics};
-use crate::observe::{MetricsObserver, ObserveError, Observer};
+use crate::observe::{MetricsObserver, ObserveError, Observer, Profile, ProfileObserver};
 use crate::plant::robot::RobotBuild;
 use crate::plant::{Plant, PlantError};
 use crate::record::RecordError;
@@ -199,12 +199,30 @@ pub struct SimData {
     pub sponge_shape: Option<crate::plant::sponge::SpongeShape>,
     /// Views of the robots handed to the controller (empty between updates).
     states: Vec<RobotState<'static>>,
+    /// The simulation's own phase timers of a profiled run (see
+    /// [`SimData::phase_times`]).
+    timers: PhaseTimes,
 }
 
 impl SimData {
     /// The time of the next step's start, s.
     pub fn time_s(&self, model: &SimModel) -> f64 {
         self.step as f64 * model.dt_s()
+    }
+
+    /// Seconds spent so far in each phase of the steps of a profiled run
+    /// (zero when the run is not profiled): the simulation's own timers,
+    /// the plant's (rapier, sponge) and the channel's.
+    pub fn phase_times(&self) -> PhaseTimes {
+        let channel_s = self.teleop().map_or(0.0, |tp| tp.channel_s);
+        PhaseTimes {
+            channel_s,
+            // The channel is timed inside the controller's update.
+            control_s: self.timers.control_s - channel_s,
+            rapier_s: self.plant.rapier_s,
+            sponge_s: self.plant.sponge_s,
+            ..self.timers
+        }
     }
 
     /// The robot of `id`.
@@ -231,8 +249,8 @@ pub struct RunOptions {
     pub progress: bool,
     /// Set asynchronously (Ctrl-C) to stop the run early, cleanly.
     pub interrupt: Option<Arc<AtomicBool>>,
-    /// Measure the time of each phase of the step into
-    /// [`Simulation::timings`].
+    /// Time each phase of the step and each step, into
+    /// [`Simulation::profile`].
     pub profile: bool,
 }
 
@@ -243,9 +261,10 @@ pub struct Simulation {
     metrics: MetricsObserver,
     /// Whether the last run was stopped by the interrupt flag.
     pub interrupted: bool,
-    /// Time per phase of the last profiled run.
-    pub timings: PhaseTimes,
-    profile: bool,
+    /// The profile of the last run made with [`RunOptions::profile`].
+    pub profile: Option<Profile>,
+    /// Whether the phases of the steps are timed now.
+    timed: bool,
 }
 
 impl Simulation {
@@ -334,6 +353,7 @@ impl Simulation {
             controller: model.controller.instantiate(),
             sponge_shape,
             states: Vec::with_capacity(n),
+            timers: PhaseTimes::default(),
         };
         let metrics = MetricsObserver::new(&model);
         let mut sim = Self {
@@ -341,8 +361,8 @@ impl Simulation {
             data,
             metrics,
             interrupted: false,
-            timings: PhaseTimes::default(),
-            profile: false,
+            profile: None,
+            timed: false,
         };
         sim.init_controller().map_err(|source| RunError::Init {
             file: sim.model.scene.clone(),
@@ -436,8 +456,8 @@ impl Simulation {
             .map(|s| s.state.observe_shape(&s.model));
         d.step += 1;
         self.metrics.step(&self.model, &self.data)?;
-        if self.profile {
-            self.timings.metrics_s += lap.lap();
+        if self.timed {
+            self.data.timers.metrics_s += lap.lap();
         }
         Ok(())
     }
@@ -461,8 +481,8 @@ impl Simulation {
             s.sense(r, &d.plant)
                 .map_err(|e| format!("robot '{}': {e}", r.name))?;
         }
-        if self.profile {
-            self.timings.model_s += lap.lap();
+        if self.timed {
+            self.data.timers.model_s += lap.lap();
         }
         Ok(())
     }
@@ -504,8 +524,8 @@ impl Simulation {
         {
             return Err(message);
         }
-        if self.profile {
-            self.timings.model_s += lap.lap();
+        if self.timed {
+            self.data.timers.model_s += lap.lap();
         }
         let d = &mut self.data;
         with_robot_states(&self.model, &d.robots, &mut d.states, |robots| {
@@ -535,9 +555,9 @@ impl Simulation {
             hand = Some((op.robot, s.task.axes.world_force(&d.operator_force_n)));
         }
         apply_end_effector_forces(&self.model, d, hand);
-        if self.profile {
+        if self.timed {
             // Includes the channel, taken out when the run ends.
-            self.timings.control_s += lap.lap();
+            self.data.timers.control_s += lap.lap();
         }
         Ok(())
     }
@@ -571,12 +591,13 @@ impl Simulation {
             Some(p) => Some(RecordingObserver::create(p, &self.model, &self.data)?),
             None => None,
         };
-        self.profile = opts.profile;
+        self.timed = opts.profile;
+        let mut profiler = opts.profile.then(ProfileObserver::new);
         let d = &mut self.data;
         d.plant.profile = opts.profile;
         d.plant.sponge_s = 0.0;
         d.plant.rapier_s = 0.0;
-        self.timings = PhaseTimes::default();
+        d.timers = PhaseTimes::default();
         if let Some(tp) = d.teleop_mut() {
             tp.profile = opts.profile;
             tp.channel_s = 0.0;
@@ -610,11 +631,14 @@ impl Simulation {
                 break;
             }
             if let Some(rec) = recorder.as_mut() {
-                let t0 = self.profile.then(std::time::Instant::now);
+                let t0 = self.timed.then(std::time::Instant::now);
                 rec.step(&self.model, &self.data)?;
                 if let Some(t0) = t0 {
-                    self.timings.record_s += t0.elapsed().as_secs_f64();
+                    self.data.timers.record_s += t0.elapsed().as_secs_f64();
                 }
+            }
+            if let Some(p) = profiler.as_mut() {
+                p.step(&self.model, &self.data)?;
             }
             let step = self.data.step;
             if let Some(b) = &bar
@@ -638,16 +662,12 @@ impl Simulation {
         };
         let wall_s = wall.elapsed().as_secs_f64();
         let steps = self.data.step - first;
-        if self.profile {
+        if let Some(p) = profiler {
             // Finishing the file (the last batches, compression) is recording.
-            self.timings.record_s += t_finish.elapsed().as_secs_f64();
-            let plant = &self.data.plant;
-            self.timings.sponge_s = plant.sponge_s;
-            self.timings.rapier_s = plant.rapier_s;
-            self.timings.channel_s = self.teleop().map_or(0.0, |tp| tp.channel_s);
-            self.timings.control_s -= self.timings.channel_s;
-            self.timings.steps = steps;
+            self.data.timers.record_s += t_finish.elapsed().as_secs_f64();
+            self.profile = Some(p.finish(&self.data, steps));
         }
+        self.timed = false;
         let summary = self.summary(wall_s, rrd.as_ref());
         match failure {
             Some(source) => Err(RunError::Diverged {

@@ -40,6 +40,73 @@ impl PhaseTimes {
     }
 }
 
+/// A distribution of step wall times in logarithmic bins 1 % wide, from
+/// 0.1 us to 10 s: percentiles to 1 %, in constant memory (nothing is
+/// allocated per step).
+#[derive(Debug, Clone)]
+pub struct StepTimes {
+    counts: Vec<u64>,
+    max_us: f64,
+    n: u64,
+}
+
+impl StepTimes {
+    const LOWEST_US: f64 = 0.1;
+    const RATIO: f64 = 1.01;
+    const BINS: usize = 1852; // ln(1e8) / ln(1.01), to 10 s.
+
+    /// No step yet.
+    pub fn new() -> Self {
+        Self {
+            counts: vec![0; Self::BINS],
+            max_us: 0.0,
+            n: 0,
+        }
+    }
+
+    /// One step of `us` microseconds.
+    pub fn add(&mut self, us: f64) {
+        let bin = ((us / Self::LOWEST_US).max(1.0).ln() / Self::RATIO.ln()) as usize;
+        self.counts[bin.min(Self::BINS - 1)] += 1;
+        self.max_us = self.max_us.max(us);
+        self.n += 1;
+    }
+
+    /// Steps measured.
+    pub fn count(&self) -> u64 {
+        self.n
+    }
+
+    /// The longest step, us.
+    pub fn max_us(&self) -> f64 {
+        self.max_us
+    }
+
+    /// The `q`-quantile (0 ..= 1) of the step time, us, as the upper edge
+    /// of its bin (at most the longest step); none before a step.
+    pub fn quantile_us(&self, q: f64) -> Option<f64> {
+        if self.n == 0 {
+            return None;
+        }
+        let rank = ((q.clamp(0.0, 1.0) * self.n as f64).ceil() as u64).max(1);
+        let mut seen = 0;
+        for (bin, &c) in self.counts.iter().enumerate() {
+            seen += c;
+            if seen >= rank {
+                let edge = Self::LOWEST_US * Self::RATIO.powi(bin as i32 + 1);
+                return Some(edge.min(self.max_us));
+            }
+        }
+        Some(self.max_us)
+    }
+}
+
+impl Default for StepTimes {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
 /// A lap timer: `lap()` returns the seconds since the previous lap.
 #[derive(Debug, Clone, Copy)]
 pub struct Lap(Instant);

@@ -24,7 +24,8 @@
 //! same amplitudes for a steady ripple.
 //!
 //! The meter keeps one window of samples and one spectrum, whatever the
-//! run's length.
+//! run's length. Its buffers are sized when it is made, for a run that
+//! ends at `end_s`, so feeding it samples allocates nothing.
 
 use rustfft::num_complex::Complex;
 use rustfft::{Fft, FftPlanner};
@@ -46,6 +47,10 @@ pub struct RippleSpec {
     pub window_s: f64,
     /// Samples before this time are filtered but not measured, s.
     pub start_s: f64,
+    /// Time of the last sample the run feeds, s: the buffers are sized
+    /// for it (later samples are still measured, at the cost of growing
+    /// them).
+    pub end_s: f64,
 }
 
 /// The cutoff when a scene gives none, Hz.
@@ -151,12 +156,16 @@ struct Spectrum {
     hann: Vec<f64>,
 }
 
-/// What every meter of one spec shares: the spectrum's plan, made when the
-/// first window closes (a window longer than the run costs nothing).
+/// What every meter of one spec shares: the spectrum's plan, made up front
+/// when a window closes within the run (a window longer than the run costs
+/// nothing), else the first time one closes.
 #[derive(Clone)]
 pub struct RippleMeters {
     spec: RippleSpec,
     window_len: usize,
+    /// Samples measured (from `start_s` to `end_s`) and full windows among them.
+    measured_in_run: usize,
+    windows_in_run: usize,
     spectrum: Arc<OnceLock<Spectrum>>,
 }
 
@@ -174,11 +183,28 @@ impl RippleMeters {
     pub fn new(spec: RippleSpec) -> Result<Self, String> {
         spec.check().map_err(|(_, m)| m)?;
         let window_len = ((spec.window_s / spec.dt_s).round() as usize).max(4);
-        Ok(Self {
+        // Samples at k dt for k = 0 ..= end/dt, measured from start - dt/2 on
+        // (as `push` decides).
+        let last = (spec.end_s / spec.dt_s).round().max(0.0);
+        let first = ((spec.start_s - 0.5 * spec.dt_s) / spec.dt_s)
+            .ceil()
+            .max(0.0);
+        let measured_in_run = if last >= first {
+            (last - first + 1.0) as usize
+        } else {
+            0
+        };
+        let meters = Self {
             spec,
             window_len,
+            measured_in_run,
+            windows_in_run: measured_in_run / window_len,
             spectrum: Arc::new(OnceLock::new()),
-        })
+        };
+        if meters.windows_in_run > 0 {
+            meters.spectrum();
+        }
+        Ok(meters)
     }
 
     fn spectrum(&self) -> &Spectrum {
@@ -199,22 +225,27 @@ impl RippleMeters {
         // 1 / (2 cos(3 pi/8)).
         let fs = 1.0 / self.spec.dt_s;
         let q = |k: f64| 1.0 / (2.0 * (k * std::f64::consts::PI / 8.0).cos());
+        let windows = self.windows_in_run;
+        let spectrum_len = |n: usize| if windows > 0 { n } else { 0 };
+        let scratch_len = self
+            .spectrum
+            .get()
+            .map_or(0, |s| s.fft.get_inplace_scratch_len());
         RippleMeter {
             shared: self.clone(),
             sections: [
                 Biquad::high_pass(self.spec.cutoff_hz, q(1.0), fs),
                 Biquad::high_pass(self.spec.cutoff_hz, q(3.0), fs),
             ],
-            started: false,
             steps: 0,
-            window: Vec::new(),
-            window_p2p: Vec::new(),
-            window_rms: Vec::new(),
+            window: Vec::with_capacity(self.window_len.min(self.measured_in_run)),
+            window_p2p: Vec::with_capacity(windows),
+            window_rms: Vec::with_capacity(windows),
             sum_sq: 0.0,
             count: 0,
-            power: Vec::new(),
-            buffer: Vec::new(),
-            scratch: Vec::new(),
+            power: vec![0.0; spectrum_len(self.window_len / 2 + 1)],
+            buffer: vec![Complex::default(); spectrum_len(self.window_len)],
+            scratch: vec![Complex::default(); scratch_len],
         }
     }
 }
@@ -224,15 +255,15 @@ impl RippleMeters {
 pub struct RippleMeter {
     shared: RippleMeters,
     sections: [Biquad; 2],
-    started: bool,
+    /// Samples fed so far.
     steps: u64,
     window: Vec<f64>,
     window_p2p: Vec<f64>,
     window_rms: Vec<f64>,
     sum_sq: f64,
     count: u64,
-    /// Welch's accumulated power per bin, 0 ..= N/2 (sized at the first
-    /// full window).
+    /// Welch's accumulated power per bin, 0 ..= N/2 (empty while no window
+    /// has closed in a run too short for one).
     power: Vec<f64>,
     buffer: Vec<Complex<f64>>,
     scratch: Vec<Complex<f64>>,
@@ -242,10 +273,9 @@ impl RippleMeter {
     /// The sample at the next step (the first at t = 0).
     pub fn push(&mut self, x: f64) {
         let spec = self.shared.spec;
-        if !self.started {
+        if self.steps == 0 {
             // No start-up transient: as if the signal had always been x.
             self.sections[0].settle(x);
-            self.started = true;
         }
         let first = self.sections[0].filter(x);
         let high = self.sections[1].filter(first);

@@ -119,8 +119,10 @@ pub struct PadContact {
     pub force_n: Vector3<f64>,
     /// The part of it that comes from the sponge.
     pub sponge_force_n: Vector3<f64>,
-    /// Contact points (world): rigid contacts and the mean sponge contact.
-    pub points: Vec<Vector3<f64>>,
+    /// Where the contact force is drawn (world): the mean sponge contact
+    /// when the sponge touches the pad, else the last rigid contact point
+    /// found; none without contact.
+    pub point: Option<Vector3<f64>>,
     /// Deepest penetration of the pad into anything, m.
     pub max_penetration_m: f64,
 }
@@ -479,13 +481,7 @@ impl Plant {
     fn update_pad_contacts(&mut self) {
         let dt = self.config.dt_s;
         for (ri, robot) in self.robots.iter().enumerate() {
-            // The last step's contact point list keeps its storage.
-            let mut points = std::mem::take(&mut self.pads[ri].points);
-            points.clear();
-            let mut pad = PadContact {
-                points,
-                ..Default::default()
-            };
+            let mut pad = PadContact::default();
             for (ci, c) in robot.colliders.iter().enumerate() {
                 if !c.is_pad {
                     continue;
@@ -512,7 +508,7 @@ impl Plant {
                             let world_point = self.world.colliders[c.handle]
                                 .position()
                                 .transform_point(local);
-                            pad.points.push(vec_from_glam(world_point));
+                            pad.point = Some(vec_from_glam(world_point));
                             pad.max_penetration_m = pad.max_penetration_m.max(-p.dist);
                         }
                     }
@@ -521,7 +517,7 @@ impl Plant {
                     let w = &self.wrenches[oi];
                     pad.sponge_force_n += w.force_n;
                     if let Some(p) = w.mean_point() {
-                        pad.points.push(p);
+                        pad.point = Some(p);
                     }
                 }
             }

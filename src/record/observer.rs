@@ -300,7 +300,7 @@ fn record_step(
         if let Some(id) = s.arrows {
             let pad = data.plant.pad_contact(i);
             let f = pad.force_n * world::ARROW_M_PER_N;
-            match pad.points.last().filter(|_| f.norm() > 0.0) {
+            match pad.point.filter(|_| f.norm() > 0.0) {
                 Some(p) => rec.batch(
                     id,
                     [[p.x as f32, p.y as f32, p.z as f32]],

@@ -1,49 +1,62 @@
-//! The control half of the step (observe, the controller, the channel, the
-//! operator's hand) allocates nothing after the first step, for the
-//! teleoperation loop and the simple controllers, at every step of a run
-//! past the metrics' settling time. Rapier's own allocations in the plant
-//! half are counted apart (see `in_rapier`).
+//! The whole step (observe, the controller, the channel, the operator's
+//! hand, then the plant, the sponge, the contacts and the metrics)
+//! allocates nothing after the first step, for the teleoperation loop and
+//! the simple controllers, at every step of a run, the ripple windows'
+//! closing included. Rapier's own allocations inside its step are counted
+//! apart (see `in_rapier`): its solver makes its work buffers each step.
 
 use crate::allocations_on_this_thread;
 use crate::common::crate_path;
 use coteleop::runner::Simulation;
 
-/// Allocations of the control half per step after the first, for `scene`
-/// with `sets`.
-fn control_allocations(scene: &str, sets: &[&str]) -> Vec<(u64, usize)> {
+/// Steps after the first that allocated, with how many allocations their
+/// control half and their apply half made, for `scene` with `sets`.
+fn step_allocations(scene: &str, sets: &[&str]) -> Vec<(u64, usize, usize)> {
     let mut sim = Simulation::from_scene_file(crate_path(scene), sets).unwrap();
     sim.step().unwrap();
     let mut found = Vec::new();
     while !sim.is_finished() {
         let before = allocations_on_this_thread();
         sim.step_control().unwrap();
-        let n = allocations_on_this_thread() - before;
-        if n > 0 {
-            found.push((sim.data().step, n));
-        }
+        let between = allocations_on_this_thread();
         sim.step_apply().unwrap();
+        let after = allocations_on_this_thread();
+        if after > before {
+            found.push((sim.data().step, between - before, after - between));
+        }
     }
     found
 }
 
-#[test]
-fn a_teleoperation_control_update_allocates_nothing() {
-    // With the delays, the mass uncertainty and the operator of the
-    // paper's simulation.
-    let found = control_allocations("scenes/paper_sim.toml", &["sim.duration_s=3.5"]);
+fn assert_no_allocation(scene: &str) {
+    // 3.5 s: past every scene's metrics settling time and the first ripple
+    // window, through the first grasp contacts.
+    let found = step_allocations(scene, &["sim.duration_s=3.5"]);
     assert!(
         found.is_empty(),
-        "(step, allocations): {:?}",
+        "{scene}: (step, control allocations, apply allocations): {:?}",
         &found[..found.len().min(20)]
     );
 }
 
 #[test]
-fn a_simple_controller_update_allocates_nothing() {
-    let found = control_allocations("scenes/grasp_lift.toml", &["sim.duration_s=3.5"]);
-    assert!(
-        found.is_empty(),
-        "(step, allocations): {:?}",
-        &found[..found.len().min(20)]
-    );
+fn a_teleoperation_step_allocates_nothing() {
+    // With the delays, the mass uncertainty and the operator of the
+    // paper's simulation.
+    assert_no_allocation("scenes/paper_sim.toml");
+}
+
+#[test]
+fn a_teleoperation_step_with_four_slaves_allocates_nothing() {
+    assert_no_allocation("scenes/four_slaves.toml");
+}
+
+#[test]
+fn a_teleoperation_step_of_the_experiment_allocates_nothing() {
+    assert_no_allocation("scenes/paper_experiment.toml");
+}
+
+#[test]
+fn a_simple_controller_step_allocates_nothing() {
+    assert_no_allocation("scenes/grasp_lift.toml");
 }

@@ -21,8 +21,21 @@ fn profiled_phases_are_parts_of_the_wall_time() {
             ..Default::default()
         })
         .unwrap();
-    let t = sim.timings;
+    let profile = sim.profile.clone().unwrap();
+    let t = profile.phases;
     assert_eq!(t.steps, 500);
+    // Every step was timed, and its percentiles are ordered within the run.
+    let steps = &profile.step_us;
+    assert_eq!(steps.count(), 500);
+    let (p50, p99) = (
+        steps.quantile_us(0.5).unwrap(),
+        steps.quantile_us(0.99).unwrap(),
+    );
+    assert!(
+        0.0 < p50 && p50 <= p99 && p99 <= steps.max_us(),
+        "{steps:?}"
+    );
+    assert!(steps.max_us() * 1e-6 <= s.wall_time_s);
     for (name, v) in [
         ("model", t.model_s),
         ("channel", t.channel_s),

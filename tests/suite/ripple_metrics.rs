@@ -15,6 +15,7 @@ fn measure(duration_s: f64, start_s: f64, f: impl Fn(f64) -> f64) -> Option<Ripp
         cutoff_hz: 5.0,
         window_s: 1.0,
         start_s,
+        end_s: duration_s,
     })
     .unwrap();
     let mut m = meters.meter();
@@ -95,6 +96,7 @@ fn settings_that_cannot_measure_are_refused() {
         cutoff_hz,
         window_s,
         start_s: 0.0,
+        end_s: 10.0,
     };
     assert_eq!(spec(1e-3, 5.0, 1.0).check(), Ok(()));
     assert_eq!(spec(0.2, 5.0, 1.0).check().unwrap_err().0, "cutoff");
