@@ -614,3 +614,60 @@ pub fn substeps_table(scenes_dir: &Path, base: &[String], repeats: usize) -> Res
     }
     Ok(())
 }
+
+/// A study's throughput at each of `jobs` (the whole study run into a
+/// temporary folder each time), and its per-run overhead: the median over
+/// `probes` runs of the setup (scene, compile, URDFs, plant) against the
+/// median run.
+pub fn study_table(
+    study: &Path,
+    jobs: &[usize],
+    probes: usize,
+) -> Result<(), crate::study::StudyError> {
+    use crate::study::{Prepared, ProgressMode, Shard, Study, SweepOptions};
+    let prepared = Prepared::new(Study::load(study)?, jobs.iter().copied().max().unwrap_or(1))?;
+    let runs = prepared.plan.runs();
+    println!("machine: {}", crate::timing::machine_description());
+    println!("study {}: {runs} runs", study.display());
+    let (mut setups, mut walls) = (Vec::new(), Vec::new());
+    for k in 0..probes.clamp(1, runs) {
+        let run = k * runs / probes.clamp(1, runs);
+        let (setup, wall) = prepared
+            .time_run(run)
+            .map_err(|message| crate::study::StudyError::Run { run, message })?;
+        setups.push(setup);
+        walls.push(wall);
+    }
+    let (setup, wall) = (median(setups), median(walls));
+    println!(
+        "per-run overhead (scene, compile, URDFs, plant): median {:.2} ms = {:.2} % of the median run ({:.3} s), {probes} runs",
+        setup * 1e3,
+        100.0 * setup / (setup + wall),
+        wall
+    );
+    println!(
+        "{:>5} {:>9} {:>8} {:>8}",
+        "jobs", "wall s", "runs/s", "speedup"
+    );
+    let mut base = None;
+    for &j in jobs {
+        let out =
+            std::env::temp_dir().join(format!("coteleop-bench-study-{}-{j}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&out);
+        let t0 = std::time::Instant::now();
+        prepared.run_shard(&SweepOptions {
+            out: out.clone(),
+            jobs: j,
+            shard: Shard::ALL,
+            resume: false,
+            progress: ProgressMode::Quiet,
+            interrupt: Default::default(),
+        })?;
+        let wall = t0.elapsed().as_secs_f64();
+        let _ = std::fs::remove_dir_all(&out);
+        let rate = runs as f64 / wall;
+        let speedup = rate / *base.get_or_insert(rate);
+        println!("{j:>5} {wall:>9.2} {rate:>8.2} {speedup:>7.2}x");
+    }
+    Ok(())
+}

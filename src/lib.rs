@@ -54,5 +54,6 @@ pub mod record;
 pub mod runner;
 pub mod scene;
 pub mod seed;
+pub mod study;
 pub mod teleop;
 pub mod timing;

@@ -10,7 +10,7 @@ use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 // The step loop allocates small temporaries (rapier's pipeline, the
 // controllers' matrices): mimalloc serves them faster than the system
@@ -99,6 +99,10 @@ enum Command {
         /// x discretization x gains, with ripple and errors).
         #[arg(long)]
         ripple: bool,
+        /// Instead, time a study: runs per second at --jobs 1 and 2 (the
+        /// study run whole each time) and the per-run overhead.
+        #[arg(long, value_name = "STUDY.toml")]
+        study: Option<PathBuf>,
     },
     /// Run a scene headless (no recording) and compare its summary with a
     /// golden file: exit 0 when every key holds, 1 when any fails, 2 on bad
@@ -116,6 +120,54 @@ enum Command {
         /// its keys and tolerances).
         #[arg(long)]
         update: bool,
+    },
+    /// Run a study (a base scene over a grid or samples of its keys, with
+    /// seeds) on every core or as one shard of a batch array job; one
+    /// Parquet row per run. Exit 0 when every run was executed, whatever
+    /// its outcome; 1 when some could not be; 2 on bad input.
+    Sweep(SweepArgs),
+}
+
+#[derive(clap::Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+struct SweepArgs {
+    #[command(subcommand)]
+    command: Option<SweepCommand>,
+    /// Study file (TOML).
+    #[arg(required = true)]
+    study: Option<PathBuf>,
+    /// Runs at once, one per thread (default: the CPUs available).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Run only shard I of N (I from 0: runs i with i % N == I), or `auto`
+    /// to read it from Slurm, Kubernetes, AWS Batch or Google Batch.
+    #[arg(long, value_name = "I/N|auto")]
+    shard: Option<String>,
+    /// The shard count for `--shard auto` under a Kubernetes Indexed Job
+    /// (else COTELEOP_SHARD_COUNT).
+    #[arg(long)]
+    shard_count: Option<usize>,
+    /// Output folder (default: out/<study name>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Skip the runs this shard already has on disk.
+    #[arg(long)]
+    resume: bool,
+}
+
+#[derive(Subcommand)]
+enum SweepCommand {
+    /// Check that every shard of a study's folder is complete and write one
+    /// table of all runs, in run order.
+    Merge {
+        /// The study's output folder.
+        dir: PathBuf,
+        /// The merged Parquet file (default: <DIR>.parquet beside the folder).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Also write the table as CSV here.
+        #[arg(long)]
+        csv: Option<PathBuf>,
     },
 }
 
@@ -241,14 +293,11 @@ fn run_scene(
     for w in &sim.model().warnings {
         eprintln!("warning: {w}");
     }
-    let interrupt = Arc::new(AtomicBool::new(false));
-    let flag = interrupt.clone();
-    // A second Ctrl-C is not caught: the handler only asks the loop to stop.
-    let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
+    let stop = Stop::on_signals();
     let opts = RunOptions {
         rrd: rrd_path,
         progress: std::io::stdout().is_terminal(),
-        interrupt: Some(interrupt.clone()),
+        interrupt: Some(stop.flag.clone()),
         profile: false,
     };
     let result = sim.run(&opts);
@@ -290,9 +339,173 @@ fn run_scene(
         return Err(f);
     }
     if sim.interrupted {
+        return Err(stop.failure("the recording and summary cover the run so far".into()));
+    }
+    Ok(())
+}
+
+/// The signals that stop work gracefully: Ctrl-C, and what `timeout`,
+/// Slurm, Kubernetes and systemd send.
+const STOP_SIGNALS: [i32; 3] = [
+    signal_hook::consts::SIGINT,
+    signal_hook::consts::SIGTERM,
+    signal_hook::consts::SIGHUP,
+];
+
+/// SIGINT, SIGTERM and SIGHUP ask the work to stop and keep what is
+/// finished: they set `stop` and record their number; a second one ends
+/// the process at once with 128 + its number.
+struct Stop {
+    flag: Arc<AtomicBool>,
+    signal: Arc<AtomicUsize>,
+}
+
+impl Stop {
+    fn on_signals() -> Self {
+        let flag = Arc::new(AtomicBool::new(false));
+        let signal = Arc::new(AtomicUsize::new(0));
+        for sig in STOP_SIGNALS {
+            // In this order: the shutdown checks the flag before it is set.
+            let _ = signal_hook::flag::register_conditional_shutdown(sig, 128 + sig, flag.clone());
+            let _ = signal_hook::flag::register(sig, flag.clone());
+            let _ = signal_hook::flag::register_usize(sig, signal.clone(), sig as usize);
+        }
+        Self { flag, signal }
+    }
+
+    /// The failure of work a signal stopped: exit 128 + its number.
+    fn failure(&self, what: String) -> Failure {
+        let sig = self.signal.load(Ordering::Relaxed) as i32;
+        let name = match sig {
+            signal_hook::consts::SIGTERM => "SIGTERM",
+            signal_hook::consts::SIGHUP => "SIGHUP",
+            _ => "SIGINT",
+        };
+        Failure {
+            code: (128
+                + if sig > 0 {
+                    sig
+                } else {
+                    signal_hook::consts::SIGINT
+                }) as u8,
+            error: anyhow::anyhow!("stopped by {name}; {what}"),
+        }
+    }
+}
+
+fn run_sweep(args: SweepArgs) -> std::result::Result<(), Failure> {
+    use coteleop::study::{Prepared, Shard, Study, SweepOptions};
+    if let Some(SweepCommand::Merge { dir, out, csv }) = args.command {
+        let out = out.unwrap_or_else(|| {
+            let name = dir
+                .file_name()
+                .map_or("study".into(), |n| n.to_string_lossy().to_string());
+            dir.with_file_name(format!("{name}.parquet"))
+        });
+        let report = coteleop::study::merge(&dir, &out, csv.as_deref()).map_err(|e| Failure {
+            code: 1,
+            error: e.into(),
+        })?;
+        println!(
+            "merged {} runs from {} shards ({} not ok) into {}",
+            report.runs,
+            report.shards,
+            report.failed,
+            out.display()
+        );
+        if let Some(c) = csv {
+            println!("csv: {}", c.display());
+        }
+        return Ok(());
+    }
+    let Some(study_path) = args.study else {
+        return Err(anyhow::anyhow!("give a study file, or `sweep merge DIR`").into());
+    };
+    let jobs = match args.jobs {
+        Some(0) => return Err(anyhow::anyhow!("--jobs 0 runs nothing; give 1 or more").into()),
+        Some(n) => n,
+        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+    };
+    let shard = match args.shard.as_deref() {
+        None => Shard::ALL,
+        Some("auto") => {
+            let (shard, engine) = Shard::from_env(|k| std::env::var(k).ok(), args.shard_count)
+                .map_err(anyhow::Error::msg)?;
+            eprintln!("--shard auto: {engine} array task, shard {shard}");
+            shard
+        }
+        Some(s) => Shard::parse(s).map_err(anyhow::Error::msg)?,
+    };
+    let study = Study::load(&study_path)?;
+    let out = args.out.unwrap_or_else(|| {
+        PathBuf::from("out").join(
+            study_path
+                .file_stem()
+                .map_or("study".into(), |n| n.to_string_lossy().to_string()),
+        )
+    });
+    let stop = Stop::on_signals();
+    let t0 = std::time::Instant::now();
+    let prepared = Prepared::new(study, jobs)?;
+    let plan = &prepared.plan;
+    let mine = (0..plan.runs()).filter(|&i| shard.owns(i)).count();
+    eprintln!(
+        "study {}: {} runs ({} points x {} seeds), every point checked in {:.1} s; shard {shard}: {mine} runs on {jobs} threads",
+        study_path.display(),
+        plan.runs(),
+        plan.points(),
+        prepared.study.seeds,
+        t0.elapsed().as_secs_f64()
+    );
+    let outcome = prepared
+        .run_shard(&SweepOptions {
+            out: out.clone(),
+            jobs,
+            shard,
+            resume: args.resume,
+            progress: if std::io::stderr().is_terminal() {
+                coteleop::study::ProgressMode::Bar
+            } else {
+                coteleop::study::ProgressMode::Lines
+            },
+            interrupt: stop.flag.clone(),
+        })
+        .map_err(|e| Failure {
+            // Points the scene refuses are bad input; the rest is I/O.
+            code: if matches!(e, coteleop::study::StudyError::Points(_)) {
+                2
+            } else {
+                1
+            },
+            error: e.into(),
+        })?;
+    println!(
+        "shard {shard}: {} of {} runs on disk ({} resumed, {} not ok) in {:.1} s; table {}",
+        outcome.runs_done,
+        outcome.runs_total,
+        outcome.runs_resumed,
+        outcome.runs_failed,
+        outcome.wall_time_s,
+        outcome.part.display()
+    );
+    let left = outcome.runs_total - outcome.runs_done;
+    if outcome.interrupted && left > 0 {
+        return Err(stop.failure(format!(
+            "{left} runs were not executed; run the same command with --resume to finish them"
+        )));
+    }
+    if left > 0 {
         return Err(Failure {
-            code: 130,
-            error: anyhow::anyhow!("interrupted; the recording and summary cover the run so far"),
+            code: 1,
+            error: anyhow::anyhow!(
+                "{} runs were not executed{}; run the same command with --resume to finish them",
+                outcome.runs_total - outcome.runs_done,
+                if outcome.interrupted {
+                    " (interrupted)"
+                } else {
+                    ""
+                }
+            ),
         });
     }
     Ok(())
@@ -496,7 +709,13 @@ fn main() -> ExitCode {
             set,
             scaling,
             ripple,
-        } => run_bench(scenes, duration, repeats, set, scaling, ripple),
+            study,
+        } => match study {
+            Some(study) => coteleop::bench::study_table(&study, &[1, 2], 10)
+                .map_err(|e| Failure::from(anyhow::Error::from(e))),
+            None => run_bench(scenes, duration, repeats, set, scaling, ripple),
+        },
+        Command::Sweep(args) => run_sweep(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

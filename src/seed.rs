@@ -42,3 +42,16 @@ pub fn jitter_knots(channel_seed: u64, model_seed: u64) -> u64 {
 pub fn packet_loss(channel_seed: u64, model_seed: u64) -> u64 {
     jitter_knots(channel_seed, model_seed).wrapping_add(0x9e37_79b9)
 }
+
+/// A study's sampled draw `index` of stream `stream` (a point of a
+/// `random` study, or an axis's permutation of an `lhs` one): the study's
+/// `sample_seed` mixed by SplitMix64, so neighbouring indices draw
+/// unrelated streams.
+pub fn study_draw(sample_seed: u64, stream: u64, index: u64) -> u64 {
+    let mut z = sample_seed
+        .wrapping_add(stream.wrapping_mul(0x9e37_79b9_7f4a_7c15))
+        .wrapping_add(index.wrapping_mul(0xbf58_476d_1ce4_e5b9));
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}

@@ -41,6 +41,7 @@ mod scene_errors;
 mod smooth_torques_in_paper_scenes;
 mod split_step;
 mod sponge_lattice;
+mod studies;
 mod task_space;
 mod teleop_contact_forces;
 mod teleop_paper_scenes;

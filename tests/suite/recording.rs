@@ -103,35 +103,48 @@ fn diverged_run_leaves_a_valid_recording_and_says_when() {
 }
 
 #[test]
-fn ctrl_c_leaves_a_valid_recording() {
-    let dir = temp_dir("rec-sigint");
-    let rrd = dir.join("interrupted.rrd");
-    let child = coteleop()
-        .arg("run")
-        .arg(crate_path("scenes/grasp_lift.toml"))
-        .args(["--duration", "600", "--rrd"])
-        .arg(&rrd)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(1500));
-    // SIGINT, as a terminal's Ctrl-C sends.
-    let status = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(status.success());
-    let out = child.wait_with_output().unwrap();
-    assert_eq!(
-        out.status.code(),
-        Some(130),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let chunks = read_rrd(&rrd).expect("the interrupted run's recording decodes");
-    let n = rows(&chunks, "/signals/robots/slave1/tau");
-    assert!(n > 100, "only {n} rows recorded");
+fn a_stop_signal_leaves_a_valid_recording_and_the_summary() {
+    // SIGINT as a terminal's Ctrl-C sends; SIGTERM as timeout, Slurm,
+    // Kubernetes and systemd send; SIGHUP as a closed terminal sends.
+    for (signal, code) in [("INT", 130), ("TERM", 143), ("HUP", 129)] {
+        let dir = temp_dir(&format!("rec-sig{signal}"));
+        let rrd = dir.join("interrupted.rrd");
+        let summary = dir.join("summary.json");
+        let child = coteleop()
+            .arg("run")
+            .arg(crate_path("scenes/grasp_lift.toml"))
+            .args(["--duration", "600", "--rrd"])
+            .arg(&rrd)
+            .arg("--summary")
+            .arg(&summary)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(1500));
+        let status = Command::new("kill")
+            .args([format!("-{signal}"), child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(status.success());
+        let out = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(code), "SIG{signal}: {stderr}");
+        assert!(
+            stderr.contains(&format!("SIG{signal}")),
+            "names the signal: {stderr}"
+        );
+        let chunks = read_rrd(&rrd).expect("the interrupted run's recording decodes");
+        let n = rows(&chunks, "/signals/robots/slave1/tau");
+        assert!(n > 100, "SIG{signal}: only {n} rows recorded");
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+        let steps = s["steps"].as_u64().unwrap();
+        assert!(
+            steps > 100 && steps < 600_000,
+            "SIG{signal}: {steps} steps in the summary"
+        );
+    }
 }
 
 #[test]

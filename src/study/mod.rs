@@ -1,0 +1,56 @@
+//! Studies: a base scene run over a space of parameters (a grid, random or
+//! Latin-hypercube samples of its keys) and seeds, on every core or as one
+//! shard of a batch engine's array job, with one row per run in a Parquet
+//! table.
+//!
+//! [`spec`] reads the study file, [`plan`] says which parameters and seed
+//! run `i` has (a pure function of the file and `i`) and which shard owns
+//! it, [`exec`] checks every point, runs a shard and merges the shards, and
+//! [`table`] writes and reads the tables.
+
+pub mod exec;
+pub mod plan;
+pub mod spec;
+pub mod table;
+
+pub use exec::{Prepared, ProgressMode, ShardOutcome, SweepOptions, merge};
+pub use plan::{Plan, Shard};
+pub use spec::Study;
+
+use std::path::PathBuf;
+
+/// Why a study cannot run (or a shard's files cannot be used).
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum StudyError {
+    /// A file that cannot be read or written.
+    #[error("{file}: {message}")]
+    Io {
+        /// The file.
+        file: PathBuf,
+        /// What failed.
+        message: String,
+    },
+    /// A study value that cannot be used.
+    #[error("{file}: {what}: {message}")]
+    Invalid {
+        /// The study file (or the shard file at fault).
+        file: PathBuf,
+        /// The study key, axis or option at fault.
+        what: String,
+        /// What is wrong and what to do.
+        message: String,
+    },
+    /// Points of the study that the scene refuses, one line each, grouped
+    /// by the axis at fault.
+    #[error("{0}")]
+    Points(String),
+    /// A run that a benchmark needed could not run.
+    #[error("run {run}: {message}")]
+    Run {
+        /// Run index.
+        run: usize,
+        /// Why.
+        message: String,
+    },
+}

@@ -1,0 +1,430 @@
+//! Studies: a bad study is refused before any run with the study file and
+//! the axis named; run i's parameters are a pure function of the file and
+//! i; the table is the same bit for bit (wall time aside) whatever the
+//! jobs and the sharding; a study killed (SIGKILL) or stopped (SIGTERM)
+//! midway and resumed gives the same table as an uninterrupted one; the
+//! batch engines' variables map to shards.
+
+use crate::common::{crate_path, temp_dir};
+use coteleop::study::plan::{Plan, Shard};
+use coteleop::study::table::{Cell, Table};
+use coteleop::study::{Prepared, ProgressMode, Study, SweepOptions};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
+/// A small study of paper_sim: 3 delay amplitudes (both directions) x 2
+/// uncertainty fractions x 2 seeds, 1.5 s each, `extra` appended.
+fn small_study(dir: &Path, name: &str, duration_s: f64, extra: &str) -> PathBuf {
+    let text = format!(
+        r#"scene = "{scene}"
+seeds = 2
+set = ["sim.duration_s={duration_s}", "metrics.settle_s=0.5", "channel.forward.offset_s=0.5", "channel.backward.offset_s=0.5"]
+{extra}
+
+[[axis]]
+keys = ["channel.forward.amplitude_s", "channel.backward.amplitude_s"]
+linspace = [0.0, 0.4, 3]
+
+[[axis]]
+key = "uncertainty.fraction"
+values = [0.0, 0.5]
+"#,
+        scene = crate_path("scenes/paper_sim.toml").display()
+    );
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// Quiet options for `out`.
+fn options(out: &Path, jobs: usize, shard: Shard, resume: bool) -> SweepOptions {
+    SweepOptions {
+        out: out.to_path_buf(),
+        jobs,
+        shard,
+        resume,
+        progress: ProgressMode::Quiet,
+        interrupt: Arc::new(AtomicBool::new(false)),
+    }
+}
+
+fn run_study(
+    study: &Path,
+    out: &Path,
+    jobs: usize,
+    shard: Shard,
+    resume: bool,
+) -> coteleop::study::ShardOutcome {
+    let prepared = Prepared::new(Study::load(study).unwrap(), jobs).unwrap();
+    prepared
+        .run_shard(&options(out, jobs, shard, resume))
+        .unwrap()
+}
+
+/// The merged table of a study folder, read back with the parquet crate.
+fn merged(dir: &Path) -> Table {
+    let file = dir.with_extension("parquet");
+    coteleop::study::merge(dir, &file, None).unwrap();
+    Table::read_parquet(&file).unwrap()
+}
+
+/// Equal bit for bit in every column but the wall time.
+fn assert_same_runs(a: &Table, b: &Table) {
+    assert_eq!(a.columns, b.columns);
+    assert_eq!(a.rows.len(), b.rows.len());
+    let wall = a.column("wall_time_s").unwrap();
+    for (ra, rb) in a.rows.iter().zip(&b.rows) {
+        for (c, (x, y)) in ra.iter().zip(rb).enumerate() {
+            if c != wall {
+                assert!(x.same(y), "column {}: {x:?} vs {y:?}", a.columns[c].0);
+            }
+        }
+    }
+}
+
+fn sweep_error(dir: &Path, text: &str) -> String {
+    let path = dir.join("bad.toml");
+    std::fs::write(&path, text).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_coteleop"))
+        .args(["sweep", path.to_str().unwrap(), "--out"])
+        .arg(dir.join("bad-out"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2), "bad input exits 2: {out:?}");
+    assert!(
+        !dir.join("bad-out").exists(),
+        "nothing written for a bad study"
+    );
+    String::from_utf8_lossy(&out.stderr).to_string()
+}
+
+#[test]
+fn the_table_is_the_same_whatever_the_jobs_and_sharding() {
+    let dir = temp_dir("study-determinism");
+    let study = small_study(&dir, "s.toml", 1.5, "");
+    let one = dir.join("jobs1");
+    let outcome = run_study(&study, &one, 1, Shard::ALL, false);
+    assert_eq!((outcome.runs_total, outcome.runs_done), (12, 12));
+    let two = dir.join("jobs2");
+    run_study(&study, &two, 2, Shard::ALL, false);
+    let sharded = dir.join("sharded");
+    for index in 0..3 {
+        run_study(&study, &sharded, 2, Shard { index, count: 3 }, false);
+    }
+    let (a, b, c) = (merged(&one), merged(&two), merged(&sharded));
+    assert_same_runs(&a, &b);
+    assert_same_runs(&a, &c);
+    // The columns: run, seed, both delay keys, the fraction, status,
+    // message, wall time, then every numeric and boolean summary key.
+    let names: Vec<&str> = a.columns.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(
+        &names[..8],
+        [
+            "run",
+            "seed",
+            "channel.forward.amplitude_s",
+            "channel.backward.amplitude_s",
+            "uncertainty.fraction",
+            "status",
+            "message",
+            "wall_time_s"
+        ]
+    );
+    for key in [
+        "locked_error_rms_m",
+        "shape_error_rms_m",
+        "sponge_dropped",
+        "torque_chatter_index",
+    ] {
+        assert!(names.contains(&key), "{key} in {names:?}");
+    }
+    assert!(
+        !names.contains(&"real_time_factor"),
+        "machine-dependent keys are not columns"
+    );
+    // Run 5 is point 2 (amplitude 0.2, fraction 0) with the second seed.
+    let row = &a.rows[5];
+    assert_eq!(row[0], Cell::UInt(5));
+    assert_eq!(row[1], Cell::UInt(2));
+    assert_eq!(row[2], Cell::Float(0.2));
+    assert_eq!(row[3], Cell::Float(0.2));
+    assert_eq!(row[4], Cell::Float(0.0));
+    assert_eq!(row[5], Cell::Text("ok".into()));
+    // A run of the table is the scene run with its overrides.
+    let summary = crate::common::run_scene_uncached(
+        "scenes/paper_sim.toml",
+        &[
+            "sim.duration_s=1.5",
+            "metrics.settle_s=0.5",
+            "channel.forward.offset_s=0.5",
+            "channel.backward.offset_s=0.5",
+            "channel.forward.amplitude_s=0.2",
+            "channel.backward.amplitude_s=0.2",
+            "uncertainty.fraction=0.0",
+            "sim.seed=2",
+        ],
+    );
+    let locked = a.column("locked_error_rms_m").unwrap();
+    assert_eq!(
+        row[locked],
+        Cell::Float(summary.locked_error_rms_m.unwrap())
+    );
+}
+
+#[test]
+fn a_killed_study_resumes_to_the_same_table() {
+    let dir = temp_dir("study-resume");
+    // Longer runs, one job, so that the kill lands midway.
+    let study = small_study(&dir, "s.toml", 10.0, "");
+    let reference = dir.join("whole");
+    run_study(&study, &reference, 2, Shard::ALL, false);
+    let expected = merged(&reference);
+    for signal in ["KILL", "TERM"] {
+        let out = dir.join(format!("killed-{signal}"));
+        let mut child = Command::new(env!("CARGO_BIN_EXE_coteleop"))
+            .args(["sweep", study.to_str().unwrap(), "--jobs", "1", "--out"])
+            .arg(&out)
+            .stderr(std::process::Stdio::null())
+            .stdout(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        let journal = out.join("shard=0000-of-0001/_runs.jsonl");
+        let t0 = std::time::Instant::now();
+        // Wait for three finished runs (a head line and three records).
+        while std::fs::read_to_string(&journal).map_or(0, |t| t.lines().count()) < 4 {
+            assert!(t0.elapsed().as_secs() < 120, "the study made no progress");
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        let status = Command::new("kill")
+            .args([format!("-{signal}"), child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(status.success());
+        let exit = child.wait().unwrap();
+        if signal == "TERM" {
+            // Stopped gracefully: exit 128 + 15, and the finished runs
+            // are in the shard's table already.
+            assert_eq!(exit.code(), Some(143), "{exit:?}");
+            let part = Table::read_parquet(&out.join("shard=0000-of-0001/part.parquet")).unwrap();
+            assert!(
+                part.rows.len() >= 3 && part.rows.len() < 12,
+                "{} rows",
+                part.rows.len()
+            );
+            let state =
+                std::fs::read_to_string(out.join("shard=0000-of-0001/_state.json")).unwrap();
+            assert!(state.contains("\"complete\": false"), "{state}");
+            assert!(coteleop::study::merge(&out, &dir.join("incomplete.parquet"), None).is_err());
+        }
+        let resumed = run_study(&study, &out, 2, Shard::ALL, true);
+        assert!(resumed.runs_resumed >= 3, "{resumed:?}");
+        assert_eq!(resumed.runs_done, 12);
+        assert_same_runs(&expected, &merged(&out));
+    }
+}
+
+#[test]
+fn a_study_folder_is_not_overwritten_without_resume() {
+    let dir = temp_dir("study-no-overwrite");
+    let study = small_study(&dir, "s.toml", 0.2, "");
+    let out = dir.join("out");
+    run_study(&study, &out, 2, Shard::ALL, false);
+    let prepared = Prepared::new(Study::load(&study).unwrap(), 1).unwrap();
+    let err = prepared
+        .run_shard(&options(&out, 1, Shard::ALL, false))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("--resume"), "{err}");
+    // Another study in the same folder is refused, even with --resume.
+    let other = small_study(&dir, "other.toml", 0.3, "");
+    let prepared = Prepared::new(Study::load(&other).unwrap(), 1).unwrap();
+    let err = prepared
+        .run_shard(&options(&out, 1, Shard::ALL, true))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("another study"), "{err}");
+}
+
+#[test]
+fn bad_studies_are_refused_before_any_run() {
+    let dir = temp_dir("study-errors");
+    let scene = crate_path("scenes/paper_sim.toml").display().to_string();
+    let case = |body: &str| sweep_error(&dir, &format!("scene = \"{scene}\"\n{body}"));
+    // An unknown scene key, named with its axis.
+    let e = case("[[axis]]\nkey = \"sponge.stiffnes_n_per_m\"\nvalues = [100.0]\n");
+    assert!(
+        e.contains("bad.toml: axis 1 (sponge.stiffnes_n_per_m)") && e.contains("unknown field"),
+        "{e}"
+    );
+    // A value the scene refuses.
+    let e = case("[[axis]]\nkey = \"sponge.stiffness_n_per_m\"\nvalues = [100.0, -5.0]\n");
+    assert!(
+        e.contains("axis 1 (sponge.stiffness_n_per_m): 1 of 2 points"),
+        "{e}"
+    );
+    assert!(e.contains("sponge.stiffness_n_per_m = -5.0"), "{e}");
+    // Empty axes and zero runs.
+    let e = case("[[axis]]\nkey = \"sim.dt_s\"\nvalues = []\n");
+    assert!(e.contains("axis 1") && e.contains("empty"), "{e}");
+    let e = case("[[axis]]\nkey = \"sim.dt_s\"\nlinspace = [0.001, 0.002, 0]\n");
+    assert!(e.contains("axis 1") && e.contains("zero runs"), "{e}");
+    let e = case(
+        "mode = \"lhs\"\nsamples = 0\n[[axis]]\nkey = \"sim.dt_s\"\nlinspace = [0.001, 0.002, 2]\n",
+    );
+    assert!(e.contains("samples") && e.contains("zero runs"), "{e}");
+    let e = case("seeds = 2\n");
+    assert!(e.contains("at least one [[axis]]"), "{e}");
+    // An unknown study key, with its line.
+    let e = case("sedes = 3\n[[axis]]\nkey = \"sim.dt_s\"\nvalues = [0.001]\n");
+    assert!(e.contains("bad.toml: line 2") && e.contains("sedes"), "{e}");
+    // A delay axis that breaks |dT/dt| < 1 at some points: those points named.
+    let e = case(
+        "set = [\"channel.forward.offset_s=2.0\", \"channel.backward.offset_s=2.0\"]\n[[axis]]\nkeys = [\"channel.forward.omega_rad_s\", \"channel.backward.omega_rad_s\"]\nvalues = [1.0, 15.0, 20.0]\n",
+    );
+    assert!(
+        e.contains(
+            "axis 1 (channel.forward.omega_rad_s, channel.backward.omega_rad_s): 2 of 3 points"
+        ),
+        "{e}"
+    );
+    assert!(
+        e.contains("channel.forward.omega_rad_s = 15.0")
+            && e.contains("channel.forward.omega_rad_s = 20.0"),
+        "{e}"
+    );
+    assert!(
+        !e.contains("omega_rad_s = 1.0:"),
+        "the valid point is not named: {e}"
+    );
+    assert!(e.contains("dT/dt"), "{e}");
+}
+
+#[test]
+fn run_parameters_are_a_function_of_the_study_and_the_index() {
+    let dir = temp_dir("study-plan");
+    let scene = crate_path("scenes/paper_sim.toml").display().to_string();
+    let text = format!(
+        "scene = \"{scene}\"\nmode = \"lhs\"\nsamples = 50\nseeds = 3\nsample_seed = 7\n[[axis]]\nkey = \"uncertainty.fraction\"\nlinspace = [0.0, 0.9, 2]\n[[axis]]\nkey = \"sponge.stiffness_n_per_m\"\nlogspace = [100.0, 10000.0, 2]\n"
+    );
+    let path = dir.join("lhs.toml");
+    std::fs::write(&path, &text).unwrap();
+    let study = Study::load(&path).unwrap();
+    let plan = Plan::new(&study, 1);
+    assert_eq!(plan.runs(), 150);
+    let again = Plan::new(&Study::load(&path).unwrap(), 1);
+    for i in 0..plan.runs() {
+        assert_eq!(plan.run(&study, i), again.run(&study, i));
+    }
+    // Latin hypercube: each axis has exactly one point in each of the 50
+    // strata of its range (log strata for the logarithmic axis).
+    for (k, to_unit) in [
+        (
+            0usize,
+            Box::new(|x: f64| x / 0.9) as Box<dyn Fn(f64) -> f64>,
+        ),
+        (1, Box::new(|x: f64| (x / 100.0).log10() / 2.0)),
+    ] {
+        let mut seen = vec![0; 50];
+        for p in 0..50 {
+            let v = plan.point(&study, p)[k].as_float().unwrap();
+            let u = to_unit(v);
+            assert!((0.0..1.0).contains(&u), "axis {k}: {v}");
+            seen[(u * 50.0) as usize] += 1;
+        }
+        assert!(seen.iter().all(|&n| n == 1), "axis {k}: {seen:?}");
+    }
+    // Seeds count up from the scene's sim.seed within a point.
+    assert_eq!(
+        (0..3).map(|i| plan.run(&study, i).seed).collect::<Vec<_>>(),
+        [1, 2, 3]
+    );
+    assert_eq!(plan.run(&study, 3).point, 1);
+    // Random mode draws within the ranges too.
+    let random = text.replace("mode = \"lhs\"", "mode = \"random\"");
+    std::fs::write(&path, random).unwrap();
+    let study = Study::load(&path).unwrap();
+    let plan = Plan::new(&study, 1);
+    for p in 0..50 {
+        let v = plan.point(&study, p);
+        let (f, k) = (v[0].as_float().unwrap(), v[1].as_float().unwrap());
+        assert!(
+            (0.0..=0.9).contains(&f) && (100.0..=10000.0).contains(&k),
+            "{v:?}"
+        );
+    }
+}
+
+#[test]
+fn batch_engines_variables_give_the_shard() {
+    let env = |vars: &'static [(&'static str, &'static str)]| {
+        move |k: &str| {
+            vars.iter()
+                .find(|(n, _)| *n == k)
+                .map(|(_, v)| v.to_string())
+        }
+    };
+    let shard = |index, count| Shard { index, count };
+    assert_eq!(
+        Shard::from_env(
+            env(&[
+                ("SLURM_ARRAY_TASK_ID", "5"),
+                ("SLURM_ARRAY_TASK_MIN", "2"),
+                ("SLURM_ARRAY_TASK_COUNT", "8")
+            ]),
+            None
+        ),
+        Ok((shard(3, 8), "Slurm"))
+    );
+    assert_eq!(
+        Shard::from_env(
+            env(&[("JOB_COMPLETION_INDEX", "1"), ("COTELEOP_SHARD_COUNT", "4")]),
+            None
+        ),
+        Ok((shard(1, 4), "Kubernetes"))
+    );
+    assert_eq!(
+        Shard::from_env(env(&[("JOB_COMPLETION_INDEX", "1")]), Some(2)),
+        Ok((shard(1, 2), "Kubernetes"))
+    );
+    assert_eq!(
+        Shard::from_env(
+            env(&[
+                ("AWS_BATCH_JOB_ARRAY_INDEX", "0"),
+                ("AWS_BATCH_JOB_ARRAY_SIZE", "3")
+            ]),
+            None
+        ),
+        Ok((shard(0, 3), "AWS Batch"))
+    );
+    assert_eq!(
+        Shard::from_env(
+            env(&[("BATCH_TASK_INDEX", "2"), ("BATCH_TASK_COUNT", "3")]),
+            None
+        ),
+        Ok((shard(2, 3), "Google Batch"))
+    );
+    for (vars, says) in [
+        (&[][..], "no batch engine"),
+        (&[("JOB_COMPLETION_INDEX", "1")][..], "--shard-count"),
+        (
+            &[
+                ("SLURM_ARRAY_TASK_ID", "9"),
+                ("SLURM_ARRAY_TASK_COUNT", "4"),
+            ][..],
+            "not below",
+        ),
+        (&[("SLURM_ARRAY_TASK_ID", "x")][..], "not a whole number"),
+        (&[("BATCH_TASK_INDEX", "0")][..], "BATCH_TASK_COUNT"),
+    ] {
+        let vars: &'static [(&str, &str)] = Box::leak(vars.to_vec().into_boxed_slice());
+        let e = Shard::from_env(env(vars), None).unwrap_err();
+        assert!(e.contains(says), "{vars:?}: {e}");
+    }
+    assert_eq!(Shard::parse("3/8"), Ok(shard(3, 8)));
+    assert!(Shard::parse("8/8").unwrap_err().contains("not below"));
+    assert!(
+        Shard::parse("1").is_err() && Shard::parse("a/2").is_err() && Shard::parse("0/0").is_err()
+    );
+}
