@@ -630,8 +630,9 @@ pub fn study_table(
     println!("machine: {}", crate::timing::machine_description());
     println!("study {}: {runs} runs", study.display());
     let (mut setups, mut walls) = (Vec::new(), Vec::new());
-    for k in 0..probes.clamp(1, runs) {
-        let run = k * runs / probes.clamp(1, runs);
+    let probes = probes.clamp(1, runs);
+    for k in 0..probes {
+        let run = k * runs / probes;
         let (setup, wall) = prepared
             .time_run(run)
             .map_err(|message| crate::study::StudyError::Run { run, message })?;

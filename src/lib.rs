@@ -44,6 +44,7 @@ pub mod check;
 pub mod compile;
 pub mod control;
 pub mod field;
+pub mod files;
 pub mod inspect;
 pub mod metrics;
 pub mod model;

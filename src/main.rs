@@ -169,6 +169,14 @@ enum SweepCommand {
         #[arg(long)]
         csv: Option<PathBuf>,
     },
+    /// Compare two study tables (Parquet), every column but wall_time_s,
+    /// bit for bit: exit 0 when they are the same, 1 when they differ.
+    Compare {
+        /// A table (a merged file or one shard's part).
+        a: PathBuf,
+        /// The other.
+        b: PathBuf,
+    },
 }
 
 /// How a failed command ends: 2 for bad input, 1 for a run that failed.
@@ -186,16 +194,9 @@ impl<E: Into<anyhow::Error>> From<E> for Failure {
     }
 }
 
-/// Writes `text` to `path` through a temporary name.
+/// Writes `text` to `path`, whole or not at all.
 fn write_atomically(path: &Path, text: &str) -> Result<()> {
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir)
-            .with_context(|| format!("{}: cannot create folder", path.display()))?;
-    }
-    let tmp = path.with_extension("json.partial");
-    std::fs::write(&tmp, text).with_context(|| format!("{}: cannot write", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("{}: cannot write", path.display()))?;
-    Ok(())
+    Ok(coteleop::files::write_text_atomically(path, text)?)
 }
 
 fn print_summary(s: &Summary) {
@@ -394,35 +395,78 @@ impl Stop {
 }
 
 fn run_sweep(args: SweepArgs) -> std::result::Result<(), Failure> {
+    use coteleop::study::StudyError;
     use coteleop::study::{Prepared, Shard, Study, SweepOptions};
-    if let Some(SweepCommand::Merge { dir, out, csv }) = args.command {
-        let out = out.unwrap_or_else(|| {
-            let name = dir
-                .file_name()
-                .map_or("study".into(), |n| n.to_string_lossy().to_string());
-            dir.with_file_name(format!("{name}.parquet"))
-        });
-        let report = coteleop::study::merge(&dir, &out, csv.as_deref()).map_err(|e| Failure {
-            code: 1,
-            error: e.into(),
-        })?;
-        println!(
-            "merged {} runs from {} shards ({} not ok) into {}",
-            report.runs,
-            report.shards,
-            report.failed,
-            out.display()
-        );
-        if let Some(c) = csv {
-            println!("csv: {}", c.display());
+    // Bad input exits 2; work left undone (an incomplete folder, I/O) 1.
+    let code_of = |e: &StudyError| match e {
+        StudyError::Invalid { .. } | StudyError::Points(_) => 2,
+        _ => 1,
+    };
+    let fail = |e: StudyError| Failure {
+        code: code_of(&e),
+        error: e.into(),
+    };
+    match args.command {
+        Some(SweepCommand::Merge { dir, out, csv }) => {
+            let out = match out {
+                Some(o) => o,
+                None => {
+                    // Beside the folder, never inside the dataset.
+                    let dir = dir.canonicalize().map_err(|e| {
+                        anyhow::anyhow!("{}: {e}; give a study's --out folder", dir.display())
+                    })?;
+                    let name = dir
+                        .file_name()
+                        .map_or("study".into(), |n| n.to_string_lossy().to_string());
+                    dir.with_file_name(format!("{name}.parquet"))
+                }
+            };
+            let report = coteleop::study::merge(&dir, &out, csv.as_deref()).map_err(fail)?;
+            println!(
+                "merged {} runs from {} shards ({} not ok) into {}",
+                report.runs,
+                report.shards,
+                report.failed,
+                out.display()
+            );
+            if let Some(c) = csv {
+                println!("csv: {}", c.display());
+            }
+            return Ok(());
         }
-        return Ok(());
+        Some(SweepCommand::Compare { a, b }) => {
+            use coteleop::study::table::Table;
+            let (ta, tb) = (
+                Table::read_parquet(&a).map_err(fail)?,
+                Table::read_parquet(&b).map_err(fail)?,
+            );
+            let differences = coteleop::study::compare(&ta, &tb, 20);
+            if differences.is_empty() {
+                println!(
+                    "same: {} runs, {} columns (wall_time_s not compared)",
+                    ta.rows.len(),
+                    ta.columns.len()
+                );
+                return Ok(());
+            }
+            for d in &differences {
+                println!("{d}");
+            }
+            return Err(Failure {
+                code: 1,
+                error: anyhow::anyhow!("{} and {} differ", a.display(), b.display()),
+            });
+        }
+        None => {}
     }
     let Some(study_path) = args.study else {
         return Err(anyhow::anyhow!("give a study file, or `sweep merge DIR`").into());
     };
+    let max_jobs = coteleop::study::exec::MAX_JOBS;
     let jobs = match args.jobs {
-        Some(0) => return Err(anyhow::anyhow!("--jobs 0 runs nothing; give 1 or more").into()),
+        Some(n) if !(1..=max_jobs).contains(&n) => {
+            return Err(anyhow::anyhow!("--jobs {n}: give 1 to {max_jobs} runs at once").into());
+        }
         Some(n) => n,
         None => std::thread::available_parallelism().map_or(1, |n| n.get()),
     };
@@ -470,15 +514,7 @@ fn run_sweep(args: SweepArgs) -> std::result::Result<(), Failure> {
             },
             interrupt: stop.flag.clone(),
         })
-        .map_err(|e| Failure {
-            // Points the scene refuses are bad input; the rest is I/O.
-            code: if matches!(e, coteleop::study::StudyError::Points(_)) {
-                2
-            } else {
-                1
-            },
-            error: e.into(),
-        })?;
+        .map_err(fail)?;
     println!(
         "shard {shard}: {} of {} runs on disk ({} resumed, {} not ok) in {:.1} s; table {}",
         outcome.runs_done,

@@ -83,20 +83,11 @@ COTELEOP=$bin sbatch --wait --array=0-$((shards - 1)) --cpus-per-task=1 \
 echo "== task logs"
 tail -n 3 "$work"/coteleop-study-*.out
 echo "== merge"
-"$bin" sweep merge "$work/slurm" --csv "$work/slurm.csv"
+"$bin" sweep merge "$work/slurm"
 echo "== local --jobs 2"
 "$bin" sweep "$work/study.toml" --jobs 2 --out "$work/local"
-"$bin" sweep merge "$work/local" --csv "$work/local.csv"
+"$bin" sweep merge "$work/local"
 
-# Every column but wall_time_s.
-drop_wall() {
-  awk -F, 'NR == 1 { for (i = 1; i <= NF; i++) if ($i == "wall_time_s") w = i }
-           { s = ""; for (i = 1; i <= NF; i++) if (i != w) s = s (s == "" ? "" : ",") $i; print s }' "$1"
-}
-if diff <(drop_wall "$work/slurm.csv") <(drop_wall "$work/local.csv") >/dev/null; then
-  echo "== identical: $(($(wc -l < "$work/local.csv") - 1)) runs, $shards Slurm array tasks vs one local --jobs 2 run"
-else
-  echo "== DIFFERENT tables" >&2
-  diff <(drop_wall "$work/slurm.csv") <(drop_wall "$work/local.csv") | head >&2
-  exit 1
-fi
+# Every column but wall_time_s, bit for bit.
+"$bin" sweep compare "$work/slurm.parquet" "$work/local.parquet"
+echo "== identical: $shards Slurm array tasks vs one local --jobs 2 run"

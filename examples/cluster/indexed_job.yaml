@@ -21,6 +21,9 @@ spec:
   parallelism: 8
   backoffLimitPerIndex: 2
   maxFailedIndexes: 8
+  # A retried pod starts only once the old one has stopped (a shard runs
+  # in one process at a time; coteleop also locks the shard's folder).
+  podReplacementPolicy: Failed
   template:
     spec:
       restartPolicy: Never

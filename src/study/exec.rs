@@ -1,7 +1,7 @@
 //! Running a study: every point checked before the first run, the shard's
 //! runs on `jobs` threads (one run per thread), each finished run appended
-//! to the shard's journal at once (so a killed study loses only the runs in
-//! flight), and the shard's table written as Parquet when it stops.
+//! to the shard's journal at once, and the shard's table written as Parquet
+//! when it stops, done or interrupted.
 //!
 //! On disk, under the output folder `DIR`:
 //! - `DIR/_manifest.json`: the study, its hash, the coteleop version, the
@@ -10,23 +10,24 @@
 //!   so the folder reads as one table);
 //! - `DIR/shard=IIII-of-NNNN/_runs.jsonl`: the journal of finished runs;
 //! - `DIR/shard=IIII-of-NNNN/_state.json`: runs done, wall time, complete;
-//! - `DIR/recordings/run-NNNNNN.rrd` when the study records runs.
+//! - `DIR/_recordings/run-NNNNNN.rrd` when the study records runs.
 //!
-//! Files starting with `_` are skipped by Parquet dataset readers (pyarrow
-//! and so pandas, Spark): the folder reads as one table. A plain
+//! Names starting with `_` or `.` are skipped by Parquet dataset readers
+//! (pyarrow and so pandas, Spark): the folder reads as one table. A plain
 //! `manifest.json` would make them try to read it as Parquet and fail.
 
 use super::StudyError;
+use super::journal::{Journal, JournalHead, RunRecord, RunStatus, ShardLock};
+use super::manifest::{Manifest, ShardState};
 use super::plan::{Plan, RunParams, Shard};
+use super::progress::{Progress, ProgressMode};
 use super::spec::{AxisValues, RecordRuns, Study};
-use super::table::{Cell, ColumnKind, Table, write_atomically};
+use super::table::{Cell, ColumnKind, Table};
 use crate::metrics::Summary;
 use crate::runner::{RunError, RunOptions, Simulation};
 use crate::scene::SceneError;
-use serde::{Deserialize, Serialize};
 use sha2::Digest;
 use std::collections::BTreeMap;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -34,6 +35,15 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 /// Summary keys never made columns by default: they measure the machine,
 /// not the run, and would make two executions of a study differ.
 const MACHINE_KEYS: &[&str] = &["wall_time_s", "real_time_factor"];
+
+/// Columns every table has besides the axes and the metrics.
+const FIXED_COLUMNS: &[&str] = &["run", "seed", "status", "message", "wall_time_s"];
+
+/// The most threads a shard runs on.
+pub const MAX_JOBS: usize = 1024;
+
+/// Failing runs listed per axis in an error (the rest are counted).
+const LISTED_FAILURES: usize = 20;
 
 /// A study ready to run: checked, planned, its columns fixed.
 #[derive(Debug)]
@@ -51,7 +61,7 @@ pub struct Prepared {
 pub struct SweepOptions {
     /// Output folder.
     pub out: PathBuf,
-    /// Runs at once.
+    /// Runs at once (1 ..= [`MAX_JOBS`]).
     pub jobs: usize,
     /// Which runs.
     pub shard: Shard,
@@ -61,17 +71,6 @@ pub struct SweepOptions {
     pub progress: ProgressMode,
     /// Set (by a signal) to stop: runs in flight are abandoned.
     pub interrupt: Arc<AtomicBool>,
-}
-
-/// How a shard shows its progress.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ProgressMode {
-    /// A bar with runs done, failed and the ETA (on a terminal).
-    Bar,
-    /// A plain line every few seconds (in a log).
-    Lines,
-    /// Nothing.
-    Quiet,
 }
 
 /// How a shard ended.
@@ -93,79 +92,17 @@ pub struct ShardOutcome {
     pub wall_time_s: f64,
 }
 
-/// One finished run, as the journal keeps it.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-struct RunRecord {
-    run: usize,
-    status: String,
-    message: Option<String>,
-    wall_time_s: f64,
-    /// Metric values in column order (numbers, booleans or null).
-    metrics: Vec<serde_json::Value>,
-}
-
-/// The journal's first line: which study it belongs to.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-struct JournalHead {
-    study_sha256: String,
-    shard: String,
-}
-
-/// A shard's state, beside its part.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-pub struct ShardState {
-    /// Index, from 0.
-    pub index: usize,
-    /// Shards in all.
-    pub count: usize,
-    /// The shard's runs.
-    pub runs_total: usize,
-    /// Runs on disk.
-    pub runs_done: usize,
-    /// Runs on disk whose status is not `ok`.
-    pub runs_failed: usize,
-    /// Wall time of every execution of the shard so far, s.
-    pub wall_time_s: f64,
-    /// Every run is on disk.
-    pub complete: bool,
-}
-
-/// `DIR/_manifest.json`.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct Manifest {
-    /// The study file as given.
-    pub study_file: String,
-    /// Its content.
-    pub study_text: String,
-    /// SHA-256 of its content, hex.
-    pub study_sha256: String,
-    /// The coteleop that ran it.
-    pub coteleop_version: String,
-    /// The base scene.
-    pub scene_file: String,
-    /// SHA-256 of the base scene's content, hex.
-    pub scene_sha256: String,
-    /// Runs in the study.
-    pub total_runs: usize,
-    /// The states of the shards found, by folder name.
-    pub shards: BTreeMap<String, ShardState>,
-}
-
-fn sha256_hex(text: &str) -> String {
+/// SHA-256 of a text, hex.
+pub fn sha256_hex(text: &str) -> String {
     sha2::Sha256::digest(text.as_bytes())
         .iter()
         .map(|b| format!("{b:02x}"))
         .collect()
 }
 
-fn io(path: &Path, e: impl std::fmt::Display) -> StudyError {
-    StudyError::Io {
-        file: path.to_path_buf(),
-        message: e.to_string(),
-    }
-}
-
-/// The numeric and boolean keys of a summary, and their column types.
+/// The numeric and boolean keys of a summary, and their column types. An
+/// optional value (null in the default summary) is a number: the summary's
+/// only optional text is `rrd` (a test checks this against real runs).
 pub fn summary_columns() -> Vec<(String, ColumnKind)> {
     let v = serde_json::to_value(Summary::default()).unwrap_or_default();
     let mut out = Vec::new();
@@ -173,10 +110,8 @@ pub fn summary_columns() -> Vec<(String, ColumnKind)> {
         for (k, x) in m {
             let kind = match x {
                 serde_json::Value::Bool(_) => ColumnKind::Bool,
-                // Every optional summary value is a number.
-                serde_json::Value::Number(_) | serde_json::Value::Null if k != "rrd" => {
-                    ColumnKind::Float
-                }
+                serde_json::Value::Number(_) => ColumnKind::Float,
+                serde_json::Value::Null if k != "rrd" => ColumnKind::Float,
                 _ => continue,
             };
             out.push((k, kind));
@@ -185,48 +120,81 @@ pub fn summary_columns() -> Vec<(String, ColumnKind)> {
     out
 }
 
+/// The runs refused with one message: the first few, and how many in all.
+#[derive(Default)]
+struct Refused {
+    listed: Vec<RunParams>,
+    count: usize,
+}
+
+/// Runs that fail the scene's checks, kept bounded whatever the study's
+/// size.
+#[derive(Default)]
+struct Failures {
+    /// By axis at fault (none: no axis's key), then by message.
+    by_axis: BTreeMap<Option<usize>, BTreeMap<String, Refused>>,
+    /// Runs refused, in all and per axis at fault.
+    runs: usize,
+    runs_per_axis: BTreeMap<Option<usize>, usize>,
+}
+
 impl Prepared {
     /// Checks `study` whole before anything runs: the base scene with the
     /// study's `set`, the metric names, then every point compiled (on
     /// `jobs` threads) with its first seed. Every failing point is named,
     /// under the axis whose key the scene's error names.
     pub fn new(study: Study, jobs: usize) -> Result<Self, StudyError> {
-        let scene_text =
-            std::fs::read_to_string(&study.scene).map_err(|e| StudyError::Invalid {
-                file: study.file.clone(),
-                what: "scene".into(),
-                message: format!("cannot read the base scene {}: {e}", study.scene.display()),
-            })?;
-        let base = crate::scene::load_str(&scene_text, &study.scene, &study.set).map_err(|e| {
-            StudyError::Invalid {
-                file: study.file.clone(),
-                what: "scene".into(),
-                message: format!("the base scene (with the study's set) is refused:\n{e}"),
-            }
+        let bad = |what: &str, message: String| StudyError::Invalid {
+            file: study.file.clone(),
+            what: what.into(),
+            message,
+        };
+        let scene_text = std::fs::read_to_string(&study.scene).map_err(|e| {
+            bad(
+                "scene",
+                format!("cannot read the base scene {}: {e}", study.scene.display()),
+            )
         })?;
+        let base = crate::scene::load_str(&scene_text, &study.scene, &study.set).map_err(|e| {
+            bad(
+                "scene",
+                format!("the base scene (with the study's set) is refused:\n{e}"),
+            )
+        })?;
+        let all = summary_columns();
         let metrics = match &study.metrics {
-            None => summary_columns()
+            None => all
                 .into_iter()
                 .filter(|(k, _)| !MACHINE_KEYS.contains(&k.as_str()))
                 .collect(),
             Some(names) => {
-                let all = summary_columns();
-                let mut out = Vec::new();
+                let mut out: Vec<(String, ColumnKind)> = Vec::new();
                 for n in names {
+                    if FIXED_COLUMNS.contains(&n.as_str()) {
+                        return Err(bad(
+                            "metrics",
+                            format!("'{n}' is a column of every table already; leave it out"),
+                        ));
+                    }
+                    if out.iter().any(|(k, _)| k == n) {
+                        return Err(bad(
+                            "metrics",
+                            format!("'{n}' is listed twice; list each key once"),
+                        ));
+                    }
                     match all.iter().find(|(k, _)| k == n) {
                         Some(c) => out.push(c.clone()),
                         None => {
-                            return Err(StudyError::Invalid {
-                                file: study.file.clone(),
-                                what: "metrics".into(),
-                                message: format!(
+                            return Err(bad(
+                                "metrics",
+                                format!(
                                     "'{n}' is not a numeric or boolean summary key; the keys are {}",
                                     all.iter()
                                         .map(|(k, _)| k.as_str())
                                         .collect::<Vec<_>>()
                                         .join(", ")
                                 ),
-                            });
+                            ));
                         }
                     }
                 }
@@ -241,7 +209,7 @@ impl Prepared {
             metrics,
         };
         let firsts: Vec<usize> = prepared.plan.first_runs().collect();
-        prepared.check_runs(&firsts, jobs)?;
+        prepared.check_runs(&firsts, jobs, None)?;
         Ok(prepared)
     }
 
@@ -255,105 +223,146 @@ impl Prepared {
         crate::compile::compile(&loaded)
     }
 
-    /// Compiles `runs` on `jobs` threads; every failing one named, under
-    /// the axis whose key the scene's error names.
-    fn check_runs(&self, runs: &[usize], jobs: usize) -> Result<(), StudyError> {
-        let firsts = runs;
+    /// The axis whose key a scene error's field names.
+    fn axis_of(&self, e: &SceneError) -> Option<usize> {
+        let field = match e {
+            SceneError::Invalid { field, .. } => field.as_str(),
+            SceneError::Override { key, .. } => key.split('=').next().unwrap_or(""),
+            SceneError::Io { .. } => "",
+        };
+        self.study.axes.iter().position(|a| {
+            a.keys.iter().any(|k| {
+                field == k
+                    || field.starts_with(&format!("{k}."))
+                    || k.starts_with(&format!("{field}."))
+            })
+        })
+    }
+
+    /// Compiles `runs` on `jobs` threads (stopping early if `interrupt` is
+    /// set); the runs that fail, grouped by axis and message.
+    fn check_runs(
+        &self,
+        runs: &[usize],
+        jobs: usize,
+        interrupt: Option<&AtomicBool>,
+    ) -> Result<(), StudyError> {
         let next = AtomicUsize::new(0);
-        let failures = std::sync::Mutex::new(Vec::new());
-        std::thread::scope(|s| {
-            for _ in 0..jobs.max(1).min(firsts.len()) {
-                s.spawn(|| {
-                    loop {
-                        let k = next.fetch_add(1, Ordering::Relaxed);
-                        let Some(&run) = firsts.get(k) else { break };
-                        let params = self.plan.run(&self.study, run);
-                        if let Err(e) = self.compile(&params) {
-                            failures
-                                .lock()
-                                .unwrap_or_else(|p| p.into_inner())
-                                .push((params, e));
+        let failures = std::sync::Mutex::new(Failures::default());
+        let threads = jobs.clamp(1, MAX_JOBS).min(runs.len().max(1));
+        std::thread::scope(|s| -> Result<(), StudyError> {
+            for _ in 0..threads {
+                std::thread::Builder::new()
+                    .spawn_scoped(s, || {
+                        loop {
+                            if interrupt.is_some_and(|f| f.load(Ordering::Relaxed)) {
+                                break;
+                            }
+                            let k = next.fetch_add(1, Ordering::Relaxed);
+                            let Some(&run) = runs.get(k) else { break };
+                            let params = self.plan.run(&self.study, run);
+                            let Err(errors) = self.compile(&params) else {
+                                continue;
+                            };
+                            let mut f = failures.lock().unwrap_or_else(|p| p.into_inner());
+                            f.runs += 1;
+                            let mut axes: Vec<Option<usize>> =
+                                errors.0.iter().map(|e| self.axis_of(e)).collect();
+                            axes.sort_unstable();
+                            axes.dedup();
+                            for a in axes {
+                                *f.runs_per_axis.entry(a).or_default() += 1;
+                            }
+                            for e in &errors.0 {
+                                let message = match e {
+                                    SceneError::Invalid { field, message, .. } => {
+                                        format!("{field}: {message}")
+                                    }
+                                    SceneError::Override { key, message, .. } => {
+                                        format!("--set {key}: {message}")
+                                    }
+                                    SceneError::Io { message, .. } => message.clone(),
+                                };
+                                let entry = f
+                                    .by_axis
+                                    .entry(self.axis_of(e))
+                                    .or_default()
+                                    .entry(message)
+                                    .or_default();
+                                entry.count += 1;
+                                if entry.listed.len() < LISTED_FAILURES {
+                                    entry.listed.push(params.clone());
+                                }
+                            }
                         }
-                    }
-                });
+                    })
+                    .map_err(|e| StudyError::Threads(e.to_string()))?;
             }
-        });
-        let mut failures = failures.into_inner().unwrap_or_else(|p| p.into_inner());
-        if failures.is_empty() {
+            Ok(())
+        })?;
+        let failures = failures.into_inner().unwrap_or_else(|p| p.into_inner());
+        if failures.runs == 0 {
             return Ok(());
         }
-        failures.sort_by_key(|(p, _)| p.run);
-        // Group by the axis the scene's errors name.
-        let mut by_axis: BTreeMap<Option<usize>, Vec<String>> = BTreeMap::new();
-        for (params, errors) in &failures {
-            for e in &errors.0 {
-                let field = match e {
-                    SceneError::Invalid { field, .. } => field.as_str(),
-                    SceneError::Override { key, .. } => key.split('=').next().unwrap_or(""),
-                    SceneError::Io { .. } => "",
-                };
-                let axis = self.study.axes.iter().position(|a| {
-                    a.keys.iter().any(|k| {
-                        field == k
-                            || field.starts_with(&format!("{k}."))
-                            || k.starts_with(&format!("{field}."))
-                    })
-                });
-                let message = match e {
-                    SceneError::Invalid { field, message, .. } => format!("{field}: {message}"),
-                    SceneError::Override { key, message, .. } => format!("--set {key}: {message}"),
-                    SceneError::Io { message, .. } => message.clone(),
-                };
-                let seed = if self.study.seeds > 1 {
-                    format!(" (sim.seed = {})", params.seed)
-                } else {
-                    String::new()
-                };
-                by_axis.entry(axis).or_default().push(format!(
-                    "  at {}{seed}: {message}",
-                    self.point_label(params)
-                ));
-            }
-        }
-        let points = self.plan.points();
-        let failed_points = {
-            let mut p: Vec<usize> = failures.iter().map(|(p, _)| p.point).collect();
-            p.dedup();
-            p.len()
+        let file = self.study.file.display();
+        let (total, what) = match runs.len() == self.plan.points() && self.plan.runs() != runs.len()
+        {
+            true => (runs.len(), "points"),
+            false if self.study.seeds == 1 => (runs.len(), "points"),
+            false => (runs.len(), "runs"),
         };
         let mut lines = Vec::new();
-        for (axis, msgs) in by_axis {
-            let head = match axis {
+        for (axis, messages) in &failures.by_axis {
+            let n = failures.runs_per_axis.get(axis).copied().unwrap_or(0);
+            lines.push(match axis {
                 Some(i) => format!(
-                    "{}: axis {} ({}): {failed_points} of {points} points fail the scene's checks; change the axis's values so that every point is valid:",
-                    self.study.file.display(),
+                    "{file}: axis {} ({}): the scene refuses {n} of {total} {what}:",
                     i + 1,
-                    self.study.axes[i].label()
+                    self.study.axes[*i].label(),
                 ),
-                None => format!(
-                    "{}: {failed_points} of {points} points fail the scene's checks:",
-                    self.study.file.display()
-                ),
-            };
-            lines.push(head);
-            let shown = msgs.len().min(20);
-            lines.extend(msgs[..shown].iter().cloned());
-            if msgs.len() > shown {
-                lines.push(format!("  ... and {} more", msgs.len() - shown));
+                None => format!("{file}: the scene refuses {n} of {total} {what}:"),
+            });
+            for (message, Refused { listed, count }) in messages {
+                let mut listed = listed.clone();
+                listed.sort_by_key(|p| p.run);
+                let at = if listed.len() == 1 {
+                    self.run_label(&listed[0])
+                } else if *count == total {
+                    format!("every one of the {total} {what}")
+                } else {
+                    let shown: Vec<String> =
+                        listed.iter().take(5).map(|p| self.run_label(p)).collect();
+                    let more = count.saturating_sub(shown.len());
+                    format!(
+                        "{}{}",
+                        shown.join("; "),
+                        if more > 0 {
+                            format!(" (and {more} more)")
+                        } else {
+                            String::new()
+                        }
+                    )
+                };
+                lines.push(format!("  at {at}: {message}"));
             }
         }
         Err(StudyError::Points(lines.join("\n")))
     }
 
-    /// `key = value, ...` of a run's point.
-    fn point_label(&self, params: &RunParams) -> String {
-        self.study
+    /// `key = value, ...` of a run's point, and its seed when it matters.
+    fn run_label(&self, params: &RunParams) -> String {
+        let mut s = self
+            .study
             .axes
             .iter()
             .zip(&params.values)
             .map(|(a, v)| format!("{} = {v}", a.keys[0]))
             .collect::<Vec<_>>()
-            .join(", ")
+            .join(", ");
+        if self.study.seeds > 1 {
+            s.push_str(&format!(" (sim.seed = {})", params.seed));
+        }
+        s
     }
 
     /// The table's columns: run, seed, every axis key, status, message,
@@ -401,7 +410,7 @@ impl Prepared {
                 col += 1;
             }
         }
-        row.push(Cell::Text(r.status.clone()));
+        row.push(Cell::Text(r.status.as_str().into()));
         row.push(r.message.clone().map_or(Cell::Null, Cell::Text));
         row.push(Cell::Float(r.wall_time_s));
         for ((_, kind), v) in self.metrics.iter().zip(&r.metrics) {
@@ -416,7 +425,8 @@ impl Prepared {
         row
     }
 
-    /// Runs one run; none if the interrupt stopped it.
+    /// Runs one run; none if the interrupt stopped it (its recording, if
+    /// any, is removed: the run is not on disk).
     fn execute(&self, run: usize, out: &Path, interrupt: &Arc<AtomicBool>) -> Option<RunRecord> {
         let t0 = std::time::Instant::now();
         let params = self.plan.run(&self.study, run);
@@ -425,10 +435,10 @@ impl Prepared {
             RecordRuns::First => run == 0,
             RecordRuns::None => false,
         };
-        let rrd = record.then(|| out.join("recordings").join(format!("run-{run:06}.rrd")));
+        let rrd = record.then(|| out.join("_recordings").join(format!("run-{run:06}.rrd")));
         let failed = |message: String| RunRecord {
             run,
-            status: "failed".into(),
+            status: RunStatus::Failed,
             message: Some(message),
             wall_time_s: t0.elapsed().as_secs_f64(),
             metrics: vec![serde_json::Value::Null; self.metrics.len()],
@@ -441,26 +451,34 @@ impl Prepared {
             Ok(s) => s,
             Err(e) => return Some(failed(e.to_string())),
         };
+        if let Some(dir) = rrd.as_ref().and_then(|p| p.parent())
+            && let Err(e) = std::fs::create_dir_all(dir)
+        {
+            return Some(failed(format!("{}: {e}", dir.display())));
+        }
         let opts = RunOptions {
-            rrd,
+            rrd: rrd.clone(),
             progress: false,
             interrupt: Some(interrupt.clone()),
             profile: false,
         };
         let (status, message, summary) = match sim.run(&opts) {
-            Ok(s) => ("ok", None, s),
+            Ok(s) => (RunStatus::Ok, None, s),
             Err(RunError::Diverged {
                 source, summary, ..
-            }) => ("diverged", Some(source.to_string()), *summary),
+            }) => (RunStatus::Diverged, Some(source.to_string()), *summary),
             Err(e) => return Some(failed(e.to_string())),
         };
         if sim.interrupted {
+            if let Some(p) = &rrd {
+                let _ = std::fs::remove_file(p);
+            }
             return None;
         }
         let value = serde_json::to_value(&summary).unwrap_or_default();
         Some(RunRecord {
             run,
-            status: status.into(),
+            status,
             message,
             wall_time_s: t0.elapsed().as_secs_f64(),
             metrics: self
@@ -485,44 +503,58 @@ impl Prepared {
         Ok((setup_s, t1.elapsed().as_secs_f64()))
     }
 
-    fn study_hash(&self) -> String {
-        sha256_hex(&self.study.text)
+    fn manifest(&self) -> Manifest {
+        Manifest {
+            study_file: self.study.file.display().to_string(),
+            study_text: self.study.text.clone(),
+            study_sha256: sha256_hex(&self.study.text),
+            coteleop_version: env!("CARGO_PKG_VERSION").to_string(),
+            scene_file: self.study.scene.display().to_string(),
+            scene_sha256: sha256_hex(&self.scene_text),
+            total_runs: self.plan.runs(),
+            shards: BTreeMap::new(),
+        }
     }
 
-    /// Runs this shard's runs that are not on disk yet; writes its part,
-    /// its state and the manifest when it stops (done or interrupted).
+    fn journal_head(&self, shard: Shard) -> JournalHead {
+        JournalHead {
+            study_sha256: sha256_hex(&self.study.text),
+            scene_sha256: sha256_hex(&self.scene_text),
+            coteleop_version: env!("CARGO_PKG_VERSION").to_string(),
+            shard: shard.folder(),
+            metrics: self.metrics.iter().map(|(k, _)| k.clone()).collect(),
+        }
+    }
+
+    /// Runs this shard's runs that are not on disk yet, after compiling
+    /// every one of them; writes its part, its state and the manifest when
+    /// it stops (done or interrupted).
     pub fn run_shard(&self, opts: &SweepOptions) -> Result<ShardOutcome, StudyError> {
         let t0 = std::time::Instant::now();
         let shard = opts.shard;
+        if !(1..=MAX_JOBS).contains(&opts.jobs) {
+            return Err(StudyError::Invalid {
+                file: self.study.file.clone(),
+                what: "--jobs".into(),
+                message: format!("must be between 1 and {MAX_JOBS}, got {}", opts.jobs),
+            });
+        }
         let dir = opts.out.join(shard.folder());
         let journal_path = dir.join("_runs.jsonl");
-        let state_path = dir.join("_state.json");
-        let head = JournalHead {
-            study_sha256: self.study_hash(),
-            shard: shard.folder(),
-        };
-        let mine: Vec<usize> = (0..self.plan.runs()).filter(|&i| shard.owns(i)).collect();
-        let mut done: BTreeMap<usize, RunRecord> = BTreeMap::new();
-        let mut earlier_wall_s = 0.0;
-        if journal_path.exists() {
-            if !opts.resume {
-                return Err(StudyError::Invalid {
-                    file: journal_path.clone(),
-                    what: "--out".into(),
-                    message: format!(
-                        "shard {shard} of a study already ran in {}; pass --resume to continue it, or another --out",
-                        opts.out.display()
-                    ),
-                });
-            }
-            done = self.read_journal(&journal_path, &head)?;
-            done.retain(|run, _| shard.owns(*run) && *run < self.plan.runs());
-            if let Ok(text) = std::fs::read_to_string(&state_path)
-                && let Ok(s) = serde_json::from_str::<ShardState>(&text)
-            {
-                earlier_wall_s = s.wall_time_s;
-            }
+        let head = self.journal_head(shard);
+        if journal_path.exists() && !opts.resume {
+            return Err(StudyError::Invalid {
+                file: journal_path,
+                what: "--out".into(),
+                message: format!(
+                    "shard {shard} of a study already ran in {}; pass --resume to continue it, or another --out",
+                    opts.out.display()
+                ),
+            });
         }
+        let mut done = Journal::read(&journal_path, &head)?;
+        done.retain(|run, _| shard.owns(*run) && *run < self.plan.runs());
+        let mine: Vec<usize> = (0..self.plan.runs()).filter(|&i| shard.owns(i)).collect();
         let todo: Vec<usize> = mine
             .iter()
             .copied()
@@ -530,64 +562,63 @@ impl Prepared {
             .collect();
         // Every run of the shard compiled before the first starts (its
         // seeds' draws too; the points were checked with their first seed).
-        self.check_runs(&todo, opts.jobs)?;
-        std::fs::create_dir_all(&dir).map_err(|e| io(&dir, e))?;
-        self.write_manifest(&opts.out)?;
-        // The journal again, with only whole lines (a kill may have cut the last).
-        let mut text = serde_json::to_string(&head).unwrap_or_default();
-        text.push('\n');
-        for r in done.values() {
-            text.push_str(&serde_json::to_string(r).unwrap_or_default());
-            text.push('\n');
-        }
-        write_atomically(&journal_path, |f| {
-            f.write_all(text.as_bytes()).map_err(|e| e.to_string())
-        })?;
-        let mut journal = std::fs::OpenOptions::new()
-            .append(true)
-            .open(&journal_path)
-            .map_err(|e| io(&journal_path, e))?;
+        self.check_runs(&todo, opts.jobs, Some(&opts.interrupt))?;
+        std::fs::create_dir_all(&dir).map_err(|e| StudyError::io(&dir, e))?;
+        let _lock = ShardLock::take(&dir)?;
+        self.manifest().write(&opts.out)?;
+        let earlier_wall_s = ShardState::read(&dir).map_or(0.0, |s| s.wall_time_s);
+        let mut journal = Journal::create(&journal_path, &head, done.values().cloned())?;
         let resumed = done.len();
-        let mut progress = Progress::new(opts.progress, mine.len(), resumed, todo.len());
-        progress.failed = done.values().filter(|r| r.status != "ok").count();
+        let failed_before = done.values().filter(|r| r.status != RunStatus::Ok).count();
+        let mut progress = Progress::new(
+            opts.progress,
+            mine.len(),
+            resumed,
+            failed_before,
+            todo.len(),
+        );
         let next = AtomicUsize::new(0);
         let (tx, rx) = std::sync::mpsc::channel::<RunRecord>();
         let mut write_error = None;
-        std::thread::scope(|s| {
-            for _ in 0..opts.jobs.max(1).min(todo.len().max(1)) {
+        let threads = opts.jobs.min(todo.len().max(1));
+        let spawned = std::thread::scope(|s| -> Result<(), StudyError> {
+            let mut spawn_error = None;
+            for _ in 0..threads {
                 let tx = tx.clone();
-                let next = &next;
-                let todo = &todo;
-                s.spawn(move || {
+                let (next, todo) = (&next, &todo);
+                let worker = move || {
                     loop {
                         if opts.interrupt.load(Ordering::Relaxed) {
                             break;
                         }
                         let k = next.fetch_add(1, Ordering::Relaxed);
                         let Some(&run) = todo.get(k) else { break };
-                        match self.execute(run, &opts.out, &opts.interrupt) {
-                            Some(r) => {
-                                if tx.send(r).is_err() {
-                                    break;
-                                }
-                            }
-                            None => break,
+                        let Some(r) = self.execute(run, &opts.out, &opts.interrupt) else {
+                            break;
+                        };
+                        if tx.send(r).is_err() {
+                            break;
                         }
                     }
-                });
+                };
+                if let Err(e) = std::thread::Builder::new().spawn_scoped(s, worker) {
+                    // Stop the threads already running; keep their runs.
+                    opts.interrupt.store(true, Ordering::Relaxed);
+                    spawn_error = Some(StudyError::Threads(e.to_string()));
+                    break;
+                }
             }
             drop(tx);
             for r in rx {
-                let mut line = serde_json::to_string(&r).unwrap_or_default();
-                line.push('\n');
-                if let Err(e) = journal.write_all(line.as_bytes()) {
+                if let Err(e) = journal.append(&r) {
                     // Stop the runs: what is not on disk would be lost.
-                    write_error.get_or_insert(io(&journal_path, e));
+                    write_error.get_or_insert(e);
                     opts.interrupt.store(true, Ordering::Relaxed);
                 }
-                progress.finished(r.status != "ok");
+                progress.finished(r.status != RunStatus::Ok);
                 done.insert(r.run, r);
             }
+            spawn_error.map_or(Ok(()), Err)
         });
         progress.finish();
         let interrupted = opts.interrupt.load(Ordering::Relaxed);
@@ -600,8 +631,8 @@ impl Prepared {
         let part = dir.join("part.parquet");
         table.write_parquet(&part)?;
         let wall_time_s = t0.elapsed().as_secs_f64();
-        let runs_failed = done.values().filter(|r| r.status != "ok").count();
-        let state = ShardState {
+        let runs_failed = done.values().filter(|r| r.status != RunStatus::Ok).count();
+        ShardState {
             index: shard.index,
             count: shard.count,
             runs_total: mine.len(),
@@ -609,12 +640,10 @@ impl Prepared {
             runs_failed,
             wall_time_s: earlier_wall_s + wall_time_s,
             complete: done.len() == mine.len(),
-        };
-        let text = serde_json::to_string_pretty(&state).unwrap_or_default();
-        write_atomically(&state_path, |f| {
-            f.write_all(text.as_bytes()).map_err(|e| e.to_string())
-        })?;
-        self.write_manifest(&opts.out)?;
+        }
+        .write(&dir)?;
+        self.manifest().write(&opts.out)?;
+        spawned?;
         if let Some(e) = write_error {
             return Err(e);
         }
@@ -627,278 +656,5 @@ impl Prepared {
             part,
             wall_time_s,
         })
-    }
-
-    fn read_journal(
-        &self,
-        path: &Path,
-        head: &JournalHead,
-    ) -> Result<BTreeMap<usize, RunRecord>, StudyError> {
-        let text = std::fs::read_to_string(path).map_err(|e| io(path, e))?;
-        let mut lines = text.lines();
-        let found: Option<JournalHead> = lines.next().and_then(|l| serde_json::from_str(l).ok());
-        if found.as_ref() != Some(head) {
-            return Err(StudyError::Invalid {
-                file: path.to_path_buf(),
-                what: "--resume".into(),
-                message: "this journal belongs to another study or shard (its study hash or shard differs); resume with the same study file and --shard, or use another --out".into(),
-            });
-        }
-        let mut out = BTreeMap::new();
-        for l in lines {
-            // A line cut by a kill does not parse: that run is run again.
-            if let Ok(r) = serde_json::from_str::<RunRecord>(l)
-                && r.metrics.len() == self.metrics.len()
-            {
-                out.insert(r.run, r);
-            }
-        }
-        Ok(out)
-    }
-
-    /// Writes `DIR/_manifest.json` with every shard state found.
-    fn write_manifest(&self, out: &Path) -> Result<(), StudyError> {
-        let manifest = Manifest {
-            study_file: self.study.file.display().to_string(),
-            study_text: self.study.text.clone(),
-            study_sha256: self.study_hash(),
-            coteleop_version: env!("CARGO_PKG_VERSION").to_string(),
-            scene_file: self.study.scene.display().to_string(),
-            scene_sha256: sha256_hex(&self.scene_text),
-            total_runs: self.plan.runs(),
-            shards: read_states(out),
-        };
-        let path = out.join("_manifest.json");
-        if let Ok(text) = std::fs::read_to_string(&path)
-            && let Ok(old) = serde_json::from_str::<Manifest>(&text)
-            && old.study_sha256 != manifest.study_sha256
-        {
-            return Err(StudyError::Invalid {
-                file: path,
-                what: "--out".into(),
-                message:
-                    "this folder holds another study (its study hash differs); use another --out"
-                        .into(),
-            });
-        }
-        let text = serde_json::to_string_pretty(&manifest).unwrap_or_default();
-        write_atomically(&path, |f| {
-            f.write_all(text.as_bytes()).map_err(|e| e.to_string())
-        })
-    }
-}
-
-/// The states of every `shard=*` folder under `out`.
-fn read_states(out: &Path) -> BTreeMap<String, ShardState> {
-    let mut states = BTreeMap::new();
-    if let Ok(entries) = std::fs::read_dir(out) {
-        for e in entries.flatten() {
-            let name = e.file_name().to_string_lossy().to_string();
-            if !name.starts_with("shard=") {
-                continue;
-            }
-            if let Ok(text) = std::fs::read_to_string(e.path().join("_state.json"))
-                && let Ok(s) = serde_json::from_str::<ShardState>(&text)
-            {
-                states.insert(name, s);
-            }
-        }
-    }
-    states
-}
-
-/// What [`merge`] found and wrote.
-#[derive(Debug, Clone)]
-pub struct MergeReport {
-    /// Rows of the merged table.
-    pub runs: usize,
-    /// Shards merged.
-    pub shards: usize,
-    /// Runs whose status is not `ok`.
-    pub failed: usize,
-}
-
-/// Checks that every shard of the study in `dir` is complete and writes
-/// one table of all runs, in run order, to `parquet` (and `csv`).
-pub fn merge(dir: &Path, parquet: &Path, csv: Option<&Path>) -> Result<MergeReport, StudyError> {
-    let manifest_path = dir.join("_manifest.json");
-    let text = std::fs::read_to_string(&manifest_path).map_err(|e| {
-        io(
-            &manifest_path,
-            format!("{e}; is {} a study's --out folder?", dir.display()),
-        )
-    })?;
-    let manifest: Manifest = serde_json::from_str(&text)
-        .map_err(|e| io(&manifest_path, format!("not a study manifest: {e}")))?;
-    let states = read_states(dir);
-    let counts: std::collections::BTreeSet<usize> = states.values().map(|s| s.count).collect();
-    let count = match counts.len() {
-        0 => {
-            return Err(io(
-                dir,
-                "no shard=* folder with a _state.json: no shard has run here",
-            ));
-        }
-        1 => *counts.first().unwrap_or(&1),
-        _ => {
-            return Err(io(
-                dir,
-                format!(
-                    "shards of different counts ({counts:?}) in one folder; run every shard with the same --shard N"
-                ),
-            ));
-        }
-    };
-    let mut problems = Vec::new();
-    for i in 0..count {
-        let name = Shard { index: i, count }.folder();
-        match states.get(&name) {
-            None => problems.push(format!("{name}: missing (not run yet)")),
-            Some(s) if !s.complete => problems.push(format!(
-                "{name}: {} of {} runs done; run it again with --resume",
-                s.runs_done, s.runs_total
-            )),
-            Some(_) => {}
-        }
-    }
-    if !problems.is_empty() {
-        return Err(io(
-            dir,
-            format!("the study is not complete:\n  {}", problems.join("\n  ")),
-        ));
-    }
-    let mut merged = Table::default();
-    for i in 0..count {
-        let part = dir
-            .join(Shard { index: i, count }.folder())
-            .join("part.parquet");
-        let t = Table::read_parquet(&part)?;
-        if merged.columns.is_empty() {
-            merged.columns = t.columns.clone();
-        } else if merged.columns != t.columns {
-            return Err(io(&part, "its columns differ from the other shards'"));
-        }
-        merged.rows.extend(t.rows);
-    }
-    let run_col = merged
-        .column("run")
-        .ok_or_else(|| io(dir, "the parts have no run column"))?;
-    let run_of = |r: &Vec<Cell>| match r[run_col] {
-        Cell::UInt(v) => v,
-        _ => u64::MAX,
-    };
-    merged.rows.sort_by_key(run_of);
-    for (k, r) in merged.rows.iter().enumerate() {
-        if run_of(r) != k as u64 {
-            return Err(io(
-                dir,
-                format!(
-                    "run {k} is missing or repeated in the parts; the shards do not add up to the study"
-                ),
-            ));
-        }
-    }
-    if merged.rows.len() != manifest.total_runs {
-        return Err(io(
-            dir,
-            format!(
-                "the parts hold {} runs, the study has {}",
-                merged.rows.len(),
-                manifest.total_runs
-            ),
-        ));
-    }
-    let status = merged.column("status");
-    let failed = merged
-        .rows
-        .iter()
-        .filter(|r| status.is_some_and(|c| r[c] != Cell::Text("ok".into())))
-        .count();
-    merged.write_parquet(parquet)?;
-    if let Some(csv) = csv {
-        merged.write_csv(csv)?;
-    }
-    Ok(MergeReport {
-        runs: merged.rows.len(),
-        shards: count,
-        failed,
-    })
-}
-
-/// Runs done, failed and the time left: a bar on a terminal, else a line
-/// every few seconds.
-struct Progress {
-    bar: Option<indicatif::ProgressBar>,
-    lines: bool,
-    total: usize,
-    done: usize,
-    failed: usize,
-    started: std::time::Instant,
-    last_line: std::time::Instant,
-    to_run: usize,
-    ran: usize,
-}
-
-impl Progress {
-    const LINE_EVERY_S: f64 = 5.0;
-
-    fn new(mode: ProgressMode, total: usize, done: usize, to_run: usize) -> Self {
-        let bar = (mode == ProgressMode::Bar).then(|| {
-            let b = indicatif::ProgressBar::new(total as u64);
-            b.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "{bar:40} {pos}/{len} runs, {msg}, eta {eta}",
-                )
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-            );
-            b.set_position(done as u64);
-            b.set_message("0 failed");
-            b
-        });
-        let now = std::time::Instant::now();
-        Self {
-            bar,
-            lines: mode == ProgressMode::Lines,
-            total,
-            done,
-            failed: 0,
-            started: now,
-            last_line: now,
-            to_run,
-            ran: 0,
-        }
-    }
-
-    fn finished(&mut self, failed: bool) {
-        self.done += 1;
-        self.ran += 1;
-        self.failed += failed as usize;
-        if let Some(b) = &self.bar {
-            b.set_position(self.done as u64);
-            b.set_message(format!("{} failed", self.failed));
-        } else if self.lines && self.last_line.elapsed().as_secs_f64() >= Self::LINE_EVERY_S {
-            self.last_line = std::time::Instant::now();
-            eprintln!("{}", self.line());
-        }
-    }
-
-    fn line(&self) -> String {
-        let elapsed = self.started.elapsed().as_secs_f64();
-        let left = self.to_run.saturating_sub(self.ran);
-        let eta = if self.ran > 0 {
-            format!("{:.0} s", elapsed / self.ran as f64 * left as f64)
-        } else {
-            "-".into()
-        };
-        format!(
-            "sweep: {}/{} runs done, {} failed, eta {eta}",
-            self.done, self.total, self.failed
-        )
-    }
-
-    fn finish(&self) {
-        if let Some(b) = &self.bar {
-            b.finish_and_clear();
-        }
     }
 }

@@ -9,12 +9,18 @@
 //! [`table`] writes and reads the tables.
 
 pub mod exec;
+pub mod journal;
+pub mod manifest;
+pub mod merge;
 pub mod plan;
+pub mod progress;
 pub mod spec;
 pub mod table;
 
-pub use exec::{Prepared, ProgressMode, ShardOutcome, SweepOptions, merge};
+pub use exec::{Prepared, ShardOutcome, SweepOptions};
+pub use merge::{compare, merge};
 pub use plan::{Plan, Shard};
+pub use progress::ProgressMode;
 pub use spec::Study;
 
 use std::path::PathBuf;
@@ -45,6 +51,12 @@ pub enum StudyError {
     /// by the axis at fault.
     #[error("{0}")]
     Points(String),
+    /// A study folder whose shards are not all complete yet.
+    #[error("{0}")]
+    Incomplete(String),
+    /// The threads of the runs could not be started.
+    #[error("cannot start the runs' threads: {0}; lower --jobs")]
+    Threads(String),
     /// A run that a benchmark needed could not run.
     #[error("run {run}: {message}")]
     Run {
@@ -53,4 +65,23 @@ pub enum StudyError {
         /// Why.
         message: String,
     },
+}
+
+impl StudyError {
+    /// An I/O error on `file`.
+    pub fn io(file: &std::path::Path, e: impl std::fmt::Display) -> Self {
+        StudyError::Io {
+            file: file.to_path_buf(),
+            message: e.to_string(),
+        }
+    }
+}
+
+impl From<crate::files::WriteError> for StudyError {
+    fn from(e: crate::files::WriteError) -> Self {
+        StudyError::Io {
+            file: e.path,
+            message: e.message,
+        }
+    }
 }

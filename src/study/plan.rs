@@ -194,6 +194,12 @@ impl Shard {
         if count == 0 {
             return Err("the shard count must be >= 1".into());
         }
+        if count > super::spec::MAX_RUNS {
+            return Err(format!(
+                "{count} shards is more than a study's most runs ({}); use fewer",
+                super::spec::MAX_RUNS
+            ));
+        }
         if index >= count {
             return Err(format!(
                 "shard index {index} is not below the count {count} (indices count from 0)"
@@ -230,12 +236,28 @@ impl Shard {
                 .map(|s| (s, engine))
                 .map_err(|m| format!("--shard auto: {engine} ({vars}): {m}"))
         };
+        let no_count = |engine: &str| -> Result<(), String> {
+            match count {
+                Some(_) => Err(format!(
+                    "--shard auto: --shard-count is for Kubernetes Indexed Jobs; {engine} gives the count itself, leave it out"
+                )),
+                None => Ok(()),
+            }
+        };
         if let Some(id) = num("SLURM_ARRAY_TASK_ID")? {
+            no_count("Slurm")?;
             let min = num("SLURM_ARRAY_TASK_MIN")?.unwrap_or(0);
+            let step = num("SLURM_ARRAY_TASK_STEP")?.unwrap_or(1).max(1);
             let n = need("SLURM_ARRAY_TASK_COUNT", "Slurm")?;
-            let index = id.checked_sub(min).ok_or_else(|| {
+            let offset = id.checked_sub(min).ok_or_else(|| {
                 format!("--shard auto: Slurm: SLURM_ARRAY_TASK_ID {id} is below SLURM_ARRAY_TASK_MIN {min}")
             })?;
+            if offset % step != 0 {
+                return Err(format!(
+                    "--shard auto: Slurm: task {id} is not on the array's step {step} from {min}; submit --array=MIN-MAX or MIN-MAX:STEP as given"
+                ));
+            }
+            let index = offset / step;
             return shard(
                 index,
                 n,
@@ -258,6 +280,7 @@ impl Shard {
             );
         }
         if let Some(index) = num("AWS_BATCH_JOB_ARRAY_INDEX")? {
+            no_count("AWS Batch")?;
             let n = need("AWS_BATCH_JOB_ARRAY_SIZE", "AWS Batch")?;
             return shard(
                 index,
@@ -267,6 +290,7 @@ impl Shard {
             );
         }
         if let Some(index) = num("BATCH_TASK_INDEX")? {
+            no_count("Google Batch")?;
             let n = need("BATCH_TASK_COUNT", "Google Batch")?;
             return shard(
                 index,

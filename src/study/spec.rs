@@ -115,9 +115,29 @@ impl Axis {
                 .map(|i| toml::Value::Float(lerp(a, b, i, n)))
                 .collect(),
             &AxisValues::Log { a, b, n } => (0..n)
-                .map(|i| toml::Value::Float(lerp(a.ln(), b.ln(), i, n).exp()))
+                .map(|i| {
+                    // The ends as written (exp(ln a) is not always a).
+                    toml::Value::Float(match i {
+                        0 => a,
+                        _ if i == n - 1 => b,
+                        _ => lerp(a.ln(), b.ln(), i, n).exp(),
+                    })
+                })
                 .collect(),
         }
+    }
+
+    /// How many grid values the axis has.
+    pub fn len(&self) -> usize {
+        match &self.values {
+            AxisValues::List(v) => v.len(),
+            AxisValues::Linear { n, .. } | AxisValues::Log { n, .. } => *n,
+        }
+    }
+
+    /// Whether the axis has no value (never, once checked).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
     }
 
     /// The value at `u` in [0, 1) of the axis's range: uniform between
@@ -180,9 +200,10 @@ pub struct Study {
     pub axes: Vec<Axis>,
 }
 
-/// The most runs one study may have: a bound on the work a study file can
-/// ask for (a 40 x 40 grid with 16 seeds is 25 600).
-pub const MAX_RUNS: usize = 10_000_000;
+/// The most runs one study may have: a bound on the work and the memory a
+/// study file can ask for (a 40 x 40 grid with 16 seeds is 25 600 runs; a
+/// million runs of paper_sim is about 125 core-hours).
+pub const MAX_RUNS: usize = 1_000_000;
 
 impl Study {
     /// Reads and checks a study file.
@@ -247,7 +268,7 @@ impl Study {
                 }
             }
         }
-        if !(1..=100_000).contains(&raw.seeds) {
+        if !(1..=MAX_RUNS as i64).contains(&raw.seeds) {
             return Err(bad(
                 "seeds",
                 format!(
@@ -298,7 +319,11 @@ impl Study {
             Some(n) if n <= MAX_RUNS => {}
             _ => {
                 return Err(bad(
-                    "axis",
+                    match study.mode {
+                        Mode::Grid if study.seeds == 1 => "axis",
+                        Mode::Grid => "seeds",
+                        _ => "samples",
+                    },
                     format!(
                         "{points} points x {} seeds is more than {MAX_RUNS} runs; split the study into smaller ones",
                         study.seeds
@@ -315,7 +340,7 @@ impl Study {
             Mode::Grid => self
                 .axes
                 .iter()
-                .map(|a| a.grid().len())
+                .map(Axis::len)
                 .try_fold(1usize, |n, k| n.checked_mul(k))
                 .unwrap_or(usize::MAX),
             Mode::Random | Mode::Lhs => self.samples,

@@ -2,6 +2,7 @@
 //! column is nullable; a run that failed has nulls in its metric columns.
 
 use super::StudyError;
+use crate::files::write_atomically;
 use arrow_array::builder::{
     BooleanBuilder, Float64Builder, Int64Builder, StringBuilder, UInt64Builder,
 };
@@ -176,41 +177,41 @@ impl Table {
         let props = parquet::file::properties::WriterProperties::builder()
             .set_compression(parquet::basic::Compression::SNAPPY)
             .build();
-        write_atomically(path, |file| {
+        let parquet_error = |e: parquet::errors::ParquetError| std::io::Error::other(e.to_string());
+        Ok(write_atomically(path, |file| {
             let mut w = parquet::arrow::ArrowWriter::try_new(file, batch.schema(), Some(props))
-                .map_err(|e| e.to_string())?;
-            w.write(&batch).map_err(|e| e.to_string())?;
-            w.close().map_err(|e| e.to_string())?;
+                .map_err(parquet_error)?;
+            w.write(&batch).map_err(parquet_error)?;
+            w.close().map_err(parquet_error)?;
             Ok(())
-        })
+        })?)
     }
 
     /// Reads a Parquet file written by [`Table::write_parquet`].
     pub fn read_parquet(path: &Path) -> Result<Self, StudyError> {
         let file = std::fs::File::open(path).map_err(|e| io(path, e))?;
-        let reader = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(file)
-            .map_err(|e| io(path, format!("not a readable Parquet file: {e}")))?
-            .build()
-            .map_err(|e| io(path, e))?;
+        let builder = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(file)
+            .map_err(|e| io(path, format!("not a readable Parquet file: {e}")))?;
+        // The columns from the file's schema: a table of no rows has no batch.
         let mut table = Table::default();
-        let mut first = true;
+        for f in builder.schema().fields() {
+            let kind = ColumnKind::from_arrow(f.data_type()).ok_or_else(|| {
+                io(
+                    path,
+                    format!(
+                        "column '{}' has type {}, which a study table does not use",
+                        f.name(),
+                        f.data_type()
+                    ),
+                )
+            })?;
+            table.columns.push((f.name().clone(), kind));
+        }
+        let reader = builder.build().map_err(|e| io(path, e))?;
         for batch in reader {
             let batch = batch.map_err(|e| io(path, e))?;
-            if first {
-                for f in batch.schema().fields() {
-                    let kind = ColumnKind::from_arrow(f.data_type()).ok_or_else(|| {
-                        io(
-                            path,
-                            format!(
-                                "column '{}' has type {}, which a study table does not use",
-                                f.name(),
-                                f.data_type()
-                            ),
-                        )
-                    })?;
-                    table.columns.push((f.name().clone(), kind));
-                }
-                first = false;
+            if batch.num_columns() != table.columns.len() {
+                return Err(io(path, "a row group's columns differ from the schema"));
             }
             let start = table.rows.len();
             table
@@ -255,10 +256,7 @@ impl Table {
             out.push_str(&cells.join(","));
             out.push('\n');
         }
-        write_atomically(path, |file| {
-            use std::io::Write;
-            file.write_all(out.as_bytes()).map_err(|e| e.to_string())
-        })
+        Ok(crate::files::write_text_atomically(path, &out)?)
     }
 }
 
@@ -275,32 +273,4 @@ fn cell(a: &dyn Array, kind: ColumnKind, r: usize) -> Cell {
         ColumnKind::Bool => Cell::Bool(a.as_boolean().value(r)),
         ColumnKind::Text => Cell::Text(a.as_string::<i32>().value(r).to_string()),
     }
-}
-
-/// Writes `path` through a temporary beside it and a rename, so that
-/// `path` is either the whole file or untouched; the temporary is removed
-/// on failure. The temporary's name holds the process id and a counter:
-/// shards of one study write the same manifest at the same time.
-pub fn write_atomically(
-    path: &Path,
-    write: impl FnOnce(&mut std::fs::File) -> Result<(), String>,
-) -> Result<(), StudyError> {
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|e| io(dir, e))?;
-    }
-    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-    let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(format!(".{}-{n}.partial", std::process::id()));
-    let tmp = std::path::PathBuf::from(tmp);
-    let result = (|| {
-        let mut file = std::fs::File::create(&tmp).map_err(|e| e.to_string())?;
-        write(&mut file)?;
-        file.sync_all().map_err(|e| e.to_string())?;
-        std::fs::rename(&tmp, path).map_err(|e| e.to_string())
-    })();
-    result.map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        io(path, e)
-    })
 }

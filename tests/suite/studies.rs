@@ -244,7 +244,7 @@ fn a_study_folder_is_not_overwritten_without_resume() {
         .run_shard(&options(&out, 1, Shard::ALL, true))
         .unwrap_err()
         .to_string();
-    assert!(err.contains("another study"), "{err}");
+    assert!(err.contains("the study file changed"), "{err}");
 }
 
 #[test]
@@ -261,7 +261,7 @@ fn bad_studies_are_refused_before_any_run() {
     // A value the scene refuses.
     let e = case("[[axis]]\nkey = \"sponge.stiffness_n_per_m\"\nvalues = [100.0, -5.0]\n");
     assert!(
-        e.contains("axis 1 (sponge.stiffness_n_per_m): 1 of 2 points"),
+        e.contains("axis 1 (sponge.stiffness_n_per_m): the scene refuses 1 of 2 points"),
         "{e}"
     );
     assert!(e.contains("sponge.stiffness_n_per_m = -5.0"), "{e}");
@@ -285,7 +285,7 @@ fn bad_studies_are_refused_before_any_run() {
     );
     assert!(
         e.contains(
-            "axis 1 (channel.forward.omega_rad_s, channel.backward.omega_rad_s): 2 of 3 points"
+            "axis 1 (channel.forward.omega_rad_s, channel.backward.omega_rad_s): the scene refuses 2 of 3 points"
         ),
         "{e}"
     );
@@ -427,4 +427,203 @@ fn batch_engines_variables_give_the_shard() {
     assert!(
         Shard::parse("1").is_err() && Shard::parse("a/2").is_err() && Shard::parse("0/0").is_err()
     );
+}
+
+#[test]
+fn shards_without_runs_merge_and_a_cut_journal_resumes() {
+    let dir = temp_dir("study-empty-shards");
+    let study = small_study(&dir, "s.toml", 0.2, "");
+    // 16 shards for 12 runs: four shards have no run.
+    let out = dir.join("sixteen");
+    for index in 0..16 {
+        let o = run_study(&study, &out, 1, Shard { index, count: 16 }, false);
+        assert_eq!(o.runs_total, usize::from(index < 12));
+    }
+    let whole = dir.join("whole");
+    run_study(&study, &whole, 2, Shard::ALL, false);
+    let expected = merged(&whole);
+    assert_same_runs(&expected, &merged(&out));
+    // A journal cut inside a multi-byte character and a line of garbage:
+    // the whole lines count, the rest is run again.
+    let journal = whole.join("shard=0000-of-0001/_runs.jsonl");
+    let text = std::fs::read(&journal).unwrap();
+    let lines: Vec<&[u8]> = text.split(|&b| b == b'\n').collect();
+    let mut cut = lines[..6].join(&b'\n');
+    cut.extend_from_slice(b"\n{\"run\": 7, \"status\": \"ok\", \"message\": \"\xc3");
+    std::fs::write(&journal, cut).unwrap();
+    let resumed = run_study(&study, &whole, 2, Shard::ALL, true);
+    assert_eq!((resumed.runs_resumed, resumed.runs_done), (5, 12));
+    assert_same_runs(&expected, &merged(&whole));
+    // A journal whose head names another scene is refused.
+    let text = std::fs::read_to_string(&journal).unwrap();
+    let (head, rest) = text.split_once('\n').unwrap();
+    let mut h: serde_json::Value = serde_json::from_str(head).unwrap();
+    h["scene_sha256"] = "0".into();
+    std::fs::write(&journal, format!("{h}\n{rest}")).unwrap();
+    let prepared = Prepared::new(Study::load(&study).unwrap(), 1).unwrap();
+    let err = prepared
+        .run_shard(&options(&whole, 1, Shard::ALL, true))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("the base scene changed"), "{err}");
+}
+
+#[test]
+fn a_recorded_study_keeps_the_first_run_and_its_metrics_are_chosen() {
+    let dir = temp_dir("study-record");
+    let study = small_study(
+        &dir,
+        "s.toml",
+        0.3,
+        "record = \"first\"\nmetrics = [\"sponge_dropped\", \"steps\"]",
+    );
+    let out = dir.join("out");
+    run_study(&study, &out, 2, Shard::ALL, false);
+    let recordings: Vec<_> = std::fs::read_dir(out.join("_recordings"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .collect();
+    assert_eq!(recordings, ["run-000000.rrd"]);
+    let chunks = crate::common::read_rrd(&out.join("_recordings/run-000000.rrd")).unwrap();
+    assert!(!chunks.is_empty());
+    let t = merged(&out);
+    let names: Vec<&str> = t.columns.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(&names[8..], ["sponge_dropped", "steps"]);
+    assert_eq!(t.rows[0][9], Cell::Float(300.0));
+    // Unknown, repeated and fixed metric names are refused, naming the field.
+    for (metrics, says) in [
+        ("[\"lockd_error\"]", "not a numeric or boolean summary key"),
+        ("[\"steps\", \"steps\"]", "listed twice"),
+        ("[\"wall_time_s\"]", "column of every table"),
+    ] {
+        let bad = small_study(&dir, "bad.toml", 0.3, &format!("metrics = {metrics}"));
+        let e = Prepared::new(Study::load(&bad).unwrap(), 1)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("bad.toml: metrics:") && e.contains(says), "{e}");
+    }
+}
+
+#[test]
+fn summary_columns_have_the_types_of_a_real_summary() {
+    // Every column the summary offers is a number or null (Float) or a
+    // boolean (Bool) in a run's summary: a new text key would be caught.
+    let s = serde_json::to_value(crate::common::run_scene("scenes/paper_sim.toml", &[])).unwrap();
+    for (key, kind) in coteleop::study::exec::summary_columns() {
+        let v = &s[&key];
+        let fits = match kind {
+            coteleop::study::table::ColumnKind::Float => v.is_number() || v.is_null(),
+            coteleop::study::table::ColumnKind::Bool => v.is_boolean(),
+            _ => false,
+        };
+        assert!(fits, "{key}: {v} is not a {kind:?}");
+    }
+}
+
+#[test]
+fn logspace_and_linspace_keep_their_ends_as_written() {
+    let dir = temp_dir("study-ends");
+    let scene = crate_path("scenes/paper_sim.toml").display().to_string();
+    let path = dir.join("ends.toml");
+    std::fs::write(
+        &path,
+        format!("scene = \"{scene}\"\n[[axis]]\nkey = \"sponge.stiffness_n_per_m\"\nlogspace = [100.0, 10000.0, 3]\n[[axis]]\nkey = \"sim.dt_s\"\nlinspace = [0.0001, 0.0003, 3]\n"),
+    )
+    .unwrap();
+    let study = Study::load(&path).unwrap();
+    let values = |k: usize| -> Vec<f64> {
+        study.axes[k]
+            .grid()
+            .iter()
+            .map(|v| v.as_float().unwrap())
+            .collect()
+    };
+    let log = values(0);
+    assert_eq!((log[0], log[2]), (100.0, 10000.0));
+    assert!((log[1] - 1000.0).abs() < 1e-9, "{log:?}");
+    let lin = values(1);
+    assert_eq!((lin[0], lin[2]), (0.0001, 0.0003));
+}
+
+#[test]
+fn the_cli_shards_by_the_engines_variables_and_compares_tables() {
+    let dir = temp_dir("study-cli");
+    let study = small_study(&dir, "s.toml", 0.2, "");
+    let bin = env!("CARGO_BIN_EXE_coteleop");
+    let out = dir.join("slurm");
+    for task in 0..2 {
+        let o = Command::new(bin)
+            .args([
+                "sweep",
+                study.to_str().unwrap(),
+                "--shard",
+                "auto",
+                "--jobs",
+                "1",
+                "--out",
+            ])
+            .arg(&out)
+            .env("SLURM_ARRAY_TASK_ID", (10 + task).to_string())
+            .env("SLURM_ARRAY_TASK_MIN", "10")
+            .env("SLURM_ARRAY_TASK_COUNT", "2")
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{o:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            err.contains(&format!("Slurm array task, shard {task}/2")),
+            "{err}"
+        );
+        if task == 0 {
+            // Half the study: merge refuses, naming the missing shard (exit 1).
+            let m = Command::new(bin)
+                .args(["sweep", "merge"])
+                .arg(&out)
+                .output()
+                .unwrap();
+            assert_eq!(m.status.code(), Some(1), "{m:?}");
+            assert!(String::from_utf8_lossy(&m.stderr).contains("shard=0001-of-0002: not run yet"));
+        }
+    }
+    let m = Command::new(bin)
+        .args(["sweep", "merge"])
+        .arg(&out)
+        .arg("--csv")
+        .arg(dir.join("slurm.csv"))
+        .output()
+        .unwrap();
+    assert!(m.status.success(), "{m:?}");
+    let csv = std::fs::read_to_string(dir.join("slurm.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 13);
+    assert!(csv.starts_with("run,seed,channel.forward.amplitude_s,"));
+    let local = dir.join("local");
+    run_study(&study, &local, 2, Shard::ALL, false);
+    merged(&local);
+    let compare = |a: &Path, b: &Path| {
+        Command::new(bin)
+            .args(["sweep", "compare"])
+            .arg(a)
+            .arg(b)
+            .output()
+            .unwrap()
+    };
+    let same = compare(&dir.join("slurm.parquet"), &dir.join("local.parquet"));
+    assert!(same.status.success(), "{same:?}");
+    // Another study's table differs, and compare says where.
+    let other = small_study(&dir, "other.toml", 0.3, "");
+    run_study(&other, &dir.join("other"), 2, Shard::ALL, false);
+    merged(&dir.join("other"));
+    let differ = compare(&dir.join("slurm.parquet"), &dir.join("other.parquet"));
+    assert_eq!(differ.status.code(), Some(1));
+    assert!(
+        String::from_utf8_lossy(&differ.stdout).contains("row 0"),
+        "{differ:?}"
+    );
+    // A study folder of another study is bad input (exit 2).
+    let reuse = Command::new(bin)
+        .args(["sweep", other.to_str().unwrap(), "--resume", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(reuse.status.code(), Some(2), "{reuse:?}");
 }

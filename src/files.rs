@@ -1,0 +1,72 @@
+//! Writing files so that a requested path is either whole or untouched.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Why a file could not be written.
+#[derive(Debug, thiserror::Error)]
+#[error("{}: {message}", path.display())]
+pub struct WriteError {
+    /// The file.
+    pub path: PathBuf,
+    /// What failed.
+    pub message: String,
+}
+
+/// Writes `path` through a temporary beside it and a rename: `path` is
+/// either the whole file or untouched, and the temporary is removed on
+/// failure. The temporary is hidden (`.name.<nonce>.partial`, so dataset
+/// readers skip it) and created exclusively with a nonce from the process,
+/// the clock and a counter: shards of one study on other machines may write
+/// the same file at the same time.
+pub fn write_atomically(
+    path: &Path,
+    write: impl FnOnce(&mut std::fs::File) -> std::io::Result<()>,
+) -> Result<(), WriteError> {
+    let fail = |p: &Path, e: std::io::Error| WriteError {
+        path: p.to_path_buf(),
+        message: e.to_string(),
+    };
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty());
+    if let Some(dir) = dir {
+        std::fs::create_dir_all(dir).map_err(|e| fail(dir, e))?;
+    }
+    let name = path
+        .file_name()
+        .map_or_else(|| "file".into(), |n| n.to_string_lossy().to_string());
+    let (tmp, mut file) =
+        create_hidden_temp(dir.unwrap_or(Path::new(".")), &name).map_err(|e| fail(path, e))?;
+    let result = write(&mut file)
+        .and_then(|()| file.sync_all())
+        .and_then(|()| std::fs::rename(&tmp, path));
+    result.map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        fail(path, e)
+    })
+}
+
+/// [`write_atomically`] of a text.
+pub fn write_text_atomically(path: &Path, text: &str) -> Result<(), WriteError> {
+    write_atomically(path, |f| f.write_all(text.as_bytes()))
+}
+
+fn create_hidden_temp(dir: &Path, name: &str) -> std::io::Result<(PathBuf, std::fs::File)> {
+    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64);
+    loop {
+        let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let nonce = crate::seed::study_draw(nanos, std::process::id() as u64, n);
+        let tmp = dir.join(format!(".{name}.{nonce:016x}.partial"));
+        match std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&tmp)
+        {
+            Ok(f) => return Ok((tmp, f)),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(e),
+        }
+    }
+}
