@@ -656,6 +656,11 @@ impl Simulation {
             b.finish_and_clear();
         }
         let t_finish = std::time::Instant::now();
+        if let Some(rec) = &recorder {
+            // The summary as of the last step (its wall time leaves out
+            // finishing the file).
+            rec.log_summary(&self.summary(wall.elapsed().as_secs_f64(), opts.rrd.as_ref()))?;
+        }
         let rrd = match recorder {
             Some(r) => Some(r.finish()?),
             None => None,

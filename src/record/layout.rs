@@ -5,6 +5,9 @@
 pub const WORLD: &str = "world";
 /// Time-series root.
 pub const SIGNALS: &str = "signals";
+/// The run's summary, logged once at its end: a static text document
+/// (Markdown holding the summary as a JSON code block).
+pub const SUMMARY: &str = "summary";
 
 /// A link's frame (Transform3D at the pose rate).
 pub fn link(robot: &str, link: &str) -> String {

@@ -153,6 +153,13 @@ impl Recorder {
         Ok(())
     }
 
+    /// Logs a static Markdown text document at entity `path`.
+    pub fn log_static_text(&self, path: &str, markdown: &str) -> Result<(), RecordError> {
+        self.stream()
+            .log_static(path, &rerun::TextDocument::from_markdown(markdown))
+            .map_err(|e| sdk_err(&self.final_path, e))
+    }
+
     /// Registers a scalar time series at entity `path` with one value per
     /// name in each row (the names label the plot's lines, stored once as
     /// the entity's static `SeriesLines` names).

@@ -69,6 +69,17 @@ impl RecordingObserver {
         Ok(Self { rec, ids })
     }
 
+    /// Logs the run's summary as the static entity [`layout::SUMMARY`], so
+    /// that a recording carries its own results (tools that read it need
+    /// nothing else).
+    pub fn log_summary(&self, summary: &crate::metrics::Summary) -> Result<(), RecordError> {
+        let json = serde_json::to_string_pretty(summary).unwrap_or_default();
+        self.rec.log_static_text(
+            layout::SUMMARY,
+            &format!("# Run summary\n\n```json\n{json}\n```\n"),
+        )
+    }
+
     /// Finishes the file; its final path.
     pub fn finish(self) -> Result<PathBuf, RecordError> {
         self.rec.finish()

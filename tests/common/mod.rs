@@ -206,6 +206,8 @@ pub struct RrdChunk {
     pub is_static: bool,
     /// The `Scalars` values of each row (empty without that component).
     pub scalars: Vec<Vec<f64>>,
+    /// The `TextDocument` texts of each row (empty without that component).
+    pub texts: Vec<String>,
 }
 
 /// Every chunk of a recording, decoded with Rerun's own decoder.
@@ -226,6 +228,10 @@ pub fn read_rrd(path: &std::path::Path) -> Result<Vec<RrdChunk>, String> {
                 scalars: chunk
                     .iter_slices::<f64>(rerun::Scalars::descriptor_scalars().component)
                     .map(<[f64]>::to_vec)
+                    .collect(),
+                texts: chunk
+                    .iter_slices::<String>(rerun::TextDocument::descriptor_text().component)
+                    .flat_map(|v| v.into_iter().map(|s| s.to_string()))
                     .collect(),
             });
         }

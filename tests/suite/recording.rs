@@ -259,3 +259,48 @@ fn direct_strips_column_equals_the_sdks_conversion() {
     assert_eq!(ours.descriptor, sdk[0].descriptor);
     assert_eq!(ours.list_array, sdk[0].list_array);
 }
+
+#[test]
+fn a_recording_carries_its_summary() {
+    let dir = temp_dir("rec-summary");
+    let rrd = dir.join("run.rrd");
+    let summary = dir.join("summary.json");
+    let out = coteleop()
+        .arg("run")
+        .arg(crate_path("scenes/paper_sim.toml"))
+        .args(["--duration", "2.5", "--rrd"])
+        .arg(&rrd)
+        .arg("--summary")
+        .arg(&summary)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{out:?}");
+    let chunks = read_rrd(&rrd).unwrap();
+    let texts: Vec<&String> = chunks
+        .iter()
+        .filter(|c| c.entity == "/summary" && c.is_static && !c.blueprint)
+        .flat_map(|c| &c.texts)
+        .collect();
+    assert_eq!(texts.len(), 1, "one summary document");
+    let json = texts[0]
+        .split_once("```json\n")
+        .and_then(|(_, rest)| rest.rsplit_once("\n```"))
+        .map(|(json, _)| json)
+        .expect("a JSON code block");
+    let logged: serde_json::Value = serde_json::from_str(json).unwrap();
+    let written: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    // The same run's results (the wall time differs: the recording's is
+    // taken before the file is finished).
+    for key in [
+        "steps",
+        "locked_error_rms_m",
+        "shape_error_rms_m",
+        "sponge_dropped",
+        "torque_chatter_index",
+        "controller",
+    ] {
+        assert_eq!(logged[key], written[key], "{key}");
+    }
+    assert!(logged["steps"].as_u64() == Some(2500));
+}
