@@ -51,6 +51,7 @@ pub mod model;
 pub mod observe;
 pub mod operator;
 pub mod plant;
+pub mod plot;
 pub mod record;
 pub mod runner;
 pub mod scene;

@@ -72,6 +72,26 @@ enum Command {
         /// Do not write a recording.
         #[arg(long)]
         no_record: bool,
+        /// At the end, draw the run's figures into this folder (as
+        /// `coteleop plot`, PNG, 1600x900).
+        #[arg(long, value_name = "DIR")]
+        figures: Option<PathBuf>,
+    },
+    /// Draw a recording's figures (the paper's Figs. 4 to 11, the delays,
+    /// the grasp forces, the sponge) as PNG and SVG, and an index.html page
+    /// with the figures and the run's summary.
+    Plot {
+        /// Recording (.rrd, or a crashed run's .rrd.partial).
+        rrd: PathBuf,
+        /// Output folder (default: <recording name>_figures beside it).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// File formats.
+        #[arg(long, value_enum, default_value = "png")]
+        format: coteleop::plot::Format,
+        /// Figure size in pixels.
+        #[arg(long, default_value = "1600x900", value_name = "WxH")]
+        size: String,
     },
     /// Time the closed loop of scenes, with and without recording: median
     /// microseconds per step, real-time factor, time per phase, and the
@@ -270,7 +290,14 @@ fn run_scene(
     mut set: Vec<String>,
     summary: Option<PathBuf>,
     no_record: bool,
+    figures: Option<PathBuf>,
 ) -> std::result::Result<(), Failure> {
+    if figures.is_some() && no_record {
+        return Err(anyhow::anyhow!(
+            "--figures draws from the run's recording; leave out --no-record"
+        )
+        .into());
+    }
     if let Some(d) = duration {
         set.push(format!("sim.duration_s={d}"));
     }
@@ -330,6 +357,14 @@ fn run_scene(
         }
     };
     print_summary(&summary_value);
+    if let (Some(dir), Some(rrd)) = (&figures, &summary_value.rrd) {
+        plot_into(
+            Path::new(rrd),
+            dir,
+            coteleop::plot::Format::Png,
+            (1600, 900),
+        )?;
+    }
     if let Some(p) = summary {
         write_atomically(
             &p,
@@ -342,6 +377,61 @@ fn run_scene(
     if sim.interrupted {
         return Err(stop.failure("the recording and summary cover the run so far".into()));
     }
+    Ok(())
+}
+
+fn run_plot(
+    rrd: PathBuf,
+    out: Option<PathBuf>,
+    format: coteleop::plot::Format,
+    size: String,
+) -> std::result::Result<(), Failure> {
+    let size = size
+        .split_once('x')
+        .and_then(|(w, h)| Some((w.trim().parse().ok()?, h.trim().parse().ok()?)))
+        .ok_or_else(|| anyhow::anyhow!("--size '{size}' is not WxH, for example 1600x900"))?;
+    let out = out.unwrap_or_else(|| {
+        let name = rrd
+            .file_name()
+            .map_or("recording".into(), |n| n.to_string_lossy().to_string());
+        let stem = name.trim_end_matches(".partial").trim_end_matches(".rrd");
+        rrd.with_file_name(format!("{stem}_figures"))
+    });
+    plot_into(&rrd, &out, format, size)
+}
+
+/// Draws the figures of `rrd` into `out` and says what it wrote and skipped.
+fn plot_into(
+    rrd: &Path,
+    out: &Path,
+    format: coteleop::plot::Format,
+    size: (u32, u32),
+) -> std::result::Result<(), Failure> {
+    let t0 = std::time::Instant::now();
+    let report = coteleop::plot::plot_recording(
+        rrd,
+        &coteleop::plot::PlotOptions {
+            out: out.to_path_buf(),
+            format,
+            size,
+        },
+    )?;
+    if let Some(t) = &report.truncated {
+        eprintln!(
+            "warning: {}: the recording ends early ({t}); plotting what it holds",
+            rrd.display()
+        );
+    }
+    for s in &report.skipped {
+        println!("skipped {}: {}", s.figure, s.reason);
+    }
+    println!(
+        "figures            {} files in {} ({:.2} s); {}",
+        report.files.len(),
+        out.display(),
+        t0.elapsed().as_secs_f64(),
+        report.index.display()
+    );
     Ok(())
 }
 
@@ -731,7 +821,14 @@ fn main() -> ExitCode {
             set,
             summary,
             no_record,
-        } => run_scene(scene, rrd, duration, set, summary, no_record),
+            figures,
+        } => run_scene(scene, rrd, duration, set, summary, no_record, figures),
+        Command::Plot {
+            rrd,
+            out,
+            format,
+            size,
+        } => run_plot(rrd, out, format, size),
         Command::Check {
             scene,
             expect,

@@ -72,8 +72,28 @@ impl RecordingObserver {
     /// Logs the run's summary as the static entity [`layout::SUMMARY`], so
     /// that a recording carries its own results (tools that read it need
     /// nothing else).
-    pub fn log_summary(&self, summary: &crate::metrics::Summary) -> Result<(), RecordError> {
-        let json = serde_json::to_string_pretty(summary).unwrap_or_default();
+    /// The JSON adds `robots`, each robot's role, for the tools that read it.
+    pub fn log_summary(
+        &self,
+        model: &SimModel,
+        summary: &crate::metrics::Summary,
+    ) -> Result<(), RecordError> {
+        let mut value = serde_json::to_value(summary).unwrap_or_default();
+        if let Some(map) = value.as_object_mut() {
+            let roles: serde_json::Map<String, serde_json::Value> = model
+                .robots
+                .iter()
+                .map(|r| {
+                    let role = match r.role {
+                        Role::Master => "master",
+                        Role::Slave => "slave",
+                    };
+                    (r.name.clone(), role.into())
+                })
+                .collect();
+            map.insert("robots".into(), roles.into());
+        }
+        let json = serde_json::to_string_pretty(&value).unwrap_or_default();
         self.rec.log_static_text(
             layout::SUMMARY,
             &format!("# Run summary\n\n```json\n{json}\n```\n"),

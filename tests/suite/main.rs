@@ -14,6 +14,7 @@ mod custom_controller_example;
 mod delay_channel;
 mod delay_sweep;
 mod determinism;
+mod figures;
 mod golden_check;
 mod grasp_holds;
 mod grasp_holds_in_paper_scenes;

@@ -1,0 +1,253 @@
+//! Drawing one figure, a stack of time-series panels, into PNG or SVG with
+//! plotters. Lines are thinned to at most two points per horizontal pixel
+//! (the minimum and the maximum of each pixel column, in time order), so a
+//! ripple keeps its envelope and a 20 s run at 1 kHz draws fast.
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+/// One line of a panel.
+#[derive(Debug, Clone)]
+pub struct Line {
+    /// Legend text.
+    pub name: String,
+    /// (t, value) points in time order.
+    pub points: Vec<(f64, f64)>,
+    /// Drawn thin, over the others (a reference it should cover).
+    pub thin: bool,
+}
+
+impl Line {
+    /// A line of normal width.
+    pub fn new(name: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
+        Self {
+            name: name.into(),
+            points,
+            thin: false,
+        }
+    }
+
+    /// A thin line, drawn over the others.
+    pub fn thin(name: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
+        Self {
+            thin: true,
+            ..Self::new(name, points)
+        }
+    }
+}
+
+/// One panel: a plot with its own y axis.
+#[derive(Debug, Clone)]
+pub struct Panel {
+    /// The panel's caption.
+    pub title: String,
+    /// The y axis's label, with its unit.
+    pub y_label: String,
+    /// Its lines.
+    pub lines: Vec<Line>,
+}
+
+/// A figure: panels stacked over a shared time axis.
+#[derive(Debug, Clone)]
+pub struct Figure {
+    /// File name without extension.
+    pub stem: String,
+    /// The figure's title.
+    pub title: String,
+    /// Panels, top to bottom.
+    pub panels: Vec<Panel>,
+}
+
+/// The font family every text uses (registered from `assets/fonts`).
+pub const FONT: &str = "sans-serif";
+
+/// Makes the shipped font the one plotters draws with; once per process.
+pub fn register_font() -> Result<(), String> {
+    static FONT_BYTES: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+    static DONE: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
+    DONE.get_or_init(|| {
+        plotters::style::register_font(FONT, FontStyle::Normal, FONT_BYTES)
+            .map_err(|_| "the shipped font assets/fonts/DejaVuSans.ttf does not load".to_string())
+    })
+    .clone()
+}
+
+const COLORS: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+    RGBColor(23, 190, 207),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+];
+
+/// The colour of line `k`.
+pub fn color(k: usize) -> RGBColor {
+    COLORS[k % COLORS.len()]
+}
+
+/// The SVG text of `fig` at `size` pixels.
+pub fn svg(fig: &Figure, size: (u32, u32)) -> Result<String, String> {
+    register_font()?;
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, size).into_drawing_area();
+        draw(&root, fig, size)?;
+        root.present().map_err(|e| e.to_string())?;
+    }
+    Ok(out)
+}
+
+/// The PNG bytes of `fig` at `size` pixels.
+pub fn png(fig: &Figure, size: (u32, u32)) -> Result<Vec<u8>, String> {
+    register_font()?;
+    let mut rgb = vec![255u8; size.0 as usize * size.1 as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
+        draw(&root, fig, size)?;
+        root.present().map_err(|e| e.to_string())?;
+    }
+    encode_png(&rgb, size)
+}
+
+/// RGB pixels as a PNG file.
+pub fn encode_png(rgb: &[u8], (w, h): (u32, u32)) -> Result<Vec<u8>, String> {
+    let mut out = Vec::new();
+    let mut enc = png::Encoder::new(&mut out, w, h);
+    enc.set_color(png::ColorType::Rgb);
+    enc.set_depth(png::BitDepth::Eight);
+    let mut writer = enc.write_header().map_err(|e| e.to_string())?;
+    writer.write_image_data(rgb).map_err(|e| e.to_string())?;
+    writer.finish().map_err(|e| e.to_string())?;
+    Ok(out)
+}
+
+fn draw<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    fig: &Figure,
+    (w, h): (u32, u32),
+) -> Result<(), String> {
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    root.fill(&WHITE).map_err(err)?;
+    let scale = (h as f64 / 900.0).clamp(0.5, 4.0);
+    let px = |v: f64| (v * scale).round() as u32;
+    let root = root
+        .titled(&fig.title, (FONT, px(30.0) as f64))
+        .map_err(err)?;
+    let areas = root.split_evenly((fig.panels.len().max(1), 1));
+    let (t0, t1) = time_range(fig);
+    for (panel, area) in fig.panels.iter().zip(areas.iter()) {
+        let (y0, y1) = value_range(panel);
+        let mut chart = ChartBuilder::on(area)
+            .caption(&panel.title, (FONT, px(20.0) as f64))
+            .margin(px(10.0))
+            .x_label_area_size(px(45.0))
+            .y_label_area_size(px(95.0))
+            .build_cartesian_2d(t0..t1, y0..y1)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc("t (s)")
+            .y_desc(panel.y_label.as_str())
+            .label_style((FONT, px(16.0) as f64))
+            .axis_desc_style((FONT, px(17.0) as f64))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(err)?;
+        let columns = (w as usize).max(2);
+        for (k, line) in panel.lines.iter().enumerate() {
+            let c = color(k);
+            let stroke = c.stroke_width(if line.thin { 1 } else { px(2.0).max(1) });
+            chart
+                .draw_series(LineSeries::new(thin(&line.points, t0, t1, columns), stroke))
+                .map_err(err)?
+                .label(line.name.as_str())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(160, 160, 160))
+            .label_font((FONT, px(16.0) as f64))
+            .draw()
+            .map_err(err)?;
+    }
+    Ok(())
+}
+
+fn time_range(fig: &Figure) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for p in fig
+        .panels
+        .iter()
+        .flat_map(|p| &p.lines)
+        .flat_map(|l| &l.points)
+    {
+        lo = lo.min(p.0);
+        hi = hi.max(p.0);
+    }
+    if !(lo.is_finite() && hi.is_finite()) {
+        return (0.0, 1.0);
+    }
+    if hi <= lo { (lo, lo + 1.0) } else { (lo, hi) }
+}
+
+fn value_range(panel: &Panel) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for p in panel.lines.iter().flat_map(|l| &l.points) {
+        lo = lo.min(p.1);
+        hi = hi.max(p.1);
+    }
+    if !(lo.is_finite() && hi.is_finite()) {
+        return (-1.0, 1.0);
+    }
+    // Room above for the legend, a little below.
+    let pad = ((hi - lo) * 0.08)
+        .max(hi.abs().max(lo.abs()) * 0.02)
+        .max(1e-12);
+    (lo - pad, hi + 3.0 * pad)
+}
+
+/// At most the first, the minimum, the maximum and the last point of each
+/// of `columns` time bins, in time order.
+pub fn thin(points: &[(f64, f64)], t0: f64, t1: f64, columns: usize) -> Vec<(f64, f64)> {
+    if points.len() <= 4 * columns {
+        return points.to_vec();
+    }
+    let mut out = Vec::with_capacity(4 * columns);
+    let width = (t1 - t0) / columns as f64;
+    let mut start = 0;
+    while start < points.len() {
+        let bin = ((points[start].0 - t0) / width).floor();
+        let mut end = start + 1;
+        while end < points.len() && ((points[end].0 - t0) / width).floor() == bin {
+            end += 1;
+        }
+        let slice = &points[start..end];
+        let (mut imin, mut imax) = (0, 0);
+        for (i, p) in slice.iter().enumerate() {
+            if p.1 < slice[imin].1 {
+                imin = i;
+            }
+            if p.1 > slice[imax].1 {
+                imax = i;
+            }
+        }
+        let mut keep = [0, imin.min(imax), imin.max(imax), slice.len() - 1];
+        keep.sort_unstable();
+        let mut last = usize::MAX;
+        for i in keep {
+            if i != last {
+                out.push(slice[i]);
+                last = i;
+            }
+        }
+        start = end;
+    }
+    out
+}

@@ -1,0 +1,290 @@
+//! The paper's figures (Figs. 4 to 11) and the run's other signals, as
+//! [`Figure`]s built from a recording's series. Entity paths come from
+//! [`crate::record::layout`], the same the recorder writes.
+
+use super::chart::{Figure, Line, Panel};
+use super::recording::{RecordingData, Series};
+use crate::record::layout;
+
+/// A figure the recording cannot give, and why.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Skipped {
+    /// The figure's name.
+    pub figure: String,
+    /// Why it is not drawn.
+    pub reason: String,
+}
+
+/// The run's robots: the master and the slaves, in scene order.
+#[derive(Debug, Clone, Default)]
+pub struct Robots {
+    /// The master's name, if the run has one.
+    pub master: Option<String>,
+    /// The slaves' names.
+    pub slaves: Vec<String>,
+}
+
+impl Robots {
+    /// From the summary's `robots` (name -> role) when the recording has
+    /// it; else from the entities (an older recording): a robot named
+    /// `master` is the master, the others are slaves.
+    pub fn of(data: &RecordingData) -> Self {
+        if let Some(map) = data
+            .summary
+            .as_ref()
+            .and_then(|s| s.get("robots"))
+            .and_then(|r| r.as_object())
+        {
+            let mut r = Robots::default();
+            for (name, role) in map {
+                match role.as_str() {
+                    Some("master") => r.master = Some(name.clone()),
+                    Some("slave") => r.slaves.push(name.clone()),
+                    _ => {}
+                }
+            }
+            return r;
+        }
+        let robots: Vec<String> = data
+            .series
+            .keys()
+            .filter_map(|k| k.strip_prefix("/signals/robots/")?.strip_suffix("/tau"))
+            .map(str::to_string)
+            .collect();
+        Robots {
+            master: robots.iter().find(|n| n.as_str() == "master").cloned(),
+            slaves: robots.into_iter().filter(|n| n != "master").collect(),
+        }
+    }
+}
+
+/// The entity path of a layout path (with the leading `/`).
+fn entity(path: &str) -> String {
+    format!("/{path}")
+}
+
+/// Lines of every component of `s`, scaled by `scale`, named `prefix` +
+/// the component's name.
+fn lines_of(s: &Series, prefix: &str, scale: f64) -> Vec<Line> {
+    (0..s.width())
+        .map(|k| {
+            Line::new(
+                format!("{prefix}{}", s.name(k)),
+                s.line(k).into_iter().map(|(t, v)| (t, v * scale)).collect(),
+            )
+        })
+        .collect()
+}
+
+/// The figures of `data` and the ones it cannot give. `title` heads every
+/// figure's title (scene and controller).
+pub fn figures(data: &RecordingData, title: &str) -> (Vec<Figure>, Vec<Skipped>) {
+    let robots = Robots::of(data);
+    let get = |path: &str| data.series.get(&entity(path));
+    let mut figs = Vec::new();
+    let mut skipped = Vec::new();
+    let mut skip = |figure: &str, reason: String| {
+        skipped.push(Skipped {
+            figure: figure.to_string(),
+            reason,
+        })
+    };
+    let fig = |stem: &str, name: &str, panels: Vec<Panel>| Figure {
+        stem: stem.to_string(),
+        title: format!("{title}: {name}"),
+        panels,
+    };
+    let no_teleop = "not a teleoperation run";
+    // Fig. 4: the operator's force.
+    let f4 = "Fig. 4, operator force F_h";
+    match get(&layout::teleop(layout::OPERATOR, "force_n")) {
+        Some(s) => figs.push(fig(
+            "fig04_operator_force",
+            f4,
+            vec![Panel {
+                title: "F_h on the master's task axes".into(),
+                y_label: "F_h (N)".into(),
+                lines: lines_of(s, "F_h ", 1.0),
+            }],
+        )),
+        None => skip(
+            f4,
+            format!("no operator force in the recording ({no_teleop}, or no operator)"),
+        ),
+    }
+    // Fig. 5: X_m, X_d = X_m(t - T_f) and X_L per task axis.
+    let f5 = "Fig. 5, master X_m, desired X_d = X_m(t - T_f) and locked X_L";
+    match (
+        get(&layout::teleop(layout::MASTER, "x_m")),
+        get(&layout::teleop(layout::LOCKED, "x_d")),
+        get(&layout::teleop(layout::LOCKED, "x_l")),
+    ) {
+        (Some(xm), Some(xd), Some(xl)) => {
+            let panels = (0..xm.width())
+                .map(|k| Panel {
+                    title: format!("task axis {}", xm.name(k)),
+                    y_label: format!("{} (m)", xm.name(k)),
+                    // X_d last and thin: X_L tracks it to micrometres.
+                    lines: vec![
+                        Line::new("X_m", xm.line(k)),
+                        Line::new("X_L", xl.line(k)),
+                        Line::thin("X_d = X_m(t - T_f)", xd.line(k)),
+                    ],
+                })
+                .collect();
+            figs.push(fig("fig05_master_locked", f5, panels));
+        }
+        _ => skip(f5, format!("no master and locked positions ({no_teleop})")),
+    }
+    // Fig. 6: X_S and its set point, per slave pair and axis.
+    let f6 = "Fig. 6, shape X_S and its set point X_S^d";
+    let pairs = pairs_under(data, &layout::teleop(layout::SHAPE, "x_s"));
+    let mut panels = Vec::new();
+    for pair in &pairs {
+        if let (Some(xs), Some(xsd)) = (
+            get(&layout::teleop_pair(layout::SHAPE, "x_s", pair)),
+            get(&layout::teleop_pair(layout::SHAPE, "x_s_desired", pair)),
+        ) {
+            for k in 0..xs.width() {
+                panels.push(Panel {
+                    title: format!("pair {pair}, axis {}", xs.name(k)),
+                    y_label: format!("{} (m)", xs.name(k)),
+                    lines: vec![
+                        Line::new("X_S", xs.line(k)),
+                        Line::thin("X_S^d", xsd.line(k)),
+                    ],
+                });
+            }
+        }
+    }
+    if panels.is_empty() {
+        skip(f6, format!("no shape signals ({no_teleop})"));
+    } else {
+        figs.push(fig("fig06_shape", f6, panels));
+    }
+    // Figs. 7 and 8: the errors, mm.
+    let f7 = "Fig. 7, locked error e_L";
+    match get(&layout::teleop(layout::ERRORS, "locked")) {
+        Some(s) => figs.push(fig(
+            "fig07_locked_error",
+            f7,
+            vec![Panel {
+                title: "e_L = X_L - X_d".into(),
+                y_label: "e_L (mm)".into(),
+                lines: lines_of(s, "e_L ", 1e3),
+            }],
+        )),
+        None => skip(f7, format!("no locked error ({no_teleop})")),
+    }
+    let f8 = "Fig. 8, shape error e_S";
+    let pairs = pairs_under(data, &layout::teleop(layout::ERRORS, "shape"));
+    let panels: Vec<Panel> = pairs
+        .iter()
+        .filter_map(|pair| {
+            let s = get(&layout::teleop_pair(layout::ERRORS, "shape", pair))?;
+            Some(Panel {
+                title: format!("pair {pair}"),
+                y_label: "e_S (mm)".into(),
+                lines: lines_of(s, "e_S ", 1e3),
+            })
+        })
+        .collect();
+    if panels.is_empty() {
+        skip(f8, format!("no shape error ({no_teleop})"));
+    } else {
+        figs.push(fig("fig08_shape_error", f8, panels));
+    }
+    // Figs. 9 to 11: the torques of the master, then of each slave.
+    let torques = |robot: &str, what: &str| {
+        get(&layout::joint_tau(robot)).map(|s| Panel {
+            title: format!("{what} '{robot}' (after the effort limits)"),
+            y_label: "tau (N m; N for a prismatic joint)".into(),
+            lines: lines_of(s, "", 1.0),
+        })
+    };
+    let f9 = "Fig. 9, master torques";
+    match robots.master.as_deref().and_then(|m| torques(m, "master")) {
+        Some(p) => figs.push(fig("fig09_master_torques", f9, vec![p])),
+        None => skip(f9, "no master robot in the recording".into()),
+    }
+    for (i, slave) in robots.slaves.iter().enumerate() {
+        let (stem, name) = match i {
+            0 => (
+                "fig10_slave1_torques".to_string(),
+                format!("Fig. 10, slave '{slave}' torques"),
+            ),
+            1 => (
+                "fig11_slave2_torques".to_string(),
+                format!("Fig. 11, slave '{slave}' torques"),
+            ),
+            _ => (
+                format!("torques_{slave}"),
+                format!("slave '{slave}' torques"),
+            ),
+        };
+        if let Some(p) = torques(slave, "slave") {
+            figs.push(fig(&stem, &name, vec![p]));
+        }
+    }
+    // The delays, the grasp forces and the sponge.
+    let fd = "delays T_f(t) and T_b(t)";
+    match (get(layout::DELAY_FORWARD), get(layout::DELAY_BACKWARD)) {
+        (Some(f), Some(b)) => figs.push(fig(
+            "delays",
+            fd,
+            vec![Panel {
+                title: "forward T_f (master to slaves), backward T_b (slaves to master)".into(),
+                y_label: "delay (s)".into(),
+                lines: vec![Line::new("T_f", f.line(0)), Line::new("T_b", b.line(0))],
+            }],
+        )),
+        _ => skip(fd, format!("no channel delays ({no_teleop})")),
+    }
+    let fg = "grasp forces";
+    let lines: Vec<Line> = robots
+        .slaves
+        .iter()
+        .filter_map(|s| {
+            let series = get(&layout::grasp_force(s))?;
+            Some(Line::new(s.clone(), series.line(0)))
+        })
+        .collect();
+    if lines.is_empty() {
+        skip(fg, "no grasp forces (no sponge, or no slave)".into());
+    } else {
+        figs.push(fig(
+            "grasp_forces",
+            fg,
+            vec![Panel {
+                title: "magnitude of the sponge's force on each slave's pad".into(),
+                y_label: "force (N)".into(),
+                lines,
+            }],
+        ));
+    }
+    let fs = "sponge compression";
+    match get(layout::SPONGE_COMPRESSION) {
+        Some(s) => figs.push(fig(
+            "sponge_compression",
+            fs,
+            vec![Panel {
+                title: "the sponge's compression along its grasp axis".into(),
+                y_label: "compression (mm)".into(),
+                lines: lines_of(s, "", 1e3),
+            }],
+        )),
+        None => skip(fs, "no sponge in the recording".into()),
+    }
+    (figs, skipped)
+}
+
+/// The pair names `<a>-<b>` of the entities under `parent`.
+fn pairs_under(data: &RecordingData, parent: &str) -> Vec<String> {
+    let prefix = format!("/{parent}/");
+    data.series
+        .keys()
+        .filter_map(|k| k.strip_prefix(&prefix))
+        .filter(|rest| !rest.contains('/'))
+        .map(str::to_string)
+        .collect()
+}

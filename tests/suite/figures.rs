@@ -1,0 +1,231 @@
+//! `coteleop plot` draws the paper's figures from a recording: the files
+//! exist and decode, each PNG's panels hold drawn curves (coloured pixels,
+//! not only axes and grid), the same run gives the same SVG byte for byte,
+//! a figure whose signal the recording lacks is skipped with its reason,
+//! and a crashed run's `.partial` recording still plots.
+
+use crate::common::{crate_path, temp_dir};
+use std::path::Path;
+use std::process::Command;
+
+fn coteleop() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_coteleop"))
+}
+
+fn record(scene: &str, duration: &str, rrd: &Path) {
+    let out = coteleop()
+        .arg("run")
+        .arg(crate_path(scene))
+        .args(["--duration", duration, "--rrd"])
+        .arg(rrd)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{out:?}");
+}
+
+fn plot(rrd: &Path, out: &Path, format: &str) -> String {
+    let o = coteleop()
+        .arg("plot")
+        .arg(rrd)
+        .arg("--out")
+        .arg(out)
+        .args(["--format", format])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{o:?}");
+    String::from_utf8_lossy(&o.stdout).to_string() + &String::from_utf8_lossy(&o.stderr)
+}
+
+/// Width, height and RGB pixels of a PNG file.
+fn decode_png(path: &Path) -> (u32, u32, Vec<u8>) {
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    assert_eq!(info.color_type, png::ColorType::Rgb, "{}", path.display());
+    buf.truncate(info.buffer_size());
+    (info.width, info.height, buf)
+}
+
+/// Coloured pixels (a curve: the axes, grid and text are grey or black)
+/// in each of `panels` horizontal bands of the image's plot area.
+fn curve_pixels_per_panel(path: &Path, panels: usize) -> Vec<usize> {
+    let (w, h, rgb) = decode_png(path);
+    let top = (h as f64 * 0.06) as u32; // below the title
+    let band = (h - top) / panels as u32;
+    (0..panels as u32)
+        .map(|p| {
+            let (y0, y1) = (top + p * band, top + (p + 1) * band);
+            let mut n = 0;
+            for y in y0..y1 {
+                // Left of the legend box (upper right), right of the y labels.
+                for x in (w / 10)..(w * 8 / 10) {
+                    let i = 3 * (y * w + x) as usize;
+                    let (r, g, b) = (rgb[i] as i32, rgb[i + 1] as i32, rgb[i + 2] as i32);
+                    if r.max(g).max(b) - r.min(g).min(b) > 60 {
+                        n += 1;
+                    }
+                }
+            }
+            n
+        })
+        .collect()
+}
+
+#[test]
+fn the_papers_figures_are_drawn_from_a_teleoperation_recording() {
+    let dir = temp_dir("figures-paper");
+    let rrd = dir.join("paper_sim.rrd");
+    record("scenes/paper_sim.toml", "3", &rrd);
+    let out = dir.join("figs");
+    let log = plot(&rrd, &out, "both");
+    // Panels per figure: Fig. 5 one per task axis (x, z), Fig. 6 one per
+    // pair and axis, the others one.
+    for (stem, panels) in [
+        ("fig04_operator_force", 1),
+        ("fig05_master_locked", 2),
+        ("fig06_shape", 2),
+        ("fig07_locked_error", 1),
+        ("fig08_shape_error", 1),
+        ("fig09_master_torques", 1),
+        ("fig10_slave1_torques", 1),
+        ("fig11_slave2_torques", 1),
+        ("delays", 1),
+        ("grasp_forces", 1),
+        ("sponge_compression", 1),
+    ] {
+        let png = out.join(format!("{stem}.png"));
+        let (w, h, _) = decode_png(&png);
+        assert_eq!((w, h), (1600, 900), "{stem}");
+        for (p, n) in curve_pixels_per_panel(&png, panels).into_iter().enumerate() {
+            assert!(n > 500, "{stem} panel {p}: only {n} curve pixels");
+        }
+        let svg = std::fs::read_to_string(out.join(format!("{stem}.svg"))).unwrap();
+        assert!(
+            svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"),
+            "{stem}"
+        );
+        assert!(
+            svg.contains("paper_sim (hosmc)"),
+            "{stem}: the title names scene and controller"
+        );
+    }
+    assert!(!log.contains("skipped"), "{log}");
+    let index = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert_eq!(index.matches("<img ").count(), 11);
+    assert!(index.contains("data:image/png;base64,"), "self-contained");
+    assert!(
+        index.contains("<td>locked_error_rms_m</td>"),
+        "the summary table"
+    );
+    // Legends carry the recording's names: the joints, the task axes.
+    let torques = std::fs::read_to_string(out.join("fig10_slave1_torques.svg")).unwrap();
+    assert!(torques.contains("joint1") && torques.contains("joint2"));
+    assert!(
+        std::fs::read_to_string(out.join("fig05_master_locked.svg"))
+            .unwrap()
+            .contains("z (m)")
+    );
+}
+
+#[test]
+fn the_same_run_gives_the_same_svg() {
+    let dir = temp_dir("figures-same");
+    let (a, b) = (dir.join("a.rrd"), dir.join("b.rrd"));
+    record("scenes/paper_sim.toml", "1", &a);
+    record("scenes/paper_sim.toml", "1", &b);
+    plot(&a, &dir.join("fa"), "svg");
+    plot(&b, &dir.join("fb"), "svg");
+    let mut n = 0;
+    for e in std::fs::read_dir(dir.join("fa")).unwrap() {
+        let name = e.unwrap().file_name();
+        if name.to_string_lossy().ends_with(".svg") {
+            let x = std::fs::read(dir.join("fa").join(&name)).unwrap();
+            let y = std::fs::read(dir.join("fb").join(&name)).unwrap();
+            assert!(x == y, "{name:?} differs");
+            n += 1;
+        }
+    }
+    assert_eq!(n, 11);
+}
+
+#[test]
+fn figures_a_recording_lacks_are_skipped_with_a_reason() {
+    let dir = temp_dir("figures-skip");
+    let rrd = dir.join("grasp.rrd");
+    record("scenes/grasp_lift.toml", "1", &rrd);
+    let out = dir.join("figs");
+    let log = plot(&rrd, &out, "png");
+    for fig in ["Fig. 4", "Fig. 5", "Fig. 6", "Fig. 7", "Fig. 8", "delays"] {
+        assert!(log.contains(&format!("skipped {fig}")), "{fig}: {log}");
+    }
+    assert!(log.contains("not a teleoperation run"), "{log}");
+    assert!(
+        !out.join("fig05_master_locked.png").exists(),
+        "no empty plot"
+    );
+    let n = curve_pixels_per_panel(&out.join("grasp_forces.png"), 1);
+    assert!(n[0] > 500, "{n:?}");
+}
+
+#[test]
+fn a_crashed_runs_partial_recording_still_plots() {
+    let dir = temp_dir("figures-partial");
+    let rrd = dir.join("crash.rrd");
+    let mut child = coteleop()
+        .arg("run")
+        .arg(crate_path("scenes/paper_sim.toml"))
+        .args(["--duration", "600", "--rrd"])
+        .arg(&rrd)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let partial = dir.join("crash.rrd.partial");
+    let t0 = std::time::Instant::now();
+    // Enough written: a few flushed batches of scalars.
+    while std::fs::metadata(&partial).map_or(0, |m| m.len()) < 2_000_000 {
+        assert!(t0.elapsed().as_secs() < 60, "the run wrote nothing");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    Command::new("kill")
+        .args(["-KILL", &child.id().to_string()])
+        .status()
+        .unwrap();
+    child.wait().unwrap();
+    assert!(partial.exists() && !rrd.exists());
+    let out = dir.join("figs");
+    plot(&partial, &out, "png");
+    let n = curve_pixels_per_panel(&out.join("fig07_locked_error.png"), 1);
+    assert!(n[0] > 200, "{n:?}");
+    let index = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert!(
+        index.contains("holds no summary"),
+        "a crashed run has no summary"
+    );
+}
+
+#[test]
+fn bad_plot_input_is_refused_cleanly() {
+    let dir = temp_dir("figures-bad");
+    let junk = dir.join("junk.rrd");
+    std::fs::write(&junk, b"not a recording").unwrap();
+    let o = coteleop()
+        .arg("plot")
+        .arg(&junk)
+        .arg("--out")
+        .arg(dir.join("o"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{o:?}");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("junk.rrd"), "{err}");
+    assert!(!dir.join("o").exists());
+    let o = coteleop()
+        .arg("plot")
+        .arg(&junk)
+        .args(["--size", "99999x10"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{o:?}");
+}
