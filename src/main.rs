@@ -81,9 +81,11 @@ enum Command {
     /// the grasp forces, the sponge) as PNG and SVG, and an index.html page
     /// with the figures and the run's summary.
     Plot {
-        /// Recording (.rrd, or a crashed run's .rrd.partial).
+        /// Recording (.rrd, or a crashed run's .rrd.partial), or a study's
+        /// output folder.
         rrd: PathBuf,
-        /// Output folder (default: <recording name>_figures beside it).
+        /// Output folder (default: <recording name>_figures beside it; a
+        /// study's _figures inside its folder).
         #[arg(long)]
         out: Option<PathBuf>,
         /// File formats.
@@ -390,6 +392,25 @@ fn run_plot(
         .split_once('x')
         .and_then(|(w, h)| Some((w.trim().parse().ok()?, h.trim().parse().ok()?)))
         .ok_or_else(|| anyhow::anyhow!("--size '{size}' is not WxH, for example 1600x900"))?;
+    if rrd.is_dir() {
+        // A study's folder.
+        let out = out.unwrap_or_else(|| rrd.join("_figures"));
+        let t0 = std::time::Instant::now();
+        let report = coteleop::plot::study::plot_study(
+            &rrd,
+            &coteleop::plot::PlotOptions {
+                out: out.clone(),
+                format,
+                size,
+            },
+        )?;
+        let skipped = report
+            .skipped
+            .iter()
+            .map(|(m, why)| (m.as_str(), why.as_str()));
+        print_figures(skipped, report.files.len(), &out, t0, &report.index);
+        return Ok(());
+    }
     let out = out.unwrap_or_else(|| {
         let name = rrd
             .file_name()
@@ -422,17 +443,31 @@ fn plot_into(
             rrd.display()
         );
     }
-    for s in &report.skipped {
-        println!("skipped {}: {}", s.figure, s.reason);
+    let skipped = report
+        .skipped
+        .iter()
+        .map(|s| (s.figure.as_str(), s.reason.as_str()));
+    print_figures(skipped, report.files.len(), out, t0, &report.index);
+    Ok(())
+}
+
+/// What a plot wrote and skipped.
+fn print_figures<'a>(
+    skipped: impl Iterator<Item = (&'a str, &'a str)>,
+    files: usize,
+    out: &Path,
+    started: std::time::Instant,
+    index: &Path,
+) {
+    for (what, why) in skipped {
+        println!("skipped {what}: {why}");
     }
     println!(
-        "figures            {} files in {} ({:.2} s); {}",
-        report.files.len(),
+        "figures            {files} files in {} ({:.2} s); {}",
         out.display(),
-        t0.elapsed().as_secs_f64(),
-        report.index.display()
+        started.elapsed().as_secs_f64(),
+        index.display()
     );
-    Ok(())
 }
 
 /// The signals that stop work gracefully: Ctrl-C, and what `timeout`,

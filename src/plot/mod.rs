@@ -4,11 +4,13 @@
 //!
 //! [`recording`] reads a recording's series with Rerun's decoder,
 //! [`figures`] says which figures it gives (and which it cannot, and why),
-//! [`chart`] draws one figure with plotters.
+//! [`chart`] draws one figure with plotters. [`study`] draws a study
+//! folder's heatmaps, bands and box plots.
 
 pub mod chart;
 pub mod figures;
 pub mod recording;
+pub mod study;
 
 use base64::Engine;
 use std::path::{Path, PathBuf};
@@ -44,7 +46,7 @@ pub enum PlotError {
 }
 
 impl PlotError {
-    fn io(file: &Path, e: impl std::fmt::Display) -> Self {
+    pub(crate) fn io(file: &Path, e: impl std::fmt::Display) -> Self {
         PlotError::Io {
             file: file.to_path_buf(),
             message: e.to_string(),
@@ -176,7 +178,7 @@ fn escape(s: &str) -> String {
 
 /// One self-contained page: the figures as data URIs, the skipped ones,
 /// and the summary's values.
-fn html_page(
+pub(crate) fn html_page(
     title: &str,
     rrd: &Path,
     figures: &[(String, &str, Vec<u8>)],

@@ -229,3 +229,93 @@ fn bad_plot_input_is_refused_cleanly() {
         .unwrap();
     assert_eq!(o.status.code(), Some(2), "{o:?}");
 }
+
+/// Reddish pixels (the marks of dropped or failed runs) of a PNG within
+/// the fraction `x0..x1` of its width.
+fn red_pixels(path: &Path, x0: f64, x1: f64) -> usize {
+    let (w, h, rgb) = decode_png(path);
+    let mut n = 0;
+    for y in 0..h {
+        for x in ((w as f64 * x0) as u32)..((w as f64 * x1) as u32) {
+            let i = 3 * (y * w + x) as usize;
+            if rgb[i] > 200 && rgb[i + 1] < 80 && rgb[i + 2] < 80 {
+                n += 1;
+            }
+        }
+    }
+    n
+}
+
+#[test]
+fn a_study_folder_gives_heatmaps_bands_and_box_plots() {
+    use coteleop::study::{Prepared, ProgressMode, Shard, Study, SweepOptions};
+    let dir = temp_dir("figures-study");
+    let study = dir.join("s.toml");
+    std::fs::write(
+        &study,
+        format!(
+            "scene = \"{}\"\nseeds = 2\nmetrics = [\"locked_error_rms_m\", \"sponge_dropped\"]\nset = [\"sim.duration_s=0.6\", \"metrics.settle_s=0.2\", \"channel.forward.offset_s=0.5\", \"channel.backward.offset_s=0.5\"]\n[[axis]]\nkeys = [\"channel.forward.amplitude_s\", \"channel.backward.amplitude_s\"]\nlinspace = [0.0, 0.4, 3]\n[[axis]]\nkey = \"uncertainty.fraction\"\nvalues = [0.0, 0.5]\n",
+            crate_path("scenes/paper_sim.toml").display()
+        ),
+    )
+    .unwrap();
+    let out = dir.join("out");
+    Prepared::new(Study::load(&study).unwrap(), 2)
+        .unwrap()
+        .run_shard(&SweepOptions {
+            out: out.clone(),
+            jobs: 2,
+            shard: Shard::ALL,
+            resume: false,
+            progress: ProgressMode::Quiet,
+            interrupt: Default::default(),
+        })
+        .unwrap();
+    let figs = dir.join("figs");
+    let log = plot(&out, &figs, "png");
+    assert!(log.contains("files in"), "{log}");
+    let mut names: Vec<String> = std::fs::read_dir(&figs)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .collect();
+    names.sort();
+    let has = |prefix: &str| names.iter().any(|n| n.contains(prefix));
+    for f in [
+        "heatmap_locked_error_rms_m_channel_forward_amplitude_s_uncertainty_fraction",
+        "band_locked_error_rms_m_channel_forward_amplitude_s",
+        "band_locked_error_rms_m_uncertainty_fraction",
+        "box_locked_error_rms_m_channel_forward_amplitude_s",
+        "box_locked_error_rms_m_uncertainty_fraction",
+        "heatmap_sponge_dropped",
+        "index.html",
+    ] {
+        assert!(has(f), "{f} in {names:?}");
+    }
+    for n in names.iter().filter(|n| n.ends_with(".png")) {
+        let c = curve_pixels_per_panel(&figs.join(n), 1);
+        assert!(c[0] > 500, "{n}: {c:?}");
+        // Nothing dropped, nothing failed: no mark.
+        if n.contains("heatmap") {
+            assert_eq!(red_pixels(&figs.join(n), 0.07, 0.86), 0, "{n}");
+        }
+    }
+    // Mark two runs of one cell as dropped: the heatmaps mark that cell.
+    let part = out.join("shard=0000-of-0001/part.parquet");
+    let mut t = coteleop::study::table::Table::read_parquet(&part).unwrap();
+    let dropped = t.column("sponge_dropped").unwrap();
+    for r in [10, 11] {
+        // Run 10 and 11: amplitude 0.4 (the right column), fraction 0.5.
+        t.rows[r][dropped] = coteleop::study::table::Cell::Bool(true);
+    }
+    t.write_parquet(&part).unwrap();
+    let marked = dir.join("marked");
+    plot(&out, &marked, "png");
+    let heat = std::fs::read_dir(&marked)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.to_string_lossy().contains("heatmap_locked_error_rms_m"))
+        .unwrap();
+    // The right third of the grid holds the marks, the left third none.
+    assert!(red_pixels(&heat, 0.62, 0.86) > 100, "the marked cell");
+    assert_eq!(red_pixels(&heat, 0.07, 0.35), 0, "unmarked cells");
+}
