@@ -113,7 +113,7 @@ pub fn figures(data: &RecordingData, title: &str) -> (Vec<Figure>, Vec<Skipped>)
         ),
     }
     // Fig. 5: X_m, X_d = X_m(t - T_f) and X_L per task axis.
-    let f5 = "Fig. 5, master X_m, desired X_d = X_m(t - T_f) and locked X_L";
+    let f5 = "Fig. 5, master X_m, desired X_d and locked X_L";
     match (
         get(&layout::teleop(layout::MASTER, "x_m")),
         get(&layout::teleop(layout::LOCKED, "x_d")),
@@ -128,7 +128,7 @@ pub fn figures(data: &RecordingData, title: &str) -> (Vec<Figure>, Vec<Skipped>)
                     lines: vec![
                         Line::new("X_m", xm.line(k)),
                         Line::new("X_L", xl.line(k)),
-                        Line::thin("X_d = X_m(t - T_f)", xd.line(k)),
+                        Line::thin("X_d = X_m(t - T_f) + workspace offset", xd.line(k)),
                     ],
                 })
                 .collect();
