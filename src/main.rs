@@ -359,19 +359,23 @@ fn run_scene(
         }
     };
     print_summary(&summary_value);
-    if let (Some(dir), Some(rrd)) = (&figures, &summary_value.rrd) {
-        plot_into(
-            Path::new(rrd),
-            dir,
-            coteleop::plot::Format::Png,
-            (1600, 900),
-        )?;
-    }
     if let Some(p) = summary {
         write_atomically(
             &p,
             &serde_json::to_string_pretty(&summary_value).map_err(anyhow::Error::from)?,
         )?;
+    }
+    // After the summary is on disk; a figure that fails does not hide how
+    // the run ended.
+    if let (Some(dir), Some(rrd)) = (&figures, &summary_value.rrd)
+        && let Err(f) = plot_into(
+            Path::new(rrd),
+            dir,
+            coteleop::plot::Format::Png,
+            (1600, 900),
+        )
+    {
+        eprintln!("warning: --figures: {:#}", f.error);
     }
     if let Some(f) = failure {
         return Err(f);

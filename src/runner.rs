@@ -659,10 +659,7 @@ impl Simulation {
         if let Some(rec) = &recorder {
             // The summary as of the last step (its wall time leaves out
             // finishing the file).
-            rec.log_summary(
-                &self.model,
-                &self.summary(wall.elapsed().as_secs_f64(), opts.rrd.as_ref()),
-            )?;
+            rec.log_summary(&self.summary(wall.elapsed().as_secs_f64(), opts.rrd.as_ref()))?;
         }
         let rrd = match recorder {
             Some(r) => Some(r.finish()?),

@@ -1,7 +1,8 @@
 //! Drawing one figure, a stack of time-series panels, into PNG or SVG with
-//! plotters. Lines are thinned to at most two points per horizontal pixel
-//! (the minimum and the maximum of each pixel column, in time order), so a
-//! ripple keeps its envelope and a 20 s run at 1 kHz draws fast.
+//! plotters. Lines are thinned to at most four points per horizontal pixel
+//! (the first, the minimum, the maximum and the last of each pixel column,
+//! in time order), so a ripple keeps its envelope and a 20 s run at 1 kHz
+//! draws fast.
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -139,7 +140,9 @@ fn draw<DB: DrawingBackend>(
     let areas = root.split_evenly((fig.panels.len().max(1), 1));
     let (t0, t1) = time_range(fig);
     for (panel, area) in fig.panels.iter().zip(areas.iter()) {
-        let (y0, y1) = value_range(panel);
+        let Some((y0, y1)) = value_range(panel) else {
+            continue;
+        };
         let mut chart = ChartBuilder::on(area)
             .caption(&panel.title, (FONT, px(20.0) as f64))
             .margin(px(10.0))
@@ -160,6 +163,16 @@ fn draw<DB: DrawingBackend>(
         for (k, line) in panel.lines.iter().enumerate() {
             let c = color(k);
             let stroke = c.stroke_width(if line.thin { 1 } else { px(2.0).max(1) });
+            if line.points.len() == 1 {
+                // One sample: a dot (a line of one point draws nothing).
+                chart
+                    .draw_series(
+                        line.points
+                            .iter()
+                            .map(|&p| Circle::new(p, px(4.0), c.filled())),
+                    )
+                    .map_err(err)?;
+            }
             chart
                 .draw_series(LineSeries::new(thin(&line.points, t0, t1, columns), stroke))
                 .map_err(err)?
@@ -197,20 +210,25 @@ fn time_range(fig: &Figure) -> (f64, f64) {
     if hi <= lo { (lo, lo + 1.0) } else { (lo, hi) }
 }
 
-fn value_range(panel: &Panel) -> (f64, f64) {
+/// The y range of a panel, with room above for the legend; none without a
+/// finite value or when the values are too large to scale.
+pub fn value_range(panel: &Panel) -> Option<(f64, f64)> {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for p in panel.lines.iter().flat_map(|l| &l.points) {
         lo = lo.min(p.1);
         hi = hi.max(p.1);
     }
     if !(lo.is_finite() && hi.is_finite()) {
-        return (-1.0, 1.0);
+        return None;
     }
-    // Room above for the legend, a little below.
-    let pad = ((hi - lo) * 0.08)
-        .max(hi.abs().max(lo.abs()) * 0.02)
-        .max(1e-12);
-    (lo - pad, hi + 3.0 * pad)
+    // A constant signal gets a band of unit size (zero force, no compression).
+    let pad = if hi > lo {
+        ((hi - lo) * 0.08).max(hi.abs().max(lo.abs()) * 0.02)
+    } else {
+        hi.abs().max(1.0) * 0.5
+    };
+    let range = (lo - pad, hi + 3.0 * pad);
+    (range.0.is_finite() && range.1.is_finite() && (range.1 - range.0).is_finite()).then_some(range)
 }
 
 /// At most the first, the minimum, the maximum and the last point of each

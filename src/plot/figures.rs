@@ -25,21 +25,22 @@ pub struct Robots {
 }
 
 impl Robots {
-    /// From the summary's `robots` (name -> role) when the recording has
-    /// it; else from the entities (an older recording): a robot named
-    /// `master` is the master, the others are slaves.
+    /// From the recording's run description (roles in scene order); for a
+    /// recording without one (an older coteleop), a robot named `master` is
+    /// the master and the others, in name order, are slaves.
     pub fn of(data: &RecordingData) -> Self {
-        if let Some(map) = data
-            .summary
+        if let Some(list) = data
+            .run_info
             .as_ref()
             .and_then(|s| s.get("robots"))
-            .and_then(|r| r.as_object())
+            .and_then(|r| r.as_array())
         {
             let mut r = Robots::default();
-            for (name, role) in map {
-                match role.as_str() {
-                    Some("master") => r.master = Some(name.clone()),
-                    Some("slave") => r.slaves.push(name.clone()),
+            for entry in list {
+                let name = entry.get("name").and_then(|n| n.as_str()).unwrap_or("");
+                match entry.get("role").and_then(|n| n.as_str()) {
+                    Some("master") => r.master = Some(name.to_string()),
+                    Some("slave") => r.slaves.push(name.to_string()),
                     _ => {}
                 }
             }
@@ -56,6 +57,30 @@ impl Robots {
             slaves: robots.into_iter().filter(|n| n != "master").collect(),
         }
     }
+}
+
+/// The unit of task axis `axis` (`rx`, `ry`, `rz` are rotations): the
+/// linear unit, or the angular one.
+fn axis_unit<'a>(axis: &str, linear: &'a str, angular: &'a str) -> &'a str {
+    if axis.starts_with('r') && axis.len() == 2 {
+        angular
+    } else {
+        linear
+    }
+}
+
+/// A file stem from a name of the recording (a robot's): letters, digits
+/// and `_` only, so it cannot leave the output folder.
+fn clean(name: &str) -> String {
+    name.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
 }
 
 /// The entity path of a layout path (with the leading `/`).
@@ -103,7 +128,14 @@ pub fn figures(data: &RecordingData, title: &str) -> (Vec<Figure>, Vec<Skipped>)
             f4,
             vec![Panel {
                 title: "F_h on the master's task axes".into(),
-                y_label: "F_h (N)".into(),
+                y_label: format!(
+                    "F_h ({})",
+                    if (0..s.width()).all(|k| axis_unit(&s.name(k), "N", "N m") == "N") {
+                        "N"
+                    } else {
+                        "N; N m on rotation axes"
+                    }
+                ),
                 lines: lines_of(s, "F_h ", 1.0),
             }],
         )),
@@ -123,7 +155,7 @@ pub fn figures(data: &RecordingData, title: &str) -> (Vec<Figure>, Vec<Skipped>)
             let panels = (0..xm.width())
                 .map(|k| Panel {
                     title: format!("task axis {}", xm.name(k)),
-                    y_label: format!("{} (m)", xm.name(k)),
+                    y_label: format!("{} ({})", xm.name(k), axis_unit(&xm.name(k), "m", "rad")),
                     // X_d last and thin: X_L tracks it to micrometres.
                     lines: vec![
                         Line::new("X_m", xm.line(k)),
@@ -138,29 +170,39 @@ pub fn figures(data: &RecordingData, title: &str) -> (Vec<Figure>, Vec<Skipped>)
     }
     // Fig. 6: X_S and its set point, per slave pair and axis.
     let f6 = "Fig. 6, shape X_S and its set point X_S^d";
+    // One figure per slave pair (three axes each): more panels in one
+    // figure would be too thin to read.
     let pairs = pairs_under(data, &layout::teleop(layout::SHAPE, "x_s"));
-    let mut panels = Vec::new();
+    let mut drew_shape = false;
     for pair in &pairs {
         if let (Some(xs), Some(xsd)) = (
             get(&layout::teleop_pair(layout::SHAPE, "x_s", pair)),
             get(&layout::teleop_pair(layout::SHAPE, "x_s_desired", pair)),
         ) {
-            for k in 0..xs.width() {
-                panels.push(Panel {
+            let panels = (0..xs.width())
+                .map(|k| Panel {
                     title: format!("pair {pair}, axis {}", xs.name(k)),
-                    y_label: format!("{} (m)", xs.name(k)),
+                    y_label: format!("{} ({})", xs.name(k), axis_unit(&xs.name(k), "m", "rad")),
                     lines: vec![
                         Line::new("X_S", xs.line(k)),
                         Line::thin("X_S^d", xsd.line(k)),
                     ],
-                });
-            }
+                })
+                .collect();
+            let (stem, name) = if pairs.len() == 1 {
+                ("fig06_shape".to_string(), f6.to_string())
+            } else {
+                (
+                    format!("fig06_shape_{}", clean(pair)),
+                    format!("{f6}, pair {pair}"),
+                )
+            };
+            figs.push(fig(&stem, &name, panels));
+            drew_shape = true;
         }
     }
-    if panels.is_empty() {
+    if !drew_shape {
         skip(f6, format!("no shape signals ({no_teleop})"));
-    } else {
-        figs.push(fig("fig06_shape", f6, panels));
     }
     // Figs. 7 and 8: the errors, mm.
     let f7 = "Fig. 7, locked error e_L";
@@ -170,7 +212,7 @@ pub fn figures(data: &RecordingData, title: &str) -> (Vec<Figure>, Vec<Skipped>)
             f7,
             vec![Panel {
                 title: "e_L = X_L - X_d".into(),
-                y_label: "e_L (mm)".into(),
+                y_label: "e_L (mm; mrad on rotation axes)".into(),
                 lines: lines_of(s, "e_L ", 1e3),
             }],
         )),
@@ -184,7 +226,7 @@ pub fn figures(data: &RecordingData, title: &str) -> (Vec<Figure>, Vec<Skipped>)
             let s = get(&layout::teleop_pair(layout::ERRORS, "shape", pair))?;
             Some(Panel {
                 title: format!("pair {pair}"),
-                y_label: "e_S (mm)".into(),
+                y_label: "e_S (mm; mrad on rotation axes)".into(),
                 lines: lines_of(s, "e_S ", 1e3),
             })
         })
@@ -218,12 +260,22 @@ pub fn figures(data: &RecordingData, title: &str) -> (Vec<Figure>, Vec<Skipped>)
                 format!("Fig. 11, slave '{slave}' torques"),
             ),
             _ => (
-                format!("torques_{slave}"),
+                format!("torques_{}", clean(slave)),
                 format!("slave '{slave}' torques"),
             ),
         };
-        if let Some(p) = torques(slave, "slave") {
-            figs.push(fig(&stem, &name, vec![p]));
+        match torques(slave, "slave") {
+            Some(p) => figs.push(fig(&stem, &name, vec![p])),
+            None => skip(&name, format!("no torques of '{slave}' in the recording")),
+        }
+    }
+    if robots.slaves.len() < 2 {
+        let missing = ["Fig. 10, slave 1 torques", "Fig. 11, slave 2 torques"];
+        for name in &missing[robots.slaves.len()..] {
+            skip(
+                name,
+                format!("the run has {} slave(s)", robots.slaves.len()),
+            );
         }
     }
     // The delays, the grasp forces and the sponge.
@@ -275,7 +327,26 @@ pub fn figures(data: &RecordingData, title: &str) -> (Vec<Figure>, Vec<Skipped>)
         )),
         None => skip(fs, "no sponge in the recording".into()),
     }
-    (figs, skipped)
+    // Never an empty plot: lines without a finite point go, then panels
+    // without a line or with values too large to scale, then figures
+    // without a panel.
+    let mut drawn = Vec::new();
+    for mut f in figs {
+        for p in &mut f.panels {
+            p.lines.retain(|l| !l.points.is_empty());
+        }
+        f.panels
+            .retain(|p| !p.lines.is_empty() && super::chart::value_range(p).is_some());
+        if f.panels.is_empty() {
+            skipped.push(Skipped {
+                figure: f.title.clone(),
+                reason: "its signals hold no finite value (or values too large to scale)".into(),
+            });
+        } else {
+            drawn.push(f);
+        }
+    }
+    (drawn, skipped)
 }
 
 /// The pair names `<a>-<b>` of the entities under `parent`.

@@ -35,6 +35,22 @@ pub enum PlotError {
         /// What is wrong.
         message: String,
     },
+    /// A command-line option that cannot be used.
+    #[error("{option}: {message}")]
+    Option {
+        /// The option.
+        option: String,
+        /// What is wrong and what to give.
+        message: String,
+    },
+    /// A study folder whose tables cannot be plotted.
+    #[error("{}: {message}", dir.display())]
+    Study {
+        /// The folder.
+        dir: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
     /// A figure that could not be drawn.
     #[error("{figure}: {message}")]
     Draw {
@@ -101,21 +117,31 @@ pub struct PlotReport {
 /// The largest figure side, pixels: a bound on the memory of one image.
 pub const MAX_SIDE: u32 = 8192;
 
+impl PlotOptions {
+    /// Whether the figures can be drawn at this size.
+    pub fn check(&self) -> Result<(), PlotError> {
+        let (w, h) = self.size;
+        if !(100..=MAX_SIDE).contains(&w) || !(100..=MAX_SIDE).contains(&h) {
+            return Err(PlotError::Option {
+                option: "--size".into(),
+                message: format!("{w}x{h}: each side must be between 100 and {MAX_SIDE} pixels"),
+            });
+        }
+        Ok(())
+    }
+}
+
 /// Draws every figure the recording at `rrd` gives into `opts.out`, and
 /// `index.html`.
 pub fn plot_recording(rrd: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotError> {
-    let (w, h) = opts.size;
-    if !(100..=MAX_SIDE).contains(&w) || !(100..=MAX_SIDE).contains(&h) {
-        return Err(PlotError::Draw {
-            figure: "--size".into(),
-            message: format!("{w}x{h}: each side must be between 100 and {MAX_SIDE} pixels"),
-        });
-    }
+    opts.check()?;
     let data = recording::read(rrd)?;
-    let scene = data
-        .summary
-        .as_ref()
-        .and_then(|s| s.get("scene")?.as_str().map(str::to_string))
+    let info = |key: &str| {
+        [&data.run_info, &data.summary]
+            .iter()
+            .find_map(|d| d.as_ref()?.get(key)?.as_str().map(str::to_string))
+    };
+    let scene = info("scene")
         .map(|p| {
             Path::new(&p)
                 .file_stem()
@@ -125,11 +151,7 @@ pub fn plot_recording(rrd: &Path, opts: &PlotOptions) -> Result<PlotReport, Plot
             rrd.file_stem()
                 .map_or("recording".into(), |s| s.to_string_lossy().to_string())
         });
-    let controller = data
-        .summary
-        .as_ref()
-        .and_then(|s| s.get("controller")?.as_str().map(str::to_string))
-        .unwrap_or_else(|| "controller not recorded".into());
+    let controller = info("controller").unwrap_or_else(|| "controller not recorded".into());
     let title = format!("{scene} ({controller})");
     let (figs, skipped) = figures::figures(&data, &title);
     let mut files = Vec::new();

@@ -31,7 +31,8 @@ impl Series {
             .unwrap_or_else(|| format!("[{k}]"))
     }
 
-    /// Line `k` as (time, value) points, skipping gaps (NaN).
+    /// Line `k` as (time, value) points, without its gaps (NaN): the line
+    /// is drawn straight across them.
     pub fn line(&self, k: usize) -> Vec<(f64, f64)> {
         self.times_s
             .iter()
@@ -48,26 +49,31 @@ pub struct RecordingData {
     pub series: BTreeMap<String, Series>,
     /// The run's summary (JSON) if the recording carries it.
     pub summary: Option<serde_json::Value>,
+    /// What the run is (scene, controller, robots' roles in scene order),
+    /// if the recording carries it.
+    pub run_info: Option<serde_json::Value>,
     /// Why the reading stopped early (a `.partial` file cut by a crash).
     pub truncated: Option<String>,
 }
 
 /// Reads every scalar series of the recording at `path`. A file that ends
-/// early (a crashed run's `.partial`) gives what was written before the
-/// cut; one with no message at all is an error.
+/// early (a crashed run's `.partial`, no footer) gives what was written
+/// before the cut, and says so; one without any scalar series is an error.
 pub fn read(path: &Path) -> Result<RecordingData, PlotError> {
     use re_log_encoding::DecoderApp;
     use re_log_types::{LogMsg, StoreKind};
     let file = std::fs::File::open(path).map_err(|e| PlotError::io(path, e))?;
+    let file_len = file.metadata().map_or(0, |m| m.len());
     let mut data = RecordingData::default();
     let scalars = rerun::Scalars::descriptor_scalars().component;
     let names = rerun::SeriesLines::descriptor_names().component;
     let text = rerun::TextDocument::descriptor_text().component;
-    for (messages, msg) in DecoderApp::decode_lazy(std::io::BufReader::new(file)).enumerate() {
+    let mut decoder = DecoderApp::decode_lazy(std::io::BufReader::new(file));
+    for (index, msg) in decoder.by_ref().enumerate() {
         let msg = match msg {
             Ok(m) => m,
             Err(e) => {
-                if messages == 0 {
+                if index == 0 {
                     return Err(PlotError::Recording {
                         file: path.to_path_buf(),
                         message: format!("not a readable Rerun recording: {e}"),
@@ -92,11 +98,14 @@ pub fn read(path: &Path) -> Result<RecordingData, PlotError> {
                 data.series.entry(entity.clone()).or_default().names =
                     n.iter().map(|s| s.to_string()).collect();
             }
-            if entity == "/summary"
-                && let Some(t) = chunk.iter_slices::<String>(text).next()
+            if let Some(t) = chunk.iter_slices::<String>(text).next()
                 && let Some(doc) = t.first()
             {
-                data.summary = summary_json(doc.as_str());
+                match entity.as_str() {
+                    "/summary" => data.summary = json_block(doc.as_str()),
+                    "/run_info" => data.run_info = json_block(doc.as_str()),
+                    _ => {}
+                }
             }
             continue;
         }
@@ -119,15 +128,31 @@ pub fn read(path: &Path) -> Result<RecordingData, PlotError> {
         s.times_s.extend(times.iter().map(|&ns| ns as f64 * 1e-9));
         s.rows.extend(rows);
     }
+    if data.truncated.is_none() {
+        let footer = decoder.rrd_manifests().is_ok_and(|m| !m.is_empty());
+        if !footer || decoder.num_bytes_processed() < file_len {
+            data.truncated = Some(format!(
+                "{} of {file_len} bytes decoded, {}",
+                decoder.num_bytes_processed(),
+                if footer { "with a footer" } else { "no footer" }
+            ));
+        }
+    }
     data.series.retain(|_, s| !s.rows.is_empty());
+    if data.series.is_empty() {
+        return Err(PlotError::Recording {
+            file: path.to_path_buf(),
+            message: "holds no scalar time series: not a coteleop recording, or cut before its first batch of signals was written".into(),
+        });
+    }
     for s in data.series.values_mut() {
         sort_by_time(s);
     }
     Ok(data)
 }
 
-/// The JSON code block of the summary document.
-fn summary_json(doc: &str) -> Option<serde_json::Value> {
+/// The JSON code block of a text document.
+fn json_block(doc: &str) -> Option<serde_json::Value> {
     let (_, rest) = doc.split_once("```json\n")?;
     let (json, _) = rest.rsplit_once("\n```")?;
     serde_json::from_str(json).ok()

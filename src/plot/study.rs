@@ -92,6 +92,10 @@ fn label(c: &Cell) -> String {
 /// The unit a metric's name ends with.
 fn unit(key: &str) -> &'static str {
     for (suffix, unit) in [
+        ("_n_s_per_m", "N s/m"),
+        ("_n_per_m", "N/m"),
+        ("_rad_s", "rad/s"),
+        ("_kg", "kg"),
         ("_mm", "mm"),
         ("_m", "m"),
         ("_n", "N"),
@@ -142,8 +146,8 @@ fn read_parts(dir: &Path) -> Result<Table, PlotError> {
         table.rows.extend(t.rows);
     }
     if table.rows.is_empty() {
-        return Err(PlotError::Recording {
-            file: dir.to_path_buf(),
+        return Err(PlotError::Study {
+            dir: dir.to_path_buf(),
             message: "no run on disk yet (no shard=*/part.parquet with rows)".into(),
         });
     }
@@ -173,7 +177,7 @@ fn bins_of(table: &Table, col: usize, key: &str) -> (AxisBins, Vec<usize>) {
             return (
                 AxisBins {
                     key: key.into(),
-                    labels: centres.iter().map(|c| format!("{c:.3}")).collect(),
+                    labels: centres.iter().map(|&c| short(c)).collect(),
                     centres,
                 },
                 values.iter().map(|&x| bin(x)).collect(),
@@ -186,7 +190,7 @@ fn bins_of(table: &Table, col: usize, key: &str) -> (AxisBins, Vec<usize>) {
         return (
             AxisBins {
                 key: key.into(),
-                labels: v.iter().map(|x| format!("{x}")).collect(),
+                labels: v.iter().map(|&x| short(x)).collect(),
                 centres: v,
             },
             index,
@@ -226,13 +230,14 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
 
 /// Draws the plots of the study in `dir` into `opts.out`, and `index.html`.
 pub fn plot_study(dir: &Path, opts: &PlotOptions) -> Result<StudyPlotReport, PlotError> {
+    opts.check()?;
     let manifest = Manifest::read(dir)
-        .map_err(|e| PlotError::Recording {
-            file: dir.to_path_buf(),
+        .map_err(|e| PlotError::Study {
+            dir: dir.to_path_buf(),
             message: e.to_string(),
         })?
-        .ok_or_else(|| PlotError::Recording {
-            file: dir.to_path_buf(),
+        .ok_or_else(|| PlotError::Study {
+            dir: dir.to_path_buf(),
             message: "no _manifest.json: give a study's --out folder, or a recording".into(),
         })?;
     let study =
@@ -483,9 +488,18 @@ impl StudyFigure {
                     .iter()
                     .flatten()
                     .flatten()
+                    .filter(|v| v.is_finite())
                     .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
                         (a.min(v), b.max(v))
                     });
+                // A colour bar of some width for a constant (or empty) metric.
+                let (lo, hi) = if !(lo.is_finite() && hi.is_finite() && (hi - lo).is_finite()) {
+                    (0.0, 1.0)
+                } else if hi > lo {
+                    (lo, hi)
+                } else {
+                    (lo - lo.abs().max(1.0) * 0.5, hi + hi.abs().max(1.0) * 0.5)
+                };
                 let (main, bar) = root.split_horizontally(root.dim_in_pixel().0 * 88 / 100);
                 let mut chart = ChartBuilder::on(&main)
                     .margin(px(10.0))
@@ -524,7 +538,8 @@ impl StudyFigure {
                             .map_err(err)?;
                         if nx <= 12 && ny <= 12 {
                             let text = v.map_or("-".into(), |v| format!("{v:.3e}"));
-                            let ink = if v.is_some_and(|v| hi > lo && (v - lo) / (hi - lo) > 0.6) {
+                            // Dark ink on the light end of the map and on empty cells.
+                            let ink = if v.is_none_or(|v| (v - lo) / (hi - lo) > 0.6) {
                                 BLACK
                             } else {
                                 WHITE
@@ -573,7 +588,7 @@ impl StudyFigure {
                     .x_label_area_size(px(50.0))
                     .y_label_area_size(px(90.0))
                     .caption(metric.as_str(), (FONT, px(13.0) as f64))
-                    .build_cartesian_2d(0f64..1.0, lo.min(hi)..hi.max(lo + f64::EPSILON))
+                    .build_cartesian_2d(0f64..1.0, lo..hi)
                     .map_err(err)?;
                 cb.configure_mesh()
                     .disable_mesh()
@@ -583,7 +598,7 @@ impl StudyFigure {
                     .draw()
                     .map_err(err)?;
                 let steps = 64;
-                let span = (hi - lo).max(f64::EPSILON);
+                let span = hi - lo;
                 cb.draw_series((0..steps).map(|k| {
                     let a = lo + span * k as f64 / steps as f64;
                     let b = lo + span * (k + 1) as f64 / steps as f64;
@@ -753,17 +768,46 @@ fn cell_label(labels: &[String], v: f64) -> String {
     labels.get(k as usize).cloned().unwrap_or_default()
 }
 
+/// A value in 4 significant digits.
+fn short(x: f64) -> String {
+    let a = x.abs();
+    if x == 0.0 {
+        return "0".into();
+    }
+    if !(1e-3..1e5).contains(&a) {
+        return format!("{x:.3e}");
+    }
+    let decimals = (3 - a.log10().floor() as i32).max(0) as usize;
+    let s = format!("{x:.decimals$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
+}
+
+/// A padded range of `values`; (0, 1) without a finite one, or when they
+/// are too large to scale.
 fn bounds(values: impl Iterator<Item = f64>) -> (f64, f64) {
-    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-        (a.min(v), b.max(v))
-    });
+    let (lo, hi) = values
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
     if !(lo.is_finite() && hi.is_finite()) {
         return (0.0, 1.0);
     }
-    let pad = ((hi - lo) * 0.08)
-        .max(hi.abs().max(lo.abs()) * 0.02)
-        .max(1e-12);
-    (lo - pad, hi + pad)
+    let pad = if hi > lo {
+        ((hi - lo) * 0.08).max(hi.abs().max(lo.abs()) * 0.02)
+    } else {
+        hi.abs().max(1.0) * 0.5
+    };
+    let (a, b) = (lo - pad, hi + pad);
+    if a.is_finite() && b.is_finite() && (b - a).is_finite() {
+        (a, b)
+    } else {
+        (0.0, 1.0)
+    }
 }
 
 /// The viridis colour map at `t` in [0, 1] (five anchors, linear between).

@@ -5,6 +5,9 @@
 pub const WORLD: &str = "world";
 /// Time-series root.
 pub const SIGNALS: &str = "signals";
+/// What the run is, logged at its start: a static text document holding
+/// JSON `{scene, controller, robots: [{name, role}, ...]}` in scene order.
+pub const RUN_INFO: &str = "run_info";
 /// The run's summary, logged once at its end: a static text document
 /// (Markdown holding the summary as a JSON code block).
 pub const SUMMARY: &str = "summary";

@@ -24,6 +24,9 @@ pub enum RecordError {
         /// What failed.
         message: String,
     },
+    /// A run's summary or description that cannot be written as JSON.
+    #[error("recording: the run's summary does not serialize: {0}")]
+    Summary(String),
 }
 
 /// Steps of scalars buffered before one `send_columns` call per series.

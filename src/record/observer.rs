@@ -66,34 +66,16 @@ impl RecordingObserver {
     pub fn create(path: &Path, model: &SimModel, data: &SimData) -> Result<Self, RecordError> {
         let mut rec = start_recording(path, model, data)?;
         let ids = register_series(&mut rec, model, data)?;
+        log_run_info(&rec, model, data)?;
         Ok(Self { rec, ids })
     }
 
     /// Logs the run's summary as the static entity [`layout::SUMMARY`], so
     /// that a recording carries its own results (tools that read it need
     /// nothing else).
-    /// The JSON adds `robots`, each robot's role, for the tools that read it.
-    pub fn log_summary(
-        &self,
-        model: &SimModel,
-        summary: &crate::metrics::Summary,
-    ) -> Result<(), RecordError> {
-        let mut value = serde_json::to_value(summary).unwrap_or_default();
-        if let Some(map) = value.as_object_mut() {
-            let roles: serde_json::Map<String, serde_json::Value> = model
-                .robots
-                .iter()
-                .map(|r| {
-                    let role = match r.role {
-                        Role::Master => "master",
-                        Role::Slave => "slave",
-                    };
-                    (r.name.clone(), role.into())
-                })
-                .collect();
-            map.insert("robots".into(), roles.into());
-        }
-        let json = serde_json::to_string_pretty(&value).unwrap_or_default();
+    pub fn log_summary(&self, summary: &crate::metrics::Summary) -> Result<(), RecordError> {
+        let json = serde_json::to_string_pretty(summary)
+            .map_err(|e| RecordError::Summary(e.to_string()))?;
         self.rec.log_static_text(
             layout::SUMMARY,
             &format!("# Run summary\n\n```json\n{json}\n```\n"),
@@ -121,6 +103,38 @@ impl Observer for RecordingObserver {
         )
         .map_err(|e| ObserveError(Box::new(e)))
     }
+}
+
+/// The static [`layout::RUN_INFO`]: scene, controller and the robots'
+/// roles in scene order, for the tools that read a recording (a crashed
+/// run's file too, which has no summary).
+fn log_run_info(rec: &Recorder, model: &SimModel, data: &SimData) -> Result<(), RecordError> {
+    let robots: Vec<serde_json::Value> = model
+        .robots
+        .iter()
+        .map(|r| {
+            let role = match r.role {
+                Role::Master => "master",
+                Role::Slave => "slave",
+            };
+            serde_json::json!({ "name": r.name, "role": role })
+        })
+        .collect();
+    let info = serde_json::json!({
+        "scene": model.scene.display().to_string(),
+        "controller": data.controller.name(),
+        "robots": robots,
+    });
+    let json =
+        serde_json::to_string_pretty(&info).map_err(|e| RecordError::Summary(e.to_string()))?;
+    rec.log_static_text(
+        layout::RUN_INFO,
+        &format!("# Run\n\n```json\n{json}\n```\n"),
+    )?;
+    // On disk before the first step: a crashed run's file still says what it was.
+    rec.stream()
+        .flush_blocking()
+        .map_err(|e| RecordError::Summary(format!("flushing the run description: {e}")))
 }
 
 fn start_recording(path: &Path, model: &SimModel, data: &SimData) -> Result<Recorder, RecordError> {

@@ -195,7 +195,11 @@ fn a_crashed_runs_partial_recording_still_plots() {
     child.wait().unwrap();
     assert!(partial.exists() && !rrd.exists());
     let out = dir.join("figs");
-    plot(&partial, &out, "png");
+    let log = plot(&partial, &out, "png");
+    assert!(
+        log.contains("the recording ends early") && log.contains("no footer"),
+        "{log}"
+    );
     let n = curve_pixels_per_panel(&out.join("fig07_locked_error.png"), 1);
     assert!(n[0] > 200, "{n:?}");
     let index = std::fs::read_to_string(out.join("index.html")).unwrap();
@@ -203,31 +207,50 @@ fn a_crashed_runs_partial_recording_still_plots() {
         index.contains("holds no summary"),
         "a crashed run has no summary"
     );
+    assert!(
+        index.contains("The recording ends early"),
+        "the page says so"
+    );
+    // The run's description, logged at its start, still names the scene
+    // and the controller.
+    assert!(index.contains("paper_sim (hosmc)"), "the title");
 }
 
 #[test]
 fn bad_plot_input_is_refused_cleanly() {
     let dir = temp_dir("figures-bad");
     let junk = dir.join("junk.rrd");
-    std::fs::write(&junk, b"not a recording").unwrap();
-    let o = coteleop()
-        .arg("plot")
-        .arg(&junk)
-        .arg("--out")
-        .arg(dir.join("o"))
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(2), "{o:?}");
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("junk.rrd"), "{err}");
-    assert!(!dir.join("o").exists());
-    let o = coteleop()
-        .arg("plot")
-        .arg(&junk)
-        .args(["--size", "99999x10"])
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(2), "{o:?}");
+    let plot_junk = |extra: &[&str]| {
+        coteleop()
+            .arg("plot")
+            .arg(&junk)
+            .arg("--out")
+            .arg(dir.join("o"))
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    // Not a recording, an empty file, a file cut inside its header.
+    for bytes in [&b"not a recording"[..], &b""[..], &b"RRF2"[..]] {
+        std::fs::write(&junk, bytes).unwrap();
+        let o = plot_junk(&[]);
+        assert_eq!(o.status.code(), Some(2), "{o:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains("junk.rrd"), "{err}");
+        assert!(!dir.join("o").exists());
+    }
+    for size in ["99999x10", "0x0", "1600"] {
+        let o = plot_junk(&["--size", size]);
+        assert_eq!(o.status.code(), Some(2), "{size}: {o:?}");
+        // A study folder's size is checked the same way.
+        let o = coteleop()
+            .arg("plot")
+            .arg(&dir)
+            .args(["--size", size])
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(2), "{size}: {o:?}");
+    }
 }
 
 /// Reddish pixels (the marks of dropped or failed runs) of a PNG within
