@@ -53,30 +53,7 @@ enum Command {
         json: bool,
     },
     /// Run a scene headless and record it to a Rerun .rrd file.
-    Run {
-        /// Scene file (TOML).
-        scene: PathBuf,
-        /// Recording path (default: the scene's [record] rrd, else
-        /// <scene name>.rrd in the working directory).
-        #[arg(long)]
-        rrd: Option<PathBuf>,
-        /// Override sim.duration_s, s.
-        #[arg(long)]
-        duration: Option<f64>,
-        /// Override any scene value, TOML syntax: --set sim.duration_s=5.
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
-        /// Write the summary as JSON here.
-        #[arg(long)]
-        summary: Option<PathBuf>,
-        /// Do not write a recording.
-        #[arg(long)]
-        no_record: bool,
-        /// At the end, draw the run's figures into this folder (as
-        /// `coteleop plot`, PNG, 1600x900).
-        #[arg(long, value_name = "DIR")]
-        figures: Option<PathBuf>,
-    },
+    Run(RunArgs),
     /// Draw a recording's figures (the paper's Figs. 4 to 11, the delays,
     /// the grasp forces, the sponge) as PNG and SVG, and an index.html page
     /// with the figures and the run's summary.
@@ -148,6 +125,36 @@ enum Command {
     /// Parquet row per run. Exit 0 when every run was executed, whatever
     /// its outcome; 1 when some could not be; 2 on bad input.
     Sweep(SweepArgs),
+}
+
+#[derive(clap::Args)]
+struct RunArgs {
+    /// Scene file (TOML).
+    scene: PathBuf,
+    /// Recording path (default: the scene's [record] rrd, else
+    /// <scene name>.rrd in the working directory).
+    #[arg(long)]
+    rrd: Option<PathBuf>,
+    /// Override sim.duration_s, s.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Override any scene value, TOML syntax: --set sim.duration_s=5.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Write the summary as JSON here.
+    #[arg(long)]
+    summary: Option<PathBuf>,
+    /// Do not write a recording.
+    #[arg(long)]
+    no_record: bool,
+    /// At the end, draw the run's figures into this folder (as
+    /// `coteleop plot`, PNG, 1600x900).
+    #[arg(long, value_name = "DIR")]
+    figures: Option<PathBuf>,
+    /// Pace the run to the wall clock: 1.0 (the default when given
+    /// alone) is real time, 0.5 half speed, 2 twice as fast.
+    #[arg(long, value_name = "FACTOR", num_args = 0..=1, default_missing_value = "1.0")]
+    realtime: Option<f64>,
 }
 
 #[derive(clap::Args)]
@@ -280,20 +287,40 @@ fn print_summary(s: &Summary) {
             println!("effort clamped     robot '{robot}': {n} steps");
         }
     }
+    if let (Some(late), Some(max_ms), Some(p99)) = (
+        s.realtime_late_steps,
+        s.realtime_max_lateness_ms,
+        s.realtime_step_p99_us,
+    ) {
+        println!(
+            "real time          {late} late steps of {}, max lateness {max_ms:.2} ms, step p99 {p99:.1} us",
+            s.steps
+        );
+    }
     if let Some(r) = &s.rrd {
         println!("recording          {r}");
     }
 }
 
-fn run_scene(
-    scene: PathBuf,
-    rrd: Option<PathBuf>,
-    duration: Option<f64>,
-    mut set: Vec<String>,
-    summary: Option<PathBuf>,
-    no_record: bool,
-    figures: Option<PathBuf>,
-) -> std::result::Result<(), Failure> {
+fn run_scene(args: RunArgs) -> std::result::Result<(), Failure> {
+    let RunArgs {
+        scene,
+        rrd,
+        duration,
+        mut set,
+        summary,
+        no_record,
+        figures,
+        realtime,
+    } = args;
+    if let Some(f) = realtime
+        && !(f.is_finite() && f > 0.0 && f <= 1000.0)
+    {
+        return Err(anyhow::anyhow!(
+            "--realtime {f}: give a factor above 0 and at most 1000 (1.0 is real time, 0.5 half speed)"
+        )
+        .into());
+    }
     if figures.is_some() && no_record {
         return Err(anyhow::anyhow!(
             "--figures draws from the run's recording; leave out --no-record"
@@ -329,6 +356,7 @@ fn run_scene(
         progress: std::io::stdout().is_terminal(),
         interrupt: Some(stop.flag.clone()),
         profile: false,
+        realtime,
     };
     let result = sim.run(&opts);
     let (summary_value, failure) = match result {
@@ -853,15 +881,7 @@ fn main() -> ExitCode {
             gravity,
             json,
         } => run_inspect(urdf, ee, q, qd, gravity, json).map_err(Failure::from),
-        Command::Run {
-            scene,
-            rrd,
-            duration,
-            set,
-            summary,
-            no_record,
-            figures,
-        } => run_scene(scene, rrd, duration, set, summary, no_record, figures),
+        Command::Run(args) => run_scene(args),
         Command::Plot {
             rrd,
             out,

@@ -252,6 +252,8 @@ pub struct RunOptions {
     /// Time each phase of the step and each step, into
     /// [`Simulation::profile`].
     pub profile: bool,
+    /// Pace the run to the wall clock: 1.0 is real time, 0.5 half speed.
+    pub realtime: Option<f64>,
 }
 
 /// A simulation: its model, its data, and the observers that watch it.
@@ -617,6 +619,7 @@ impl Simulation {
         let wall = std::time::Instant::now();
         let first = self.data.step;
         let mut failure = None;
+        let mut pacer = opts.realtime.map(|f| crate::timing::Pacer::new(dt / f));
         while !self.is_finished() {
             if opts
                 .interrupt
@@ -640,13 +643,23 @@ impl Simulation {
             if let Some(p) = profiler.as_mut() {
                 p.step(&self.model, &self.data)?;
             }
+            if let Some(p) = pacer.as_mut() {
+                p.after_step();
+            }
             let step = self.data.step;
             if let Some(b) = &bar
                 && step.is_multiple_of(100)
             {
                 b.set_position(step);
+                let late = pacer.as_ref().map_or(String::new(), |p| {
+                    format!(
+                        ", {:+.1} ms vs the clock, {} late steps",
+                        p.lateness_now_s() * 1e3,
+                        p.late_steps()
+                    )
+                });
                 b.set_message(format!(
-                    "{:.1}/{:.1} s",
+                    "{:.1}/{:.1} s{late}",
                     (step - 1) as f64 * dt,
                     total as f64 * dt
                 ));
@@ -673,7 +686,12 @@ impl Simulation {
             self.profile = Some(p.finish(&self.data, steps));
         }
         self.timed = false;
-        let summary = self.summary(wall_s, rrd.as_ref());
+        let mut summary = self.summary(wall_s, rrd.as_ref());
+        if let Some(p) = &pacer {
+            summary.realtime_late_steps = Some(p.late_steps());
+            summary.realtime_max_lateness_ms = Some(p.max_lateness_s() * 1e3);
+            summary.realtime_step_p99_us = p.step_us().quantile_us(0.99);
+        }
         match failure {
             Some(source) => Err(RunError::Diverged {
                 source,

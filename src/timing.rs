@@ -107,6 +107,79 @@ impl Default for StepTimes {
     }
 }
 
+/// Paces a loop to the wall clock: the `k`-th step is due `k` periods
+/// after the start. A step that ends before its due time sleeps the rest
+/// (the thread sleeps, no core is kept busy); one that ends after it is
+/// late, and the next steps catch up on their absolute due times.
+#[derive(Debug, Clone)]
+pub struct Pacer {
+    start: Instant,
+    period_s: f64,
+    steps: u64,
+    late_steps: u64,
+    max_lateness_s: f64,
+    /// Compute time of each step (from the end of the previous sleep), us.
+    step_us: StepTimes,
+    last: Instant,
+}
+
+impl Pacer {
+    /// Steps of `period_s` wall seconds each, starting now.
+    pub fn new(period_s: f64) -> Self {
+        let now = Instant::now();
+        Self {
+            start: now,
+            period_s,
+            steps: 0,
+            late_steps: 0,
+            max_lateness_s: 0.0,
+            step_us: StepTimes::new(),
+            last: now,
+        }
+    }
+
+    /// One step is done: records its compute time and lateness, then sleeps
+    /// until the next one is due.
+    pub fn after_step(&mut self) {
+        let now = Instant::now();
+        self.step_us
+            .add(now.duration_since(self.last).as_secs_f64() * 1e6);
+        self.steps += 1;
+        let due =
+            self.start + std::time::Duration::from_secs_f64(self.steps as f64 * self.period_s);
+        if now > due {
+            self.late_steps += 1;
+            self.max_lateness_s = self
+                .max_lateness_s
+                .max(now.duration_since(due).as_secs_f64());
+        } else {
+            std::thread::sleep(due - now);
+        }
+        self.last = Instant::now();
+    }
+
+    /// Steps that ended after their due time.
+    pub fn late_steps(&self) -> u64 {
+        self.late_steps
+    }
+
+    /// The largest lateness of a step, s.
+    pub fn max_lateness_s(&self) -> f64 {
+        self.max_lateness_s
+    }
+
+    /// The distribution of the steps' compute times.
+    pub fn step_us(&self) -> &StepTimes {
+        &self.step_us
+    }
+
+    /// How late the loop is now, s (negative: ahead).
+    pub fn lateness_now_s(&self) -> f64 {
+        let due = self.steps as f64 * self.period_s;
+        self.start.elapsed().as_secs_f64() - due
+    }
+}
+
 /// A lap timer: `lap()` returns the seconds since the previous lap.
 #[derive(Debug, Clone, Copy)]
 pub struct Lap(Instant);

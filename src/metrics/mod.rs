@@ -206,6 +206,14 @@ pub struct Summary {
     pub slave_torque_ripple_ratio_max: Option<f64>,
     /// Largest `ripple_p2p` over the slaves' grasp forces, N.
     pub grasp_force_ripple_p2p_max_n: Option<f64>,
+    /// Paced runs (`--realtime`): steps that ended after their wall-clock
+    /// due time.
+    pub realtime_late_steps: Option<u64>,
+    /// Paced runs: the largest lateness of a step, ms.
+    pub realtime_max_lateness_ms: Option<f64>,
+    /// Paced runs: the 99th percentile of a step's compute time (the
+    /// recording included, the sleep not), us.
+    pub realtime_step_p99_us: Option<f64>,
     /// RMS over the run of |tau| (the joint-torque vector), by robot, N m.
     pub control_effort_rms: std::collections::BTreeMap<String, f64>,
     /// The recording written, if any.

@@ -461,6 +461,7 @@ impl Prepared {
             progress: false,
             interrupt: Some(interrupt.clone()),
             profile: false,
+            realtime: None,
         };
         let (status, message, summary) = match sim.run(&opts) {
             Ok(s) => (RunStatus::Ok, None, s),

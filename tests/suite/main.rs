@@ -36,6 +36,7 @@ mod pad_penetration_bound;
 mod passive_decomposition;
 mod plant_actuation;
 mod plant_colliders_and_limits;
+mod realtime;
 mod recording;
 mod ripple_metrics;
 mod scene_errors;
