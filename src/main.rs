@@ -55,8 +55,9 @@ enum Command {
     /// Run a scene headless and record it to a Rerun .rrd file.
     Run(RunArgs),
     /// Draw a recording's figures (the paper's Figs. 4 to 11, the delays,
-    /// the grasp forces, the sponge) as PNG and SVG, and an index.html page
-    /// with the figures and the run's summary.
+    /// the grasp forces, the sponge), or a study folder's heatmaps, bands
+    /// and box plots, as PNG and SVG, with an index.html page holding the
+    /// figures and the run's summary.
     Plot {
         /// Recording (.rrd, or a crashed run's .rrd.partial), or a study's
         /// output folder.
@@ -123,7 +124,8 @@ enum Command {
     /// Run a study (a base scene over a grid or samples of its keys, with
     /// seeds) on every core or as one shard of a batch array job; one
     /// Parquet row per run. Exit 0 when every run was executed, whatever
-    /// its outcome; 1 when some could not be; 2 on bad input.
+    /// its outcome; 1 when some could not be; 2 on bad input; 128 + the
+    /// signal when SIGINT, SIGTERM or SIGHUP stopped it.
     Sweep(SweepArgs),
 }
 
