@@ -63,7 +63,7 @@ pub struct Figure {
 pub const FONT: &str = "sans-serif";
 
 /// Makes the shipped font the one plotters draws with; once per process.
-pub fn register_font() -> Result<(), String> {
+fn register_font() -> Result<(), String> {
     static FONT_BYTES: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
     static DONE: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
     DONE.get_or_init(|| {
@@ -89,32 +89,58 @@ pub fn color(k: usize) -> RGBColor {
     COLORS[k % COLORS.len()]
 }
 
+/// A figure drawn onto a drawing area of any backend (PNG or SVG).
+pub trait Draw {
+    /// Its title.
+    fn title(&self) -> &str;
+    /// Draws it onto `root`, a canvas of `size` pixels.
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        size: (u32, u32),
+    ) -> Result<(), String>;
+}
+
+impl Draw for Figure {
+    fn title(&self) -> &str {
+        &self.title
+    }
+
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        size: (u32, u32),
+    ) -> Result<(), String> {
+        draw(root, self, size)
+    }
+}
+
 /// The SVG text of `fig` at `size` pixels.
-pub fn svg(fig: &Figure, size: (u32, u32)) -> Result<String, String> {
+pub fn svg(fig: &impl Draw, size: (u32, u32)) -> Result<String, String> {
     register_font()?;
     let mut out = String::new();
     {
         let root = SVGBackend::with_string(&mut out, size).into_drawing_area();
-        draw(&root, fig, size)?;
+        fig.draw(&root, size)?;
         root.present().map_err(|e| e.to_string())?;
     }
     Ok(out)
 }
 
 /// The PNG bytes of `fig` at `size` pixels.
-pub fn png(fig: &Figure, size: (u32, u32)) -> Result<Vec<u8>, String> {
+pub fn png(fig: &impl Draw, size: (u32, u32)) -> Result<Vec<u8>, String> {
     register_font()?;
     let mut rgb = vec![255u8; size.0 as usize * size.1 as usize * 3];
     {
         let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
-        draw(&root, fig, size)?;
+        fig.draw(&root, size)?;
         root.present().map_err(|e| e.to_string())?;
     }
     encode_png(&rgb, size)
 }
 
 /// RGB pixels as a PNG file.
-pub fn encode_png(rgb: &[u8], (w, h): (u32, u32)) -> Result<Vec<u8>, String> {
+fn encode_png(rgb: &[u8], (w, h): (u32, u32)) -> Result<Vec<u8>, String> {
     let mut out = Vec::new();
     let mut enc = png::Encoder::new(&mut out, w, h);
     enc.set_color(png::ColorType::Rgb);

@@ -154,41 +154,70 @@ pub fn plot_recording(rrd: &Path, opts: &PlotOptions) -> Result<PlotReport, Plot
     let controller = info("controller").unwrap_or_else(|| "controller not recorded".into());
     let title = format!("{scene} ({controller})");
     let (figs, skipped) = figures::figures(&data, &title);
-    let mut files = Vec::new();
-    let mut embedded = Vec::new();
+    let mut written = Written::default();
     for f in &figs {
+        written.emit(f, &f.stem, opts)?;
+    }
+    let index = opts.out.join("index.html");
+    let page = html_page(
+        &title,
+        rrd,
+        &written.embedded,
+        &skipped,
+        data.summary.as_ref(),
+        data.truncated.as_deref(),
+    );
+    crate::files::write_text_atomically(&index, &page)?;
+    Ok(PlotReport {
+        files: written.files,
+        skipped,
+        index,
+        truncated: data.truncated,
+    })
+}
+
+/// The files of the figures drawn so far, and the image each embeds in
+/// the page.
+#[derive(Default)]
+pub(crate) struct Written {
+    pub(crate) files: Vec<PathBuf>,
+    /// Title, MIME type and bytes of each figure's embedded image.
+    pub(crate) embedded: Vec<(String, &'static str, Vec<u8>)>,
+}
+
+impl Written {
+    /// Draws `f` as `opts.out/<stem>.png` and/or `.svg`; the page embeds
+    /// the PNG when there is one.
+    pub(crate) fn emit(
+        &mut self,
+        f: &impl chart::Draw,
+        stem: &str,
+        opts: &PlotOptions,
+    ) -> Result<(), PlotError> {
         let draw_error = |message: String| PlotError::Draw {
-            figure: f.title.clone(),
+            figure: f.title().to_string(),
             message,
         };
         let mut image = None;
         if opts.format != Format::Svg {
             let bytes = chart::png(f, opts.size).map_err(draw_error)?;
-            let path = opts.out.join(format!("{}.png", f.stem));
+            let path = opts.out.join(format!("{stem}.png"));
             crate::files::write_atomically(&path, |file| std::io::Write::write_all(file, &bytes))?;
             image = Some(("image/png", bytes));
-            files.push(path);
+            self.files.push(path);
         }
         if opts.format != Format::Png {
             let text = chart::svg(f, opts.size).map_err(draw_error)?;
-            let path = opts.out.join(format!("{}.svg", f.stem));
+            let path = opts.out.join(format!("{stem}.svg"));
             crate::files::write_text_atomically(&path, &text)?;
             image.get_or_insert(("image/svg+xml", text.into_bytes()));
-            files.push(path);
+            self.files.push(path);
         }
         if let Some((mime, bytes)) = image {
-            embedded.push((f.title.clone(), mime, bytes));
+            self.embedded.push((f.title().to_string(), mime, bytes));
         }
+        Ok(())
     }
-    let index = opts.out.join("index.html");
-    let page = html_page(&title, rrd, &embedded, &skipped, &data);
-    crate::files::write_text_atomically(&index, &page)?;
-    Ok(PlotReport {
-        files,
-        skipped,
-        index,
-        truncated: data.truncated,
-    })
 }
 
 fn escape(s: &str) -> String {
@@ -202,10 +231,11 @@ fn escape(s: &str) -> String {
 /// and the summary's values.
 pub(crate) fn html_page(
     title: &str,
-    rrd: &Path,
+    source: &Path,
     figures: &[(String, &str, Vec<u8>)],
     skipped: &[figures::Skipped],
-    data: &recording::RecordingData,
+    summary: Option<&serde_json::Value>,
+    truncated: Option<&str>,
 ) -> String {
     let b64 = base64::engine::general_purpose::STANDARD;
     let mut h = String::new();
@@ -215,9 +245,9 @@ pub(crate) fn html_page(
     h.push_str(&format!(
         "<h1>{}</h1>\n<p>From <code>{}</code>.</p>\n",
         escape(title),
-        escape(&rrd.display().to_string())
+        escape(&source.display().to_string())
     ));
-    if let Some(t) = &data.truncated {
+    if let Some(t) = truncated {
         h.push_str(&format!(
             "<p><b>The recording ends early</b> (a crashed run's file): {}</p>\n",
             escape(t)
@@ -243,7 +273,7 @@ pub(crate) fn html_page(
         h.push_str("</ul>\n");
     }
     h.push_str("<h2>Summary</h2>\n");
-    match data.summary.as_ref().and_then(|s| s.as_object()) {
+    match summary.and_then(|s| s.as_object()) {
         Some(map) => {
             h.push_str("<table>\n");
             for (k, v) in map {

@@ -4,8 +4,8 @@
 //! the 90th percentile along every axis, and a box plot per value of every
 //! axis with at most 8 values.
 
-use super::chart::{FONT, color, encode_png, register_font};
-use super::{Format, PlotError, PlotOptions};
+use super::chart::{Draw, FONT, color};
+use super::{PlotError, PlotOptions};
 use crate::study::manifest::Manifest;
 use crate::study::spec::Study;
 use crate::study::table::{Cell, ColumnKind, Table};
@@ -355,47 +355,9 @@ pub fn plot_study(dir: &Path, opts: &PlotOptions) -> Result<StudyPlotReport, Plo
             }
         }
     }
-    register_font().map_err(|m| PlotError::Draw {
-        figure: "font".into(),
-        message: m,
-    })?;
-    let mut files = Vec::new();
-    let mut embedded = Vec::new();
+    let mut written = super::Written::default();
     for (k, f) in figures.iter().enumerate() {
-        let stem = format!("{k:03}_{}", f.stem());
-        let draw_error = |message: String| PlotError::Draw {
-            figure: f.title().to_string(),
-            message,
-        };
-        let mut image = None;
-        if opts.format != Format::Svg {
-            let mut rgb = vec![255u8; opts.size.0 as usize * opts.size.1 as usize * 3];
-            {
-                let root = BitMapBackend::with_buffer(&mut rgb, opts.size).into_drawing_area();
-                f.draw(&root, opts.size).map_err(draw_error)?;
-                root.present().map_err(|e| draw_error(e.to_string()))?;
-            }
-            let bytes = encode_png(&rgb, opts.size).map_err(draw_error)?;
-            let path = opts.out.join(format!("{stem}.png"));
-            crate::files::write_atomically(&path, |file| std::io::Write::write_all(file, &bytes))?;
-            image = Some(("image/png", bytes));
-            files.push(path);
-        }
-        if opts.format != Format::Png {
-            let mut text = String::new();
-            {
-                let root = SVGBackend::with_string(&mut text, opts.size).into_drawing_area();
-                f.draw(&root, opts.size).map_err(draw_error)?;
-                root.present().map_err(|e| draw_error(e.to_string()))?;
-            }
-            let path = opts.out.join(format!("{stem}.svg"));
-            crate::files::write_text_atomically(&path, &text)?;
-            image.get_or_insert(("image/svg+xml", text.into_bytes()));
-            files.push(path);
-        }
-        if let Some((mime, bytes)) = image {
-            embedded.push((f.title().to_string(), mime, bytes));
-        }
+        written.emit(f, &format!("{k:03}_{}", f.stem()), opts)?;
     }
     let index = opts.out.join("index.html");
     let mut summary = serde_json::Map::new();
@@ -407,10 +369,6 @@ pub fn plot_study(dir: &Path, opts: &PlotOptions) -> Result<StudyPlotReport, Plo
         marked.iter().filter(|&&m| m).count().into(),
     );
     summary.insert("coteleop".into(), manifest.coteleop_version.clone().into());
-    let data = super::recording::RecordingData {
-        summary: Some(serde_json::Value::Object(summary)),
-        ..Default::default()
-    };
     let skipped_figs: Vec<super::figures::Skipped> = skipped
         .iter()
         .map(|(k, r)| super::figures::Skipped {
@@ -421,19 +379,20 @@ pub fn plot_study(dir: &Path, opts: &PlotOptions) -> Result<StudyPlotReport, Plo
     let page = super::html_page(
         &format!("study {name}"),
         dir,
-        &embedded,
+        &written.embedded,
         &skipped_figs,
-        &data,
+        Some(&serde_json::Value::Object(summary)),
+        None,
     );
     crate::files::write_text_atomically(&index, &page)?;
     Ok(StudyPlotReport {
-        files,
+        files: written.files,
         index,
         skipped,
     })
 }
 
-impl StudyFigure {
+impl Draw for StudyFigure {
     fn title(&self) -> &str {
         match self {
             StudyFigure::Heatmap { title, .. }
@@ -442,6 +401,16 @@ impl StudyFigure {
         }
     }
 
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        size: (u32, u32),
+    ) -> Result<(), String> {
+        self.draw_on(root, size)
+    }
+}
+
+impl StudyFigure {
     fn stem(&self) -> String {
         let clean = |s: &str| s.replace(|c: char| !c.is_ascii_alphanumeric() && c != '_', "_");
         match self {
@@ -462,7 +431,7 @@ impl StudyFigure {
         }
     }
 
-    fn draw<DB: DrawingBackend>(
+    fn draw_on<DB: DrawingBackend>(
         &self,
         root: &DrawingArea<DB, Shift>,
         (_, h): (u32, u32),

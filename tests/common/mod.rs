@@ -308,3 +308,24 @@ pub fn run_scene_uncached(scene: &str, sets: &[&str]) -> coteleop::metrics::Summ
     let mut sim = coteleop::runner::Simulation::from_loaded(&loaded).unwrap();
     sim.run(&coteleop::runner::RunOptions::default()).unwrap()
 }
+
+/// The coteleop binary, as a command to give arguments.
+pub fn coteleop() -> std::process::Command {
+    std::process::Command::new(env!("CARGO_BIN_EXE_coteleop"))
+}
+
+/// Runs a shipped scene for `duration` s recorded to `rrd`; it must succeed.
+pub fn record(scene: &str, duration: &str, rrd: &std::path::Path) {
+    let out = coteleop()
+        .arg("run")
+        .arg(crate_path(scene))
+        .args(["--duration", duration, "--rrd"])
+        .arg(rrd)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

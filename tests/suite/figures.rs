@@ -4,24 +4,9 @@
 //! a figure whose signal the recording lacks is skipped with its reason,
 //! and a crashed run's `.partial` recording still plots.
 
-use crate::common::{crate_path, temp_dir};
+use crate::common::{coteleop, crate_path, record, temp_dir};
 use std::path::Path;
 use std::process::Command;
-
-fn coteleop() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_coteleop"))
-}
-
-fn record(scene: &str, duration: &str, rrd: &Path) {
-    let out = coteleop()
-        .arg("run")
-        .arg(crate_path(scene))
-        .args(["--duration", duration, "--rrd"])
-        .arg(rrd)
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{out:?}");
-}
 
 fn plot(rrd: &Path, out: &Path, format: &str) -> String {
     let o = coteleop()

@@ -3,14 +3,13 @@
 //! the summary, and sleeps through its slack instead of busy-waiting.
 
 use crate::common::{crate_path, temp_dir};
-use std::process::Command;
 
 /// Runs paper_sim for `duration` s paced at `factor`; the summary and the
 /// child's CPU seconds.
 fn paced(duration: &str, factor: Option<&str>, name: &str) -> (serde_json::Value, f64) {
     let dir = temp_dir(name);
     let summary = dir.join("s.json");
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_coteleop"));
+    let mut cmd = crate::common::coteleop();
     cmd.arg("run")
         .arg(crate_path("scenes/paper_sim.toml"))
         .args(["--duration", duration, "--no-record", "--summary"])

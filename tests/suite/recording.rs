@@ -2,12 +2,8 @@
 //! entities with the expected row counts; the file is complete after a
 //! normal run, a diverged run, Ctrl-C and a panic; bad input leaves no file.
 
-use crate::common::{RrdChunk, crate_path, read_rrd, temp_dir};
+use crate::common::{RrdChunk, coteleop, crate_path, read_rrd, record, temp_dir};
 use std::process::Command;
-
-fn coteleop() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_coteleop"))
-}
 
 /// Rows of an entity on the timelines (static data and the blueprint left out).
 fn rows(chunks: &[RrdChunk], entity: &str) -> usize {
@@ -25,22 +21,6 @@ fn scalar_rows(chunks: &[RrdChunk], entity: &str) -> Vec<Vec<f64>> {
         .filter(|c| c.entity == entity && !c.blueprint && !c.is_static)
         .flat_map(|c| c.scalars.iter().cloned())
         .collect()
-}
-
-/// Runs a shipped scene for `duration` s recorded to `rrd`; it must succeed.
-fn record(scene: &str, duration: &str, rrd: &std::path::Path) {
-    let out = coteleop()
-        .arg("run")
-        .arg(crate_path(scene))
-        .args(["--duration", duration, "--rrd"])
-        .arg(rrd)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
 }
 
 #[test]

@@ -87,7 +87,7 @@ fn assert_same_runs(a: &Table, b: &Table) {
 fn sweep_error(dir: &Path, text: &str) -> String {
     let path = dir.join("bad.toml");
     std::fs::write(&path, text).unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_coteleop"))
+    let out = crate::common::coteleop()
         .args(["sweep", path.to_str().unwrap(), "--out"])
         .arg(dir.join("bad-out"))
         .output()
@@ -183,7 +183,7 @@ fn a_killed_study_resumes_to_the_same_table() {
     let expected = merged(&reference);
     for signal in ["KILL", "TERM"] {
         let out = dir.join(format!("killed-{signal}"));
-        let mut child = Command::new(env!("CARGO_BIN_EXE_coteleop"))
+        let mut child = crate::common::coteleop()
             .args(["sweep", study.to_str().unwrap(), "--jobs", "1", "--out"])
             .arg(&out)
             .stderr(std::process::Stdio::null())
