@@ -34,7 +34,13 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 /// Summary keys never made columns by default: they measure the machine,
 /// not the run, and would make two executions of a study differ.
-const MACHINE_KEYS: &[&str] = &["wall_time_s", "real_time_factor"];
+const MACHINE_KEYS: &[&str] = &[
+    "wall_time_s",
+    "real_time_factor",
+    "realtime_late_steps",
+    "realtime_max_lateness_ms",
+    "realtime_step_p99_us",
+];
 
 /// Columns every table has besides the axes and the metrics.
 const FIXED_COLUMNS: &[&str] = &["run", "seed", "status", "message", "wall_time_s"];
@@ -561,9 +567,15 @@ impl Prepared {
             .copied()
             .filter(|r| !done.contains_key(r))
             .collect();
-        // Every run of the shard compiled before the first starts (its
-        // seeds' draws too; the points were checked with their first seed).
-        self.check_runs(&todo, opts.jobs, Some(&opts.interrupt))?;
+        // Every run of the shard compiled before the first starts: the
+        // points' first seeds were checked by `new`, the other seeds' draws
+        // are checked here.
+        let other_seeds: Vec<usize> = todo
+            .iter()
+            .copied()
+            .filter(|r| r % self.study.seeds != 0)
+            .collect();
+        self.check_runs(&other_seeds, opts.jobs, Some(&opts.interrupt))?;
         std::fs::create_dir_all(&dir).map_err(|e| StudyError::io(&dir, e))?;
         let _lock = ShardLock::take(&dir)?;
         self.manifest().write(&opts.out)?;
