@@ -236,25 +236,32 @@ fn time_range(fig: &Figure) -> (f64, f64) {
     if hi <= lo { (lo, lo + 1.0) } else { (lo, hi) }
 }
 
-/// The y range of a panel, with room above for the legend; none without a
-/// finite value or when the values are too large to scale.
-pub fn value_range(panel: &Panel) -> Option<(f64, f64)> {
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for p in panel.lines.iter().flat_map(|l| &l.points) {
-        lo = lo.min(p.1);
-        hi = hi.max(p.1);
-    }
-    if !(lo.is_finite() && hi.is_finite()) {
-        return None;
-    }
-    // A constant signal gets a band of unit size (zero force, no compression).
+/// The smallest and the largest finite value, if there is one.
+pub fn finite_extent(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
+    values.filter(|v| v.is_finite()).fold(None, |r, v| match r {
+        None => Some((v, v)),
+        Some((lo, hi)) => Some((f64::min(lo, v), f64::max(hi, v))),
+    })
+}
+
+/// `lo..hi` widened by 8 % of its span below and `above` times that above
+/// (room for a legend), or by half a unit around a constant (zero force, no
+/// compression); none when that does not fit in finite numbers.
+pub fn padded(lo: f64, hi: f64, above: f64) -> Option<(f64, f64)> {
     let pad = if hi > lo {
         ((hi - lo) * 0.08).max(hi.abs().max(lo.abs()) * 0.02)
     } else {
         hi.abs().max(1.0) * 0.5
     };
-    let range = (lo - pad, hi + 3.0 * pad);
+    let range = (lo - pad, hi + above * pad);
     (range.0.is_finite() && range.1.is_finite() && (range.1 - range.0).is_finite()).then_some(range)
+}
+
+/// The y range of a panel, with room above for the legend; none without a
+/// finite value or when the values are too large to scale.
+pub fn value_range(panel: &Panel) -> Option<(f64, f64)> {
+    let (lo, hi) = finite_extent(panel.lines.iter().flat_map(|l| &l.points).map(|p| p.1))?;
+    padded(lo, hi, 3.0)
 }
 
 /// At most the first, the minimum, the maximum and the last point of each

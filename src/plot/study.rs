@@ -4,7 +4,7 @@
 //! the 90th percentile along every axis, and a box plot per value of every
 //! axis with at most 8 values.
 
-use super::chart::{Draw, FONT, color};
+use super::chart::{Draw, FONT, color, finite_extent, padded};
 use super::{PlotError, PlotOptions};
 use crate::study::manifest::Manifest;
 use crate::study::spec::Study;
@@ -453,21 +453,12 @@ impl StudyFigure {
                 ..
             } => {
                 let (nx, ny) = (x.labels.len(), y.labels.len());
-                let (lo, hi) = mean
-                    .iter()
-                    .flatten()
-                    .flatten()
-                    .filter(|v| v.is_finite())
-                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
-                        (a.min(v), b.max(v))
-                    });
-                // A colour bar of some width for a constant (or empty) metric.
-                let (lo, hi) = if !(lo.is_finite() && hi.is_finite() && (hi - lo).is_finite()) {
-                    (0.0, 1.0)
-                } else if hi > lo {
-                    (lo, hi)
-                } else {
-                    (lo - lo.abs().max(1.0) * 0.5, hi + hi.abs().max(1.0) * 0.5)
+                // The colour bar spans the means; a constant metric's gets
+                // some width.
+                let (lo, hi) = match finite_extent(mean.iter().flatten().flatten().copied()) {
+                    Some((lo, hi)) if hi > lo && (hi - lo).is_finite() => (lo, hi),
+                    Some((lo, hi)) => padded(lo, hi, 1.0).unwrap_or((0.0, 1.0)),
+                    None => (0.0, 1.0),
                 };
                 let (main, bar) = root.split_horizontally(root.dim_in_pixel().0 * 88 / 100);
                 let mut chart = ChartBuilder::on(&main)
@@ -758,25 +749,9 @@ fn short(x: f64) -> String {
 /// A padded range of `values`; (0, 1) without a finite one, or when they
 /// are too large to scale.
 fn bounds(values: impl Iterator<Item = f64>) -> (f64, f64) {
-    let (lo, hi) = values
-        .filter(|v| v.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-            (a.min(v), b.max(v))
-        });
-    if !(lo.is_finite() && hi.is_finite()) {
-        return (0.0, 1.0);
-    }
-    let pad = if hi > lo {
-        ((hi - lo) * 0.08).max(hi.abs().max(lo.abs()) * 0.02)
-    } else {
-        hi.abs().max(1.0) * 0.5
-    };
-    let (a, b) = (lo - pad, hi + pad);
-    if a.is_finite() && b.is_finite() && (b - a).is_finite() {
-        (a, b)
-    } else {
-        (0.0, 1.0)
-    }
+    finite_extent(values)
+        .and_then(|(lo, hi)| padded(lo, hi, 1.0))
+        .unwrap_or((0.0, 1.0))
 }
 
 /// The viridis colour map at `t` in [0, 1] (five anchors, linear between).

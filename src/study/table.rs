@@ -85,13 +85,6 @@ pub struct Table {
     pub rows: Vec<Vec<Cell>>,
 }
 
-fn io(path: &Path, e: impl std::fmt::Display) -> StudyError {
-    StudyError::Io {
-        file: path.to_path_buf(),
-        message: e.to_string(),
-    }
-}
-
 impl Table {
     /// The index of column `name`.
     pub fn column(&self, name: &str) -> Option<usize> {
@@ -173,7 +166,7 @@ impl Table {
     /// Writes the table as one Parquet file (snappy), through a temporary
     /// name so that `path` is whole or absent.
     pub fn write_parquet(&self, path: &Path) -> Result<(), StudyError> {
-        let batch = self.batch().map_err(|e| io(path, e))?;
+        let batch = self.batch().map_err(|e| StudyError::io(path, e))?;
         let props = parquet::file::properties::WriterProperties::builder()
             .set_compression(parquet::basic::Compression::SNAPPY)
             .build();
@@ -189,14 +182,14 @@ impl Table {
 
     /// Reads a Parquet file written by [`Table::write_parquet`].
     pub fn read_parquet(path: &Path) -> Result<Self, StudyError> {
-        let file = std::fs::File::open(path).map_err(|e| io(path, e))?;
+        let file = std::fs::File::open(path).map_err(|e| StudyError::io(path, e))?;
         let builder = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(file)
-            .map_err(|e| io(path, format!("not a readable Parquet file: {e}")))?;
+            .map_err(|e| StudyError::io(path, format!("not a readable Parquet file: {e}")))?;
         // The columns from the file's schema: a table of no rows has no batch.
         let mut table = Table::default();
         for f in builder.schema().fields() {
             let kind = ColumnKind::from_arrow(f.data_type()).ok_or_else(|| {
-                io(
+                StudyError::io(
                     path,
                     format!(
                         "column '{}' has type {}, which a study table does not use",
@@ -207,11 +200,14 @@ impl Table {
             })?;
             table.columns.push((f.name().clone(), kind));
         }
-        let reader = builder.build().map_err(|e| io(path, e))?;
+        let reader = builder.build().map_err(|e| StudyError::io(path, e))?;
         for batch in reader {
-            let batch = batch.map_err(|e| io(path, e))?;
+            let batch = batch.map_err(|e| StudyError::io(path, e))?;
             if batch.num_columns() != table.columns.len() {
-                return Err(io(path, "a row group's columns differ from the schema"));
+                return Err(StudyError::io(
+                    path,
+                    "a row group's columns differ from the schema",
+                ));
             }
             let start = table.rows.len();
             table
