@@ -72,16 +72,9 @@ fn merged(dir: &Path) -> Table {
 
 /// Equal bit for bit in every column but the wall time.
 fn assert_same_runs(a: &Table, b: &Table) {
-    assert_eq!(a.columns, b.columns);
-    assert_eq!(a.rows.len(), b.rows.len());
-    let wall = a.column("wall_time_s").unwrap();
-    for (ra, rb) in a.rows.iter().zip(&b.rows) {
-        for (c, (x, y)) in ra.iter().zip(rb).enumerate() {
-            if c != wall {
-                assert!(x.same(y), "column {}: {x:?} vs {y:?}", a.columns[c].0);
-            }
-        }
-    }
+    assert!(!a.rows.is_empty(), "an empty table proves nothing");
+    let differences = coteleop::study::compare(a, b, 10);
+    assert!(differences.is_empty(), "{differences:#?}");
 }
 
 fn sweep_error(dir: &Path, text: &str) -> String {
