@@ -157,6 +157,11 @@ struct RunArgs {
     /// alone) is real time, 0.5 half speed, 2 twice as fast.
     #[arg(long, value_name = "FACTOR", num_args = 0..=1, default_missing_value = "1.0")]
     realtime: Option<f64>,
+    /// Stream the recording live to a running Rerun viewer (default URL:
+    /// the viewer's own, rerun+http://127.0.0.1:9876/proxy). Alone it
+    /// writes no file; with --rrd it writes the file too.
+    #[arg(long, value_name = "URL", num_args = 0..=1, default_missing_value = rerun::DEFAULT_CONNECT_URL)]
+    connect: Option<String>,
 }
 
 #[derive(clap::Args)]
@@ -302,6 +307,9 @@ fn print_summary(s: &Summary) {
     if let Some(r) = &s.rrd {
         println!("recording          {r}");
     }
+    if let Some(url) = &s.viewer {
+        println!("streamed live to   {url}");
+    }
 }
 
 fn run_scene(args: RunArgs) -> std::result::Result<(), Failure> {
@@ -314,6 +322,7 @@ fn run_scene(args: RunArgs) -> std::result::Result<(), Failure> {
         no_record,
         figures,
         realtime,
+        connect,
     } = args;
     if let Some(f) = realtime
         && !(f.is_finite() && f > 0.0 && f <= 1000.0)
@@ -333,8 +342,22 @@ fn run_scene(args: RunArgs) -> std::result::Result<(), Failure> {
         set.push(format!("sim.duration_s={d}"));
     }
     let loaded = coteleop::scene::load(&scene, &set)?;
-    let rrd_path = if no_record {
-        None
+    if let Some(url) = &connect {
+        coteleop::record::parse_viewer_url(url)?;
+    }
+    if connect.is_some() && no_record {
+        return Err(
+            anyhow::anyhow!("--connect streams the recording; leave out --no-record").into(),
+        );
+    }
+    if figures.is_some() && connect.is_some() && rrd.is_none() {
+        return Err(anyhow::anyhow!(
+            "--figures draws from the run's file; with --connect add --rrd FILE"
+        )
+        .into());
+    }
+    let rrd_path = if no_record || (connect.is_some() && rrd.is_none()) {
+        rrd.clone().filter(|_| !no_record)
     } else {
         Some(match (rrd, &loaded.scene.record.rrd) {
             (Some(p), _) => p,
@@ -359,6 +382,7 @@ fn run_scene(args: RunArgs) -> std::result::Result<(), Failure> {
         interrupt: Some(stop.flag.clone()),
         profile: false,
         realtime,
+        viewer: connect,
     };
     let result = sim.run(&opts);
     let (summary_value, failure) = match result {

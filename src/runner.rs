@@ -13,8 +13,8 @@ use crate::model::{RobotData, TaskSpace, dynamics};
 use crate::observe::{MetricsObserver, ObserveError, Observer, Profile, ProfileObserver};
 use crate::plant::robot::RobotBuild;
 use crate::plant::{Plant, PlantError};
-use crate::record::RecordError;
 use crate::record::observer::RecordingObserver;
+use crate::record::{RecordError, RecordTarget, VIEWER_CONNECT_TIMEOUT, ViewerLink};
 use crate::scene::{LoadedScene, SceneErrors};
 use crate::teleop::Teleop;
 use crate::timing::PhaseTimes;
@@ -254,6 +254,9 @@ pub struct RunOptions {
     pub profile: bool,
     /// Pace the run to the wall clock: 1.0 is real time, 0.5 half speed.
     pub realtime: Option<f64>,
+    /// Stream the recording live to the Rerun viewer at this gRPC URL
+    /// (beside the file when `rrd` is set too).
+    pub viewer: Option<String>,
 }
 
 /// A simulation: its model, its data, and the observers that watch it.
@@ -589,10 +592,30 @@ impl Simulation {
 
     /// Runs every remaining step; writes the recording if asked.
     pub fn run(&mut self, opts: &RunOptions) -> Result<Summary, RunError> {
-        let mut recorder = match &opts.rrd {
-            Some(p) => Some(RecordingObserver::create(p, &self.model, &self.data)?),
-            None => None,
+        let target = RecordTarget {
+            file: opts.rrd.clone(),
+            viewer_url: opts.viewer.clone(),
         };
+        let mut run_warnings = Vec::new();
+        let mut recorder = if target.is_some() {
+            let rec = RecordingObserver::create(&target, &self.model, &self.data)?;
+            if let (ViewerLink::Unreachable(url), Some(file)) = (rec.viewer(), &opts.rrd) {
+                let w = format!(
+                    "no Rerun viewer answered at {url} within {} s; the run goes on writing {}",
+                    VIEWER_CONNECT_TIMEOUT.as_secs_f64(),
+                    file.display()
+                );
+                eprintln!("warning: {w}");
+                run_warnings.push(w);
+            }
+            Some(rec)
+        } else {
+            None
+        };
+        let streamed_to = recorder.as_ref().and_then(|r| match r.viewer() {
+            ViewerLink::Connected(url) => Some(url.clone()),
+            _ => None,
+        });
         self.timed = opts.profile;
         let mut profiler = opts.profile.then(ProfileObserver::new);
         let d = &mut self.data;
@@ -675,7 +698,11 @@ impl Simulation {
             rec.log_summary(&self.summary(wall.elapsed().as_secs_f64(), opts.rrd.as_ref()))?;
         }
         let rrd = match recorder {
-            Some(r) => Some(r.finish()?),
+            Some(r) => {
+                let (rrd, viewer_error) = r.finish()?;
+                run_warnings.extend(viewer_error);
+                rrd
+            }
             None => None,
         };
         let wall_s = wall.elapsed().as_secs_f64();
@@ -687,6 +714,8 @@ impl Simulation {
         }
         self.timed = false;
         let mut summary = self.summary(wall_s, rrd.as_ref());
+        summary.viewer = streamed_to;
+        summary.warnings.extend(run_warnings);
         if let Some(p) = &pacer {
             summary.realtime_late_steps = Some(p.late_steps());
             summary.realtime_max_lateness_ms = Some(p.max_lateness_s() * 1e3);

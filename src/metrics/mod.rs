@@ -206,6 +206,8 @@ pub struct Summary {
     pub slave_torque_ripple_ratio_max: Option<f64>,
     /// Largest `ripple_p2p` over the slaves' grasp forces, N.
     pub grasp_force_ripple_p2p_max_n: Option<f64>,
+    /// The Rerun viewer's URL the run streamed to live (`--connect`).
+    pub viewer: Option<String>,
     /// Paced runs (`--realtime`): steps that ended after their wall-clock
     /// due time.
     pub realtime_late_steps: Option<u64>,

@@ -4,6 +4,8 @@
 //! carries the row id and time columns once for all of them), an embedded
 //! blueprint. The file is written under a temporary name and renamed when
 //! complete, so the requested path never holds a half-written recording.
+//! The same stream can go live to a running Rerun viewer over gRPC, alone
+//! or beside the file (one stream, two sinks).
 
 pub mod layout;
 pub mod observer;
@@ -27,6 +29,62 @@ pub enum RecordError {
     /// A run's summary or description that cannot be written as JSON.
     #[error("recording: the run's summary does not serialize: {0}")]
     Summary(String),
+    /// `--connect` given something that is not a viewer's gRPC URL.
+    #[error(
+        "--connect {url}: {message}; give the viewer's URL, like {}",
+        rerun::DEFAULT_CONNECT_URL
+    )]
+    ViewerUrl {
+        /// What was given.
+        url: String,
+        /// Why it does not parse.
+        message: String,
+    },
+    /// No viewer answered, and there is no file to write instead.
+    #[error(
+        "no Rerun viewer answered at {url} within {waited_s} s, and no --rrd file was asked for, so nothing ran; start a viewer (`rerun`) or add --rrd FILE"
+    )]
+    NoViewer {
+        /// The viewer's URL.
+        url: String,
+        /// How long it waited, s.
+        waited_s: f64,
+    },
+}
+
+/// Where a recording goes: a file, a live viewer, or both.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct RecordTarget {
+    /// The .rrd file.
+    pub file: Option<PathBuf>,
+    /// A running viewer's gRPC URL (`rerun+http://host:port/proxy`).
+    pub viewer_url: Option<String>,
+}
+
+impl RecordTarget {
+    /// Whether anything is recorded at all.
+    pub fn is_some(&self) -> bool {
+        self.file.is_some() || self.viewer_url.is_some()
+    }
+}
+
+/// How long a run waits for a viewer to answer before it goes on without
+/// it (a viewer on the same machine or LAN answers in milliseconds).
+pub const VIEWER_CONNECT_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(3);
+
+/// Steps of scalars per `send_columns` when a viewer watches live: 0.1 s
+/// of a 1 kHz run, so the plots lag the simulation by at most that.
+pub const LIVE_BATCH_STEPS: usize = 100;
+
+/// What became of the live stream to a viewer.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum ViewerLink {
+    /// No viewer was asked for.
+    None,
+    /// Streaming to the viewer at this URL.
+    Connected(String),
+    /// Nobody answered at this URL; the file is written without it.
+    Unreachable(String),
 }
 
 /// Steps of scalars buffered before one `send_columns` call per series.
@@ -35,8 +93,15 @@ pub const SCALAR_BATCH_STEPS: usize = 1000;
 /// An open recording.
 pub struct Recorder {
     stream: Option<RecordingStream>,
-    final_path: PathBuf,
-    temp_path: PathBuf,
+    /// The file's final and temporary paths (None: viewer only).
+    file: Option<(PathBuf, PathBuf)>,
+    /// The file's path or the viewer's URL, for messages.
+    label: PathBuf,
+    /// The live viewer, if any.
+    pub viewer: ViewerLink,
+    /// Why the stream to the viewer failed at the end, if it did.
+    pub viewer_error: Option<String>,
+    batch_steps: usize,
     times_s: Vec<f64>,
     steps: Vec<i64>,
     series: Vec<ScalarSeries>,
@@ -108,21 +173,83 @@ impl Recorder {
     /// Opens `<path>.partial` for writing; [`Recorder::finish`] (or drop)
     /// renames it to `path`.
     pub fn create(app_id: &'static str, path: &Path) -> Result<Self, RecordError> {
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).map_err(|e| sdk_err(path, e))?;
-        }
-        let mut temp = path.as_os_str().to_owned();
-        temp.push(".partial");
-        let temp_path = PathBuf::from(temp);
-        let stream = rerun::RecordingStreamBuilder::new(app_id)
-            .save(&temp_path)
-            .map_err(|e| sdk_err(path, e))?;
+        Self::open(
+            app_id,
+            &RecordTarget {
+                file: Some(path.to_path_buf()),
+                viewer_url: None,
+            },
+        )
+    }
+
+    /// Opens the target: the file as [`Recorder::create`] does, the viewer
+    /// once it answers (within [`VIEWER_CONNECT_TIMEOUT`]). A viewer that
+    /// does not answer is an error without a file, and is left out (see
+    /// [`Recorder::viewer`]) with one.
+    pub fn open(app_id: &'static str, target: &RecordTarget) -> Result<Self, RecordError> {
+        use rerun::sink::{FileSink, LogSink};
+        let viewer_sink = match &target.viewer_url {
+            Some(url) => Some((url.clone(), connect_viewer(url)?)),
+            None => None,
+        };
+        let file = match &target.file {
+            Some(path) => {
+                if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+                    std::fs::create_dir_all(dir).map_err(|e| sdk_err(path, e))?;
+                }
+                let mut temp = path.as_os_str().to_owned();
+                temp.push(".partial");
+                Some((path.clone(), PathBuf::from(temp)))
+            }
+            None => None,
+        };
+        let label = match (&file, &target.viewer_url) {
+            (Some((p, _)), _) => p.clone(),
+            (None, Some(url)) => PathBuf::from(url),
+            (None, None) => PathBuf::from("(nowhere)"),
+        };
+        let builder = rerun::RecordingStreamBuilder::new(app_id);
+        let (stream, viewer) = match (&file, viewer_sink) {
+            (Some((_, temp)), None) => (builder.save(temp), ViewerLink::None),
+            (Some((_, temp)), Some((url, Some(grpc)))) => {
+                let file_sink = FileSink::new(temp).map_err(|e| sdk_err(&label, e))?;
+                (
+                    builder.set_sinks((grpc, file_sink)),
+                    ViewerLink::Connected(url),
+                )
+            }
+            (Some((_, temp)), Some((url, None))) => {
+                (builder.save(temp), ViewerLink::Unreachable(url))
+            }
+            (None, Some((url, Some(grpc)))) => {
+                let sinks: Vec<Box<dyn LogSink>> = vec![Box::new(grpc)];
+                (builder.set_sinks(sinks), ViewerLink::Connected(url))
+            }
+            (None, Some((url, None))) => {
+                return Err(RecordError::NoViewer {
+                    url,
+                    waited_s: VIEWER_CONNECT_TIMEOUT.as_secs_f64(),
+                });
+            }
+            (None, None) => {
+                return Err(sdk_err(&label, "neither a file nor a viewer to record to"));
+            }
+        };
+        let stream = stream.map_err(|e| sdk_err(&label, e))?;
+        let batch_steps = if matches!(viewer, ViewerLink::Connected(_)) {
+            LIVE_BATCH_STEPS
+        } else {
+            SCALAR_BATCH_STEPS
+        };
         Ok(Self {
             stream: Some(stream),
-            final_path: path.to_path_buf(),
-            temp_path,
-            times_s: Vec::with_capacity(SCALAR_BATCH_STEPS),
-            steps: Vec::with_capacity(SCALAR_BATCH_STEPS),
+            file,
+            label,
+            viewer,
+            viewer_error: None,
+            batch_steps,
+            times_s: Vec::with_capacity(batch_steps),
+            steps: Vec::with_capacity(batch_steps),
             series: Vec::new(),
             poses: PoseBuffer {
                 times_s: Vec::new(),
@@ -148,7 +275,7 @@ impl Recorder {
 
     /// Starts a row of scalars at (step, time); follow with [`Recorder::scalar`].
     pub fn begin_scalars(&mut self, step: u64, time_s: f64) -> Result<(), RecordError> {
-        if self.times_s.len() >= SCALAR_BATCH_STEPS {
+        if self.times_s.len() >= self.batch_steps {
             self.flush_scalars()?;
         }
         self.times_s.push(time_s);
@@ -160,7 +287,7 @@ impl Recorder {
     pub fn log_static_text(&self, path: &str, markdown: &str) -> Result<(), RecordError> {
         self.stream()
             .log_static(path, &rerun::TextDocument::from_markdown(markdown))
-            .map_err(|e| sdk_err(&self.final_path, e))
+            .map_err(|e| sdk_err(&self.label, e))
     }
 
     /// Registers a scalar time series at entity `path` with one value per
@@ -181,11 +308,11 @@ impl Recorder {
                 path.as_str(),
                 &rerun::SeriesLines::new().with_names(names.iter().copied()),
             )
-            .map_err(|e| sdk_err(&self.final_path, e))?;
+            .map_err(|e| sdk_err(&self.label, e))?;
         self.series.push(ScalarSeries {
             path,
             width: names.len(),
-            values: Vec::with_capacity(SCALAR_BATCH_STEPS * names.len()),
+            values: Vec::with_capacity(self.batch_steps * names.len()),
         });
         Ok(SeriesId(self.series.len() - 1))
     }
@@ -220,7 +347,7 @@ impl Recorder {
     /// Starts a row of poses at (step, time); follow with [`Recorder::pose`]
     /// for every pose series.
     pub fn begin_poses(&mut self, step: u64, time_s: f64) -> Result<(), RecordError> {
-        if self.poses.times_s.len() >= SCALAR_BATCH_STEPS / 10 {
+        if self.poses.times_s.len() >= self.batch_steps / 10 {
             self.flush_poses()?;
         }
         self.poses.times_s.push(time_s);
@@ -297,10 +424,10 @@ impl Recorder {
                 .with_many_translation(tr.iter().copied())
                 .with_many_quaternion(rot.iter().map(|q| rerun::Quaternion::from_xyzw(*q)))
                 .columns_of_unit_batches()
-                .map_err(|e| sdk_err(&self.final_path, e))?;
+                .map_err(|e| sdk_err(&self.label, e))?;
             stream
                 .send_columns(path.as_str(), times, cols)
-                .map_err(|e| sdk_err(&self.final_path, e))?;
+                .map_err(|e| sdk_err(&self.label, e))?;
             tr.clear();
             rot.clear();
         }
@@ -324,10 +451,10 @@ impl Recorder {
                     .columns(lengths)
                     .map(|c| c.collect()),
             }
-            .map_err(|e| sdk_err(&self.final_path, e))?;
+            .map_err(|e| sdk_err(&self.label, e))?;
             stream
                 .send_columns(batch.path.as_str(), times, cols)
-                .map_err(|e| sdk_err(&self.final_path, e))?;
+                .map_err(|e| sdk_err(&self.label, e))?;
             batch.a.clear();
             batch.b.clear();
             batch.lengths.clear();
@@ -355,10 +482,10 @@ impl Recorder {
             let cols = rerun::Scalars::update_fields()
                 .with_scalars(series.values.iter().copied())
                 .columns(std::iter::repeat_n(series.width, n))
-                .map_err(|e| sdk_err(&self.final_path, e))?;
+                .map_err(|e| sdk_err(&self.label, e))?;
             stream
                 .send_columns(series.path.as_str(), times, cols)
-                .map_err(|e| sdk_err(&self.final_path, e))?;
+                .map_err(|e| sdk_err(&self.label, e))?;
             series.values.clear();
         }
         self.times_s.clear();
@@ -366,30 +493,76 @@ impl Recorder {
         Ok(())
     }
 
-    /// Flushes, closes the file (footer written) and renames it into place.
-    pub fn finish(mut self) -> Result<PathBuf, RecordError> {
-        self.finish_inner()
+    /// Flushes, closes the file (footer written) and renames it into place;
+    /// the file's final path (None when only a viewer watched). A viewer
+    /// that went away does not fail the file: its error is kept in
+    /// [`Recorder::viewer_error`].
+    pub fn finish(mut self) -> Result<Option<PathBuf>, RecordError> {
+        self.finish_mut()
     }
 
-    fn finish_inner(&mut self) -> Result<PathBuf, RecordError> {
+    /// [`Recorder::finish`] in place (the recorder is spent after it).
+    pub fn finish_mut(&mut self) -> Result<Option<PathBuf>, RecordError> {
+        self.finish_inner()?;
+        Ok(self.file.as_ref().map(|(p, _)| p.clone()))
+    }
+
+    fn finish_inner(&mut self) -> Result<(), RecordError> {
         if self.finished {
-            return Ok(self.final_path.clone());
+            return Ok(());
         }
         self.finished = true;
         let flushed = self.flush_scalars().and(self.flush_poses());
         if let Some(stream) = self.stream.take() {
-            stream
-                .flush_blocking()
-                .map_err(|e| sdk_err(&self.final_path, e))?;
+            if let Err(e) = stream.flush_blocking() {
+                match (&self.viewer, &self.file) {
+                    (ViewerLink::Connected(url), _) => {
+                        self.viewer_error = Some(format!("the stream to {url} failed: {e}"));
+                    }
+                    _ => return Err(sdk_err(&self.label, e)),
+                }
+            }
             // Writes the footer now rather than whenever the last handle drops.
             stream.finalize_deferred_sinks();
             drop(stream);
         }
         flushed?;
-        std::fs::rename(&self.temp_path, &self.final_path)
-            .map_err(|e| sdk_err(&self.final_path, e))?;
-        Ok(self.final_path.clone())
+        if let Some((final_path, temp_path)) = &self.file {
+            std::fs::rename(temp_path, final_path).map_err(|e| sdk_err(final_path, e))?;
+        }
+        Ok(())
     }
+}
+
+/// A viewer's gRPC URL (`rerun+http://host:port/proxy`), checked.
+pub fn parse_viewer_url(url: &str) -> Result<rerun::external::re_uri::ProxyUri, RecordError> {
+    url.parse()
+        .map_err(|e: rerun::external::re_uri::Error| RecordError::ViewerUrl {
+            url: url.to_string(),
+            message: e.to_string(),
+        })
+}
+
+/// A gRPC sink to the viewer at `url` once it is connected, or None when
+/// nobody answered within [`VIEWER_CONNECT_TIMEOUT`]. The SDK's sink would
+/// otherwise retry forever and, its queue full, stall the run.
+fn connect_viewer(url: &str) -> Result<Option<rerun::sink::GrpcSink>, RecordError> {
+    use rerun::sink::{GrpcSink, GrpcSinkConnectionState};
+    let uri = parse_viewer_url(url)?;
+    let sink = GrpcSink::new(uri);
+    let start = std::time::Instant::now();
+    while start.elapsed() < VIEWER_CONNECT_TIMEOUT {
+        match sink.status() {
+            GrpcSinkConnectionState::Connected => return Ok(Some(sink)),
+            GrpcSinkConnectionState::Disconnected(_) => break,
+            GrpcSinkConnectionState::Connecting { .. } => {
+                std::thread::sleep(std::time::Duration::from_millis(10));
+            }
+        }
+    }
+    // Dropping the sink waits for its own connect timeout; not on the run.
+    std::thread::spawn(move || drop(sink));
+    Ok(None)
 }
 
 impl Drop for Recorder {

@@ -3,13 +3,16 @@
 //! the sponge and the contact arrows) after every step, and finishes the
 //! file at the end. Paths come from [`layout`].
 
-use super::{BatchId, BatchKind, PoseId, RecordError, Recorder, SeriesId, layout, world};
+use super::{
+    BatchId, BatchKind, PoseId, RecordError, RecordTarget, Recorder, SeriesId, ViewerLink, layout,
+    world,
+};
 use crate::compile::SimModel;
 use crate::observe::{ObserveError, Observer};
 use crate::runner::SimData;
 use crate::scene::Role;
 use nalgebra::Vector3;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// A run's recording.
 pub struct RecordingObserver {
@@ -63,8 +66,12 @@ struct Series {
 impl RecordingObserver {
     /// Creates the file (under a temporary name until [`Self::finish`]),
     /// logs the static geometry and the blueprint, registers every series.
-    pub fn create(path: &Path, model: &SimModel, data: &SimData) -> Result<Self, RecordError> {
-        let mut rec = start_recording(path, model, data)?;
+    pub fn create(
+        target: &RecordTarget,
+        model: &SimModel,
+        data: &SimData,
+    ) -> Result<Self, RecordError> {
+        let mut rec = start_recording(target, model, data)?;
         let ids = register_series(&mut rec, model, data)?;
         log_run_info(&rec, model, data)?;
         Ok(Self { rec, ids })
@@ -82,9 +89,16 @@ impl RecordingObserver {
         )
     }
 
-    /// Finishes the file; its final path.
-    pub fn finish(self) -> Result<PathBuf, RecordError> {
-        self.rec.finish()
+    /// What became of the live stream to a viewer.
+    pub fn viewer(&self) -> &ViewerLink {
+        &self.rec.viewer
+    }
+
+    /// Finishes the file; its final path (None when only a viewer
+    /// watched), and why the stream to the viewer failed, if it did.
+    pub fn finish(mut self) -> Result<(Option<PathBuf>, Option<String>), RecordError> {
+        let path = self.rec.finish_mut()?;
+        Ok((path, self.rec.viewer_error.take()))
     }
 }
 
@@ -137,8 +151,12 @@ fn log_run_info(rec: &Recorder, model: &SimModel, data: &SimData) -> Result<(), 
         .map_err(|e| RecordError::Summary(format!("flushing the run description: {e}")))
 }
 
-fn start_recording(path: &Path, model: &SimModel, data: &SimData) -> Result<Recorder, RecordError> {
-    let rec = Recorder::create("coteleop", path)?;
+fn start_recording(
+    target: &RecordTarget,
+    model: &SimModel,
+    data: &SimData,
+) -> Result<Recorder, RecordError> {
+    let rec = Recorder::open("coteleop", target)?;
     for r in &model.robots {
         world::log_robot_geometry(&rec, &r.name, &r.model, r.role == Role::Master, r.extra_pad)?;
     }

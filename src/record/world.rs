@@ -8,7 +8,7 @@ use rerun::blueprint::{Blueprint, Horizontal, Spatial3DView, Tabs, TimeSeriesVie
 
 fn err(rec: &Recorder, e: impl std::fmt::Display) -> RecordError {
     RecordError::Sdk {
-        path: rec.final_path.clone(),
+        path: rec.label.clone(),
         message: e.to_string(),
     }
 }

@@ -468,6 +468,7 @@ impl Prepared {
             interrupt: Some(interrupt.clone()),
             profile: false,
             realtime: None,
+            viewer: None,
         };
         let (status, message, summary) = match sim.run(&opts) {
             Ok(s) => (RunStatus::Ok, None, s),

@@ -213,30 +213,36 @@ pub struct RrdChunk {
 /// Every chunk of a recording, decoded with Rerun's own decoder.
 pub fn read_rrd(path: &std::path::Path) -> Result<Vec<RrdChunk>, String> {
     use re_log_encoding::DecoderApp;
-    use re_log_types::{LogMsg, StoreKind};
     let file = std::fs::File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let mut out = Vec::new();
     for msg in DecoderApp::decode_lazy(std::io::BufReader::new(file)) {
         let msg = msg.map_err(|e| format!("{}: decode: {e}", path.display()))?;
-        if let LogMsg::ArrowMsg(store, arrow) = &msg {
-            let chunk = re_chunk::Chunk::from_arrow_msg(arrow).map_err(|e| e.to_string())?;
-            out.push(RrdChunk {
-                entity: chunk.entity_path().to_string(),
-                rows: chunk.num_rows(),
-                blueprint: store.kind() == StoreKind::Blueprint,
-                is_static: chunk.is_static(),
-                scalars: chunk
-                    .iter_slices::<f64>(rerun::Scalars::descriptor_scalars().component)
-                    .map(<[f64]>::to_vec)
-                    .collect(),
-                texts: chunk
-                    .iter_slices::<String>(rerun::TextDocument::descriptor_text().component)
-                    .flat_map(|v| v.into_iter().map(|s| s.to_string()))
-                    .collect(),
-            });
-        }
+        out.extend(rrd_chunk(&msg)?);
     }
     Ok(out)
+}
+
+/// The chunk a log message carries, if it carries one.
+pub fn rrd_chunk(msg: &re_log_types::LogMsg) -> Result<Option<RrdChunk>, String> {
+    use re_log_types::{LogMsg, StoreKind};
+    let LogMsg::ArrowMsg(store, arrow) = msg else {
+        return Ok(None);
+    };
+    let chunk = re_chunk::Chunk::from_arrow_msg(arrow).map_err(|e| e.to_string())?;
+    Ok(Some(RrdChunk {
+        entity: chunk.entity_path().to_string(),
+        rows: chunk.num_rows(),
+        blueprint: store.kind() == StoreKind::Blueprint,
+        is_static: chunk.is_static(),
+        scalars: chunk
+            .iter_slices::<f64>(rerun::Scalars::descriptor_scalars().component)
+            .map(<[f64]>::to_vec)
+            .collect(),
+        texts: chunk
+            .iter_slices::<String>(rerun::TextDocument::descriptor_text().component)
+            .flat_map(|v| v.into_iter().map(|s| s.to_string()))
+            .collect(),
+    }))
 }
 
 /// A fresh temporary folder for one test.

@@ -25,6 +25,7 @@ mod implicit_differentiator;
 mod implicit_hosmc;
 mod inspect_cli;
 mod levant_differentiator;
+mod live_viewer;
 mod mass_perturbation;
 mod master_control;
 mod mesh_hull_collider;
