@@ -7,6 +7,7 @@
 
 use crate::channel::{ChannelModel, DelayModel};
 use crate::control::registry::{self, ControlContext, ControllerModel};
+use crate::device::{DeviceModel, DeviceRole};
 use crate::field::{FieldError, FieldErrors};
 use crate::metrics::RippleSpec;
 use crate::metrics::ripple::{DEFAULT_CUTOFF_HZ, DEFAULT_WINDOW_S};
@@ -15,7 +16,7 @@ use crate::operator::{ForceProfile, Operator, read_force_trace};
 use crate::plant::robot::RobotShapes;
 use crate::plant::sponge::{SpongeModel, SpongeParams};
 use crate::plant::{Plant, PlantConfig};
-use crate::scene::{LoadedScene, RobotSpec, Role, SceneErrors, UncertaintyKind};
+use crate::scene::{LoadedScene, OperatorKind, RobotSpec, Role, SceneErrors, UncertaintyKind};
 use crate::seed::Direction;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use std::path::PathBuf;
@@ -98,6 +99,8 @@ pub struct OperatorModel {
     pub robot: RobotId,
     /// F_h = F_h* - Z_h (Xdot_m, X_m - X_m(0)) on its task axes.
     pub hand: Operator,
+    /// F_h is the external device's measurement instead (`hand` unused).
+    pub from_device: bool,
 }
 
 /// What the metrics measure and when.
@@ -135,6 +138,8 @@ pub struct SimModel {
     pub channel: ChannelModel,
     /// The operator's hand, if the scene has one.
     pub operator: Option<OperatorModel>,
+    /// The UDP link to an external device, if the scene has one.
+    pub device: Option<DeviceModel>,
     /// Its compiled model (gains, targets).
     pub controller: Box<dyn ControllerModel>,
     /// Metric settings.
@@ -218,11 +223,19 @@ fn compile_into(loaded: &LoadedScene, errors: &mut FieldErrors) -> Option<SimMod
     }
     let mut robots = Vec::with_capacity(sc.robots.len());
     let mut robots_ok = true;
-    for (i, (name, spec)) in sc.robots.iter().enumerate() {
+    let mut device_masters = Vec::new();
+    for (name, spec) in &sc.robots {
+        if spec.role == Role::Device {
+            match compile_device_robot(name, spec, errors) {
+                Some(axes) => device_masters.push((name.clone(), axes)),
+                None => robots_ok = false,
+            }
+            continue;
+        }
         let found = errors.0.len();
         match compile_robot(
             loaded,
-            RobotId(i),
+            RobotId(robots.len()),
             name,
             spec,
             gravity,
@@ -311,11 +324,19 @@ fn compile_into(loaded: &LoadedScene, errors: &mut FieldErrors) -> Option<SimMod
         None
     };
 
-    // Channel and operator.
+    // Channel, device and operator.
     let channel = compile_channel(loaded, errors);
     let masters: Vec<&SimRobotModel> = robots.iter().filter(|r| r.role == Role::Master).collect();
+    let device = compile_device(sc, &device_masters, &masters, errors);
     let operator = match &sc.operator {
         None => None,
+        Some(_) if !device_masters.is_empty() => {
+            errors.push(
+                "operator",
+                "the master is a device in a person's hand (role = \"device\"), whose force the simulation does not model: remove [operator]",
+            );
+            None
+        }
         Some(op) if robots_ok => match masters.as_slice() {
             [master] => compile_operator(loaded, op, master, errors),
             _ => {
@@ -372,6 +393,18 @@ fn compile_into(loaded: &LoadedScene, errors: &mut FieldErrors) -> Option<SimMod
     let (Some(kind), true, true) = (kind, robots_ok, tables_ok) else {
         return None;
     };
+    if let Some(DeviceRole::Master { name, .. }) = device.as_ref().map(|d| &d.role)
+        && !kind.tables.iter().any(|t| t.name == "master")
+    {
+        errors.push(
+            "control.kind",
+            format!(
+                "\"{}\" has no master law for the device '{name}' to feel; use a teleoperation kind (hosmc, smc, pd)",
+                kind.name
+            ),
+        );
+        return None;
+    }
     let fallback_channel = ChannelModel::default();
     let ctx = ControlContext {
         kind,
@@ -380,6 +413,7 @@ fn compile_into(loaded: &LoadedScene, errors: &mut FieldErrors) -> Option<SimMod
         control_dt_s: control_every.unwrap_or(1) as f64 * plant.dt_s,
         settle_s: sc.metrics.settle_s,
         channel: channel.as_ref().unwrap_or(&fallback_channel),
+        device: device.as_ref(),
     };
     let controller = match (kind.compile)(&ctx) {
         Ok(c) => c,
@@ -405,6 +439,7 @@ fn compile_into(loaded: &LoadedScene, errors: &mut FieldErrors) -> Option<SimMod
         objects,
         channel,
         operator,
+        device,
         controller,
         metrics: MetricsModel {
             settle_s: sc.metrics.settle_s,
@@ -414,6 +449,110 @@ fn compile_into(loaded: &LoadedScene, errors: &mut FieldErrors) -> Option<SimMod
         },
         warnings,
     })
+}
+
+/// A robot with `role = "device"`: only its task axes (their count); it
+/// has no arm to load.
+fn compile_device_robot(name: &str, spec: &RobotSpec, errors: &mut FieldErrors) -> Option<usize> {
+    let field = |f: &str| format!("robots.{name}.{f}");
+    let mut ok = true;
+    let simulated_only = [
+        ("urdf", spec.urdf.is_some()),
+        ("q0", spec.q0.is_some()),
+        ("pad", spec.pad.is_some()),
+        ("ee_link", spec.ee_link.is_some()),
+    ];
+    for (key, given) in simulated_only {
+        if given {
+            errors.push(
+                field(key),
+                format!(
+                    "robot '{name}' is an external device (role = \"device\"), not a simulated arm: remove {key}"
+                ),
+            );
+            ok = false;
+        }
+    }
+    let axes = match TaskAxes::parse(&spec.task_axes) {
+        Ok(a) => Some(a.len()),
+        Err(e) => {
+            errors.push(field("task_axes"), e.to_string());
+            None
+        }
+    };
+    axes.filter(|_| ok)
+}
+
+/// `[device]`: the link of a device master or of a force device.
+fn compile_device(
+    sc: &crate::scene::Scene,
+    device_masters: &[(String, usize)],
+    masters: &[&SimRobotModel],
+    errors: &mut FieldErrors,
+) -> Option<DeviceModel> {
+    let force_input = sc
+        .operator
+        .as_ref()
+        .is_some_and(|op| op.kind == OperatorKind::Device);
+    let role = match (device_masters, force_input) {
+        ([], false) => {
+            if sc.device.is_some() {
+                errors.push(
+                    "device",
+                    "nothing reads this link: give the master role = \"device\", or set [operator] kind = \"device\", or remove [device]",
+                );
+            }
+            return None;
+        }
+        ([(name, axes)], false) => {
+            if !masters.is_empty() {
+                errors.push(
+                    format!("robots.{name}.role"),
+                    "the scene has a simulated master too; the loop has one master: remove one",
+                );
+                return None;
+            }
+            (
+                DeviceRole::Master {
+                    name: name.clone(),
+                    inertia_kg: Vec::new(),
+                },
+                *axes,
+            )
+        }
+        ([_, _, ..], _) => {
+            errors.push(
+                "robots",
+                format!(
+                    "{} robots have role = \"device\"; the loop has one master",
+                    device_masters.len()
+                ),
+            );
+            return None;
+        }
+        (_, true) => {
+            if !device_masters.is_empty() {
+                errors.push(
+                    "operator.kind",
+                    "the master is already the device; a force device drives a simulated master",
+                );
+                return None;
+            }
+            let [master] = masters else {
+                // compile_operator names the missing master.
+                return None;
+            };
+            (DeviceRole::Force, master.axes().len())
+        }
+    };
+    let Some(spec) = &sc.device else {
+        errors.push(
+            "device",
+            "missing: an external device needs the [device] table (bind = \"127.0.0.1:47001\" at least)",
+        );
+        return None;
+    };
+    DeviceModel::compile(spec, role.0, role.1, errors)
 }
 
 /// Every table a kind reads, for the unknown-key message.
@@ -438,7 +577,16 @@ fn compile_robot(
     errors: &mut FieldErrors,
 ) -> Option<SimRobotModel> {
     let field = |f: &str| format!("robots.{name}.{f}");
-    let urdf = loaded.resolve(&field("urdf"), &spec.urdf);
+    let Some(urdf) = &spec.urdf else {
+        errors.push(
+            field("urdf"),
+            format!(
+                "missing: robot '{name}' is simulated and needs its URDF file (only a role = \"device\" master has none)"
+            ),
+        );
+        return None;
+    };
+    let urdf = loaded.resolve(&field("urdf"), urdf);
     if !urdf.is_file() {
         errors.push(
             field("urdf"),
@@ -725,6 +873,28 @@ fn compile_operator(
     errors: &mut FieldErrors,
 ) -> Option<OperatorModel> {
     let m = master.axes().len();
+    let from_device = op.kind == OperatorKind::Device;
+    if from_device {
+        let scripted = [
+            ("force", op.force.is_some()),
+            ("trace", op.trace.is_some()),
+            ("damping_n_s_per_m", op.damping_n_s_per_m.is_some()),
+            ("stiffness_n_per_m", op.stiffness_n_per_m.is_some()),
+        ];
+        let mut ok = true;
+        for (key, given) in scripted {
+            if given {
+                errors.push(
+                    format!("operator.{key}"),
+                    "kind = \"device\" takes F_h as the device measures it: remove this scripted part",
+                );
+                ok = false;
+            }
+        }
+        if !ok {
+            return None;
+        }
+    }
     let profile = match (&op.force, &op.trace) {
         (Some(_), Some(_)) => {
             errors.push(
@@ -757,5 +927,6 @@ fn compile_operator(
     errors.take("", hand).map(|hand| OperatorModel {
         robot: master.id,
         hand,
+        from_device,
     })
 }

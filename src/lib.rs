@@ -43,6 +43,7 @@ pub mod channel;
 pub mod check;
 pub mod compile;
 pub mod control;
+pub mod device;
 pub mod field;
 pub mod files;
 pub mod inspect;

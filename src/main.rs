@@ -310,6 +310,29 @@ fn print_summary(s: &Summary) {
     if let Some(url) = &s.viewer {
         println!("streamed live to   {url}");
     }
+    if let Some(d) = &s.device {
+        println!(
+            "device             {} datagrams on {}, {} taken, {} dropped, waited {:.2} s for the first",
+            d.datagrams,
+            d.bind,
+            d.taken,
+            d.dropped_total(),
+            d.wait_s
+        );
+        let dropped: Vec<String> = d
+            .dropped
+            .iter()
+            .filter(|(_, n)| **n > 0)
+            .map(|(k, n)| format!("{k} {n}"))
+            .collect();
+        if !dropped.is_empty() {
+            println!("device dropped     {}", dropped.join(", "));
+        }
+        println!(
+            "device link        {} timeouts ({} updates safe), longest gap {:.1} ms, {} replies ({} clamped, {} not sent)",
+            d.timeouts, d.safe_updates, d.max_gap_ms, d.replies, d.clamped_updates, d.send_errors
+        );
+    }
 }
 
 fn run_scene(args: RunArgs) -> std::result::Result<(), Failure> {
@@ -372,6 +395,16 @@ fn run_scene(args: RunArgs) -> std::result::Result<(), Failure> {
         })
     };
     let mut sim = Simulation::from_loaded(&loaded)?;
+    if let (Some(f), Some(_)) = (realtime, &sim.model().device)
+        && f != 1.0
+    {
+        eprintln!("warning: --realtime {f}: a device is in the loop, the run keeps to real time");
+    }
+    if let (Some(f), Some(_)) = (realtime, &sim.model().device)
+        && f != 1.0
+    {
+        eprintln!("warning: --realtime {f}: a device is in the loop, the run keeps to real time");
+    }
     for w in &sim.model().warnings {
         eprintln!("warning: {w}");
     }
@@ -383,6 +416,7 @@ fn run_scene(args: RunArgs) -> std::result::Result<(), Failure> {
         profile: false,
         realtime,
         viewer: connect,
+        live_device: true,
     };
     let result = sim.run(&opts);
     let (summary_value, failure) = match result {

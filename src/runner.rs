@@ -8,6 +8,7 @@
 
 use crate::compile::{RobotId, SimModel, SimRobotModel, compile};
 use crate::control::{ControlError, ControlInput, ControlOutput, Controller, RobotState, recycle};
+use crate::device::{DeviceError, DeviceInput, DeviceLink};
 use crate::metrics::Summary;
 use crate::model::{RobotData, TaskSpace, dynamics};
 use crate::observe::{MetricsObserver, ObserveError, Observer, Profile, ProfileObserver};
@@ -60,6 +61,9 @@ pub enum RunError {
     /// The recording failed.
     #[error(transparent)]
     Record(#[from] RecordError),
+    /// The external device's link failed.
+    #[error(transparent)]
+    Device(#[from] DeviceError),
     /// An observer failed.
     #[error(transparent)]
     Observe(#[from] ObserveError),
@@ -191,6 +195,12 @@ pub struct SimData {
     pub end_effector_forces_n: Vec<Option<Vector3<f64>>>,
     /// The operator's force F_h on the master's task axes, N (last update).
     pub operator_force_n: Vec<f64>,
+    /// The external device's values for the coming update (the caller
+    /// writes them between steps; None without a device).
+    pub device: Option<DeviceInput>,
+    /// The master law's task force U_m for the device to render, N (last
+    /// update; empty without a device).
+    pub device_force_n: Vec<f64>,
     /// The physics world.
     pub plant: Plant,
     /// The controller of every robot.
@@ -257,6 +267,10 @@ pub struct RunOptions {
     /// Stream the recording live to the Rerun viewer at this gRPC URL
     /// (beside the file when `rrd` is set too).
     pub viewer: Option<String>,
+    /// Run a scene with an external device (`[device]`): open its link,
+    /// wait for it, keep to the wall clock. Off, such a scene is refused
+    /// (a check, a benchmark or a study has no device to wait for).
+    pub live_device: bool,
 }
 
 /// A simulation: its model, its data, and the observers that watch it.
@@ -346,14 +360,19 @@ impl Simulation {
             robots: model.robots.iter().map(SimRobotData::new).collect(),
             commands: model.robots.iter().map(|r| vec![0.0; r.q0.len()]).collect(),
             end_effector_forces_n: vec![None; n],
-            // Zeros on the master's axes when no hand pushes it.
+            // Zeros on the master's axes when no hand pushes it (a device
+            // master's hand is not measured).
             operator_force_n: vec![
                 0.0;
                 model
                     .robots_of(crate::scene::Role::Master)
                     .next()
-                    .map_or(0, |r| r.x0.len())
+                    .map(|r| r.x0.len())
+                    .or(model.device.as_ref().map(|d| d.axes))
+                    .unwrap_or(0)
             ],
+            device: model.device.as_ref().map(|d| DeviceInput::zeros(d.axes)),
+            device_force_n: vec![0.0; model.device.as_ref().map_or(0, |d| d.axes)],
             plant,
             controller: model.controller.instantiate(),
             sponge_shape,
@@ -386,7 +405,12 @@ impl Simulation {
         let (t_s, dt_s) = (self.data.time_s(&self.model), self.model.control_dt_s());
         let d = &mut self.data;
         with_robot_states(&self.model, &d.robots, &mut d.states, |robots| {
-            d.controller.init(&ControlInput { t_s, dt_s, robots })
+            d.controller.init(&ControlInput {
+                t_s,
+                dt_s,
+                robots,
+                device: d.device.as_ref(),
+            })
         })
     }
 
@@ -539,10 +563,12 @@ impl Simulation {
                     t_s: t,
                     dt_s: dt,
                     robots,
+                    device: d.device.as_ref(),
                 },
                 &mut ControlOutput {
                     torques: &mut d.commands,
                     end_effector_forces_n: &mut d.end_effector_forces_n,
+                    device_force_n: &mut d.device_force_n,
                 },
             )
         })
@@ -556,7 +582,10 @@ impl Simulation {
         let mut hand = None;
         if let Some(op) = &self.model.operator {
             let s = &d.robots[op.robot.index()];
-            op.hand.force(t, &s.x, &s.xd, &mut d.operator_force_n);
+            match (&d.device, op.from_device) {
+                (Some(dev), true) => d.operator_force_n.copy_from_slice(&dev.force_n),
+                _ => op.hand.force(t, &s.x, &s.xd, &mut d.operator_force_n),
+            }
             hand = Some((op.robot, s.task.axes.world_force(&d.operator_force_n)));
         }
         apply_end_effector_forces(&self.model, d, hand);
@@ -592,6 +621,14 @@ impl Simulation {
 
     /// Runs every remaining step; writes the recording if asked.
     pub fn run(&mut self, opts: &RunOptions) -> Result<Summary, RunError> {
+        // The device first: the run's clock starts at its first record.
+        let mut link = match &self.model.device {
+            Some(d) if !opts.live_device => {
+                return Err(RunError::Device(DeviceError::NotLive { bind: d.bind }));
+            }
+            Some(_) => Some(self.connect_device(opts.interrupt.as_ref())?),
+            None => None,
+        };
         let target = RecordTarget {
             file: opts.rrd.clone(),
             viewer_url: opts.viewer.clone(),
@@ -642,7 +679,14 @@ impl Simulation {
         let wall = std::time::Instant::now();
         let first = self.data.step;
         let mut failure = None;
-        let mut pacer = opts.realtime.map(|f| crate::timing::Pacer::new(dt / f));
+        // A device runs on the wall clock, whatever was asked.
+        let realtime = if link.is_some() {
+            Some(1.0)
+        } else {
+            opts.realtime
+        };
+        let mut pacer = realtime.map(|f| crate::timing::Pacer::new(dt / f));
+        let mut slaves_x = Vec::new();
         while !self.is_finished() {
             if opts
                 .interrupt
@@ -652,7 +696,11 @@ impl Simulation {
                 self.interrupted = true;
                 break;
             }
-            if let Err(e) = self.step() {
+            let stepped = match link.as_mut() {
+                Some(l) => self.step_with_device(l, &mut slaves_x),
+                None => self.step(),
+            };
+            if let Err(e) = stepped {
                 failure = Some(e);
                 break;
             }
@@ -715,6 +763,7 @@ impl Simulation {
         self.timed = false;
         let mut summary = self.summary(wall_s, rrd.as_ref());
         summary.viewer = streamed_to;
+        summary.device = link.map(|l| l.report().clone());
         summary.warnings.extend(run_warnings);
         if let Some(p) = &pacer {
             summary.realtime_late_steps = Some(p.late_steps());
@@ -729,6 +778,78 @@ impl Simulation {
             }),
             None => Ok(summary),
         }
+    }
+
+    /// Opens the scene's device link and waits for the device's first
+    /// record; the controller starts again on it (a device master's first
+    /// X_m sets the workspace offset).
+    fn connect_device(
+        &mut self,
+        interrupt: Option<&Arc<AtomicBool>>,
+    ) -> Result<DeviceLink, RunError> {
+        let Some(dm) = &self.model.device else {
+            unreachable!("called with a device")
+        };
+        let mut link = DeviceLink::open(dm)?;
+        eprintln!(
+            "device: waiting up to {} s for the first datagram on {}",
+            dm.wait_s, dm.bind
+        );
+        let input = self
+            .data
+            .device
+            .as_mut()
+            .expect("a device scene has a device input");
+        link.wait_first(input, interrupt)?;
+        if self.data.step == 0 {
+            self.init_controller().map_err(|source| RunError::Init {
+                file: self.model.scene.clone(),
+                source,
+            })?;
+        }
+        Ok(link)
+    }
+
+    /// One step with the device in the loop: at a control update, take its
+    /// newest record before the controller runs and send the reply after.
+    /// `slaves_x` is the reply's buffer, kept across steps.
+    pub fn step_with_device(
+        &mut self,
+        link: &mut DeviceLink,
+        slaves_x: &mut Vec<f64>,
+    ) -> Result<(), StepError> {
+        let update = self.data.step.is_multiple_of(self.model.control_every);
+        if update && let Some(input) = self.data.device.as_mut() {
+            link.poll(std::time::Instant::now(), input);
+        }
+        self.step_control()?;
+        if update {
+            let t = self.data.time_s(&self.model);
+            slaves_x.clear();
+            for r in self.model.robots_of(crate::scene::Role::Slave) {
+                slaves_x.extend_from_slice(&self.data.robots[r.id.index()].x);
+            }
+            let d = &mut self.data;
+            let m = d.device_force_n.len();
+            let (x_l, xd_l) = match d.controller.as_ref() as &dyn std::any::Any {
+                c if c.is::<Teleop>() => {
+                    let tp = c.downcast_ref::<Teleop>().expect("checked");
+                    (
+                        tp.signals.x_l_received.as_slice(),
+                        tp.signals.xd_l_received.as_slice(),
+                    )
+                }
+                _ => (&[][..], &[][..]),
+            };
+            let zeros = [0.0; crate::device::protocol::MAX_AXES];
+            let (x_l, xd_l) = if x_l.len() == m {
+                (x_l, xd_l)
+            } else {
+                (&zeros[..m], &zeros[..m])
+            };
+            link.reply(t, &mut d.device_force_n, x_l, xd_l, slaves_x);
+        }
+        self.step_apply()
     }
 
     /// The summary of the steps done so far, taking `wall_s` seconds.

@@ -58,6 +58,9 @@ pub struct ControlInput<'a> {
     pub dt_s: f64,
     /// Every robot, in scene (name) order.
     pub robots: &'a [RobotState<'a>],
+    /// The external device's values for this update, when the scene has
+    /// a device (a device master's X_m and Xdot_m, or a force input's F_h).
+    pub device: Option<&'a crate::device::DeviceInput>,
 }
 
 /// What a controller writes at one update.
@@ -72,6 +75,9 @@ pub struct ControlOutput<'a> {
     /// simulated operator's hand), held until the next update. It starts as
     /// the last update's; `None` is no force.
     pub end_effector_forces_n: &'a mut [Option<Vector3<f64>>],
+    /// The force for a device master to render on its task axes, N (empty
+    /// without one; the link clamps it to the scene's `max_force_n`).
+    pub device_force_n: &'a mut [f64],
 }
 
 /// Why a controller cannot go on.

@@ -94,6 +94,9 @@ pub struct ControlContext<'a> {
     pub settle_s: f64,
     /// The compiled channel (both directions).
     pub channel: &'a ChannelModel,
+    /// The external device's link, if the scene has one (a device master
+    /// is not among `robots`).
+    pub device: Option<&'a crate::device::DeviceModel>,
 }
 
 impl ControlContext<'_> {

@@ -208,6 +208,8 @@ pub struct Summary {
     pub grasp_force_ripple_p2p_max_n: Option<f64>,
     /// The Rerun viewer's URL the run streamed to live (`--connect`).
     pub viewer: Option<String>,
+    /// What the external device's link saw (`[device]` scenes).
+    pub device: Option<crate::device::DeviceReport>,
     /// Paced runs (`--realtime`): steps that ended after their wall-clock
     /// due time.
     pub realtime_late_steps: Option<u64>,

@@ -62,6 +62,12 @@ pub const ERRORS: &str = "errors";
 pub const CONTROL: &str = "control";
 /// The channel's delays.
 pub const CHANNEL: &str = "channel";
+/// Group of an external device's link.
+pub const DEVICE: &str = "device";
+/// The force sent to the device, N (an instance per task axis).
+pub const DEVICE_FORCE: &str = "signals/device/force_n";
+/// 1 while the device link is safe (silent past its timeout), else 0.
+pub const DEVICE_SAFE: &str = "signals/device/safe";
 
 /// A group of signals: `signals/<group>`.
 pub fn group(name: &str) -> String {

@@ -61,6 +61,9 @@ struct Series {
     sponge: Option<[SeriesId; 3]>,
     /// Sponge nodes, spring polylines and the node path of each polyline.
     sponge_nodes: Option<(BatchId, BatchId, Vec<Vec<usize>>)>,
+    /// The force sent to an external device (clamped, zero when safe) and
+    /// whether the link is safe (1) or live (0).
+    device: Option<[SeriesId; 2]>,
 }
 
 impl RecordingObserver {
@@ -123,17 +126,23 @@ impl Observer for RecordingObserver {
 /// roles in scene order, for the tools that read a recording (a crashed
 /// run's file too, which has no summary).
 fn log_run_info(rec: &Recorder, model: &SimModel, data: &SimData) -> Result<(), RecordError> {
-    let robots: Vec<serde_json::Value> = model
+    let mut robots: Vec<serde_json::Value> = model
         .robots
         .iter()
         .map(|r| {
             let role = match r.role {
                 Role::Master => "master",
                 Role::Slave => "slave",
+                Role::Device => "device",
             };
             serde_json::json!({ "name": r.name, "role": role })
         })
         .collect();
+    if let Some(crate::device::DeviceRole::Master { name, .. }) =
+        model.device.as_ref().map(|d| &d.role)
+    {
+        robots.push(serde_json::json!({ "name": name, "role": "device" }));
+    }
     let info = serde_json::json!({
         "scene": model.scene.display().to_string(),
         "controller": data.controller.name(),
@@ -179,7 +188,12 @@ fn start_recording(
                 .iter()
                 .map(|&i| model.robot(i).name.clone())
                 .collect();
-            world::figure_views(&model.robot(tp.master()).name, &slaves)
+            world::figure_views(
+                tp.master_name(),
+                tp.master().is_none(),
+                model.device.is_some(),
+                &slaves,
+            )
         }
         None => Vec::new(),
     };
@@ -240,8 +254,10 @@ fn register_series(
     let teleop = match data.teleop() {
         None => None,
         Some(tp) => {
+            // The master's axes are the slaves' (a device master has no
+            // robot model).
             let axes: Vec<&str> = model
-                .robot(tp.master())
+                .robot(tp.slaves()[0])
                 .axes()
                 .rows()
                 .iter()
@@ -292,12 +308,24 @@ fn register_series(
             })
         }
     };
+    let device = match &model.device {
+        Some(d) => {
+            let names: Vec<String> = (0..d.axes).map(|a| format!("f{a}")).collect();
+            let names: Vec<&str> = names.iter().map(String::as_str).collect();
+            Some([
+                rec.series(layout::DEVICE_FORCE, &names)?,
+                rec.series(layout::DEVICE_SAFE, &["safe"])?,
+            ])
+        }
+        None => None,
+    };
     Ok(Series {
         teleop,
         robots,
         objects,
         sponge,
         sponge_nodes,
+        device,
     })
 }
 
@@ -318,6 +346,10 @@ fn record_step(
         if let Some(g) = s.grasp {
             rec.scalars(g, &[data.plant.pad_contact(i).sponge_force_n.norm()]);
         }
+    }
+    if let (Some([force, safe]), Some(input)) = (ids.device, &data.device) {
+        rec.scalars(force, &data.device_force_n);
+        rec.scalars(safe, &[f64::from(u8::from(input.safe))]);
     }
     if let (Some(tp), Some(ts)) = (data.teleop(), &ids.teleop) {
         let c = &tp.cooperative.signals;

@@ -217,8 +217,15 @@ pub fn send_blueprint(rec: &Recorder, figures: Vec<TimeSeriesView>) -> Result<()
 }
 
 /// Views of the paper's figures (section 6) for a teleoperation run:
-/// `slaves` and `master` name the robots.
-pub fn figure_views(master: &str, slaves: &[String]) -> Vec<TimeSeriesView> {
+/// `slaves` and `master` name the robots; `device_master` says the master
+/// is an external device (no joints), `device_link` that the scene has a
+/// device link (its force and safe flag get a view).
+pub fn figure_views(
+    master: &str,
+    device_master: bool,
+    device_link: bool,
+    slaves: &[String],
+) -> Vec<TimeSeriesView> {
     let group = |g: &str| root(&layout::group(g));
     let mut v = vec![
         TimeSeriesView::new("Fig. 4 operator force").with_origin(group(layout::OPERATOR)),
@@ -234,7 +241,14 @@ pub fn figure_views(master: &str, slaves: &[String]) -> Vec<TimeSeriesView> {
             .with_origin(root(&layout::teleop(layout::ERRORS, "locked"))),
         TimeSeriesView::new("Fig. 8 shape error")
             .with_origin(root(&layout::teleop(layout::ERRORS, "shape"))),
-        TimeSeriesView::new("Fig. 9 master torques").with_origin(root(&layout::joint_tau(master))),
+        if device_master {
+            // No joints: what the device was told to render.
+            TimeSeriesView::new("Fig. 9 device force (F_m sent)")
+                .with_origin(root(layout::DEVICE_FORCE))
+        } else {
+            TimeSeriesView::new("Fig. 9 master torques")
+                .with_origin(root(&layout::joint_tau(master)))
+        },
     ];
     for (i, s) in slaves.iter().enumerate() {
         v.push(
@@ -247,6 +261,9 @@ pub fn figure_views(master: &str, slaves: &[String]) -> Vec<TimeSeriesView> {
             .with_origin(root(&layout::teleop(layout::ERRORS, "master"))),
     );
     v.push(TimeSeriesView::new("Delays").with_origin(group(layout::CHANNEL)));
+    if device_link {
+        v.push(TimeSeriesView::new("Device link").with_origin(group(layout::DEVICE)));
+    }
     v.push(TimeSeriesView::new("Sliding variables").with_origin(group(layout::CONTROL)));
     v
 }

@@ -35,6 +35,10 @@ pub struct Scene {
     /// The operator's hand on the master (default: no force).
     #[serde(default)]
     pub operator: Option<OperatorSpec>,
+    /// The UDP link to an external device (a robot with `role = "device"`,
+    /// or `[operator] kind = "device"`).
+    #[serde(default)]
+    pub device: Option<crate::device::DeviceSpec>,
     /// Model uncertainty of the controllers (default: exact models).
     #[serde(default)]
     pub uncertainty: Option<UncertaintySpec>,
@@ -70,6 +74,10 @@ impl Default for ChannelSpec {
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct OperatorSpec {
+    /// Where F_h comes from: "profile" (`force` or `trace`, the default)
+    /// or "device" (an external force input over `[device]`).
+    #[serde(default)]
+    pub kind: OperatorKind,
     /// F_h*: a list of terms per task axis (summed), e.g.
     /// `force = [[{ kind = "sine", amplitude_n = 1.0, omega_rad_s = 0.5 }], []]`.
     #[serde(default)]
@@ -84,6 +92,17 @@ pub struct OperatorSpec {
     /// axis (default zeros).
     #[serde(default)]
     pub stiffness_n_per_m: Option<Vec<f64>>,
+}
+
+/// Where the operator's force comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OperatorKind {
+    /// A scripted F_h* and hand impedance.
+    #[default]
+    Profile,
+    /// F_h measured by an external device (a force sensor, a joystick).
+    Device,
 }
 
 /// How the controllers' masses are wrong.
@@ -185,17 +204,21 @@ pub enum Role {
     Master,
     /// Grasps the sponge.
     Slave,
+    /// The master is an external device over UDP (`[device]`): no
+    /// simulated arm, no URDF.
+    Device,
 }
 
 /// `[robots.<name>]`.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct RobotSpec {
-    /// master or slave.
+    /// master, slave or device.
     pub role: Role,
     /// URDF file, relative to the scene file (or to the working directory
-    /// when set with `--set`).
-    pub urdf: PathBuf,
+    /// when set with `--set`); none for a device.
+    #[serde(default)]
+    pub urdf: Option<PathBuf>,
     /// End-effector link (default: the last link of the longest chain).
     #[serde(default)]
     pub ee_link: Option<String>,
@@ -432,7 +455,7 @@ pub fn deserialize_at<T: serde::de::DeserializeOwned>(
 
 impl Scene {
     /// The top-level tables of a scene.
-    pub const TABLES: [&'static str; 10] = [
+    pub const TABLES: [&'static str; 11] = [
         "sim",
         "robots",
         "sponge",
@@ -443,6 +466,7 @@ impl Scene {
         "channel",
         "operator",
         "uncertainty",
+        "device",
     ];
 
     /// A scene from its TOML table, table by table: every table (and every
@@ -513,6 +537,7 @@ impl Scene {
         let channel = section::<ChannelSpec>(&mut table, "channel", errors);
         let operator = section(&mut table, "operator", errors);
         let uncertainty = section(&mut table, "uncertainty", errors);
+        let device = section(&mut table, "device", errors);
         if errors.0.len() > before {
             return None;
         }
@@ -527,6 +552,7 @@ impl Scene {
             channel: channel?.unwrap_or_default(),
             operator: operator?,
             uncertainty: uncertainty?,
+            device: device?,
         })
     }
 }

@@ -106,9 +106,13 @@ pub fn sha256_hex(text: &str) -> String {
         .collect()
 }
 
+/// The summary's optional keys that are not numbers: texts and the device
+/// link's report (a test checks the others against real runs).
+const OPTIONAL_NON_NUMBERS: [&str; 3] = ["rrd", "viewer", "device"];
+
 /// The numeric and boolean keys of a summary, and their column types. An
-/// optional value (null in the default summary) is a number: the summary's
-/// only optional text is `rrd` (a test checks this against real runs).
+/// optional value (null in the default summary) is a number unless it is
+/// one of [`OPTIONAL_NON_NUMBERS`].
 pub fn summary_columns() -> Vec<(String, ColumnKind)> {
     let v = serde_json::to_value(Summary::default()).unwrap_or_default();
     let mut out = Vec::new();
@@ -117,7 +121,9 @@ pub fn summary_columns() -> Vec<(String, ColumnKind)> {
             let kind = match x {
                 serde_json::Value::Bool(_) => ColumnKind::Bool,
                 serde_json::Value::Number(_) => ColumnKind::Float,
-                serde_json::Value::Null if k != "rrd" => ColumnKind::Float,
+                serde_json::Value::Null if !OPTIONAL_NON_NUMBERS.contains(&k.as_str()) => {
+                    ColumnKind::Float
+                }
                 _ => continue,
             };
             out.push((k, kind));
@@ -469,6 +475,7 @@ impl Prepared {
             profile: false,
             realtime: None,
             viewer: None,
+            live_device: false,
         };
         let (status, message, summary) = match sim.run(&opts) {
             Ok(s) => (RunStatus::Ok, None, s),

@@ -20,6 +20,7 @@ use crate::control::registry::{ControlContext, ControllerKind, ControllerModel, 
 use crate::control::subsystem::{HosmcDiscretization, SubsystemLaw};
 use crate::control::trajectory::Waypoints;
 use crate::control::{ControlError, ControlInput, ControlOutput, Controller, RobotState, recycle};
+use crate::device::{DeviceInput, DeviceRole};
 use crate::field::{FieldError, FieldErrors};
 use crate::metrics::{Summary, TeleopErrors, TeleopMetrics};
 use crate::scene::Role;
@@ -32,6 +33,8 @@ pub struct TeleopSignals {
     pub x_m: Vec<f64>,
     /// X_L(t - T_b) as the master receives it, offset removed, m.
     pub x_l_received: Vec<f64>,
+    /// Xdot_L(t - T_b) as the master receives it, m/s.
+    pub xd_l_received: Vec<f64>,
     /// e_m = X_m - X_L(t - T_b).
     pub e_m: Vec<f64>,
     /// T_f(t), s.
@@ -65,7 +68,8 @@ pub struct Teleop {
 /// The constant part of the loop, compiled from the scene.
 pub struct TeleopModel {
     kind_name: &'static str,
-    master: RobotId,
+    master: MasterSide,
+    master_name: String,
     slaves: Vec<RobotId>,
     channel: ChannelModel,
     /// The slaves' controller in its initial state (its settings checked).
@@ -80,6 +84,21 @@ pub struct TeleopModel {
     control_dt_s: f64,
 }
 
+/// Where the master is.
+#[derive(Debug, Clone)]
+enum MasterSide {
+    /// A simulated arm.
+    Robot(RobotId),
+    /// An external device (its state arrives in `ControlInput::device`):
+    /// its apparent inertia, and no Coriolis or gravity (its driver
+    /// compensates its own).
+    Device {
+        inertia: DMatrix<f64>,
+        coriolis: DMatrix<f64>,
+        gravity: DVector<f64>,
+    },
+}
+
 #[derive(Debug, Clone)]
 enum WorkspaceOffset {
     Fixed(DVector<f64>),
@@ -91,6 +110,17 @@ impl ControllerModel for std::sync::Arc<TeleopModel> {
     fn instantiate(&self) -> Box<dyn Controller> {
         Box::new(Teleop::new(self.clone()))
     }
+}
+
+/// The master's side of one update: a simulated arm's task-space model
+/// and state, or a device's.
+struct MasterState<'a> {
+    robot: Option<&'a RobotState<'a>>,
+    inertia: &'a DMatrix<f64>,
+    coriolis: &'a DMatrix<f64>,
+    gravity: &'a DVector<f64>,
+    x: &'a [f64],
+    xd: &'a [f64],
 }
 
 /// Per-step vectors of [`Teleop::control`], kept to reuse their buffers.
@@ -391,27 +421,46 @@ fn compile(
         .iter()
         .filter(|r| r.role == Role::Slave)
         .collect();
-    if masters.len() != 1 || slaves.len() < 2 {
+    // A device master is not a simulated robot: it comes with the link.
+    let device_master = ctx.device.and_then(|d| match &d.role {
+        DeviceRole::Master { name, inertia_kg } => Some((name.as_str(), inertia_kg.as_slice())),
+        DeviceRole::Force => None,
+    });
+    let master_count = masters.len() + usize::from(device_master.is_some());
+    if master_count != 1 || slaves.len() < 2 {
         errors.add(ctx.error(
             "kind",
             format!(
-                "\"{kind}\" needs exactly one master and at least two slaves; the scene has {} master(s) and {} slave(s)",
-                masters.len(),
+                "\"{kind}\" needs exactly one master (simulated or a device) and at least two slaves; the scene has {master_count} master(s) and {} slave(s)",
                 slaves.len()
             ),
         ));
         return Err(errors);
     }
-    let master = masters[0];
-    let m = master.axes().len();
+    let (master, master_name, m) = match (masters.as_slice(), device_master) {
+        ([master], None) => (
+            MasterSide::Robot(master.id),
+            master.name.clone(),
+            master.axes().len(),
+        ),
+        ([], Some((name, inertia))) => (
+            MasterSide::Device {
+                inertia: DMatrix::from_diagonal(&DVector::from_column_slice(inertia)),
+                coriolis: DMatrix::zeros(inertia.len(), inertia.len()),
+                gravity: DVector::zeros(inertia.len()),
+            },
+            name.to_string(),
+            inertia.len(),
+        ),
+        _ => unreachable!("counted above"),
+    };
     for r in &slaves {
         if r.axes().len() != m {
             errors.push(
                 format!("robots.{}.task_axes", r.name),
                 format!(
-                    "has {} axes but the master '{}' has {m}; master and slaves must share the task axes",
+                    "has {} axes but the master '{master_name}' has {m}; master and slaves must share the task axes",
                     r.axes().len(),
-                    master.name
                 ),
             );
         }
@@ -562,7 +611,8 @@ fn compile(
     };
     Ok(Box::new(std::sync::Arc::new(TeleopModel {
         kind_name: ctx.kind.name,
-        master: master.id,
+        master,
+        master_name,
         slaves: slaves.iter().map(|r| r.id).collect(),
         channel: ctx.channel.clone(),
         cooperative,
@@ -590,6 +640,7 @@ impl Teleop {
             signals: TeleopSignals {
                 x_m: vec![0.0; m],
                 x_l_received: vec![0.0; m],
+                xd_l_received: vec![0.0; m],
                 e_m: vec![0.0; m],
                 ..Default::default()
             },
@@ -607,9 +658,17 @@ impl Teleop {
         self.offset.len()
     }
 
-    /// The master.
-    pub fn master(&self) -> RobotId {
-        self.model.master
+    /// The master, when it is a simulated robot (None for a device).
+    pub fn master(&self) -> Option<RobotId> {
+        match self.model.master {
+            MasterSide::Robot(id) => Some(id),
+            MasterSide::Device { .. } => None,
+        }
+    }
+
+    /// The master's scene name (a robot's or the device's).
+    pub fn master_name(&self) -> &str {
+        &self.model.master_name
     }
 
     /// The slaves, in scene order (X_S = X_1 - X_2, ...).
@@ -656,7 +715,11 @@ impl Teleop {
     /// when it is measured, and what each receiver holds before the first
     /// sample arrives (the other side's initial value, as a real receiver
     /// holds its last known value).
-    pub fn init(&mut self, robots: &[RobotState<'_>]) -> Result<(), String> {
+    pub fn init(
+        &mut self,
+        robots: &[RobotState<'_>],
+        device: Option<&DeviceInput>,
+    ) -> Result<(), String> {
         let m = self.task_dim();
         let views = Self::slave_views(
             &self.model.slaves,
@@ -666,7 +729,13 @@ impl Teleop {
         let init = self.cooperative.init(&views);
         self.work.views = recycle(views);
         init.map_err(|e| e.to_string())?;
-        let x_m = robots[self.master().index()].x;
+        let x_m = match (&self.model.master, device) {
+            (MasterSide::Robot(id), _) => robots[id.index()].x,
+            (MasterSide::Device { .. }, Some(d)) => d.x_m.as_slice(),
+            (MasterSide::Device { .. }, None) => {
+                return Err("the master is a device, and the run has no device input".into());
+            }
+        };
         if matches!(self.model.offset, WorkspaceOffset::Aligned) {
             let x_l = &self.cooperative.signals.x_l;
             for a in 0..m {
@@ -690,7 +759,9 @@ impl Teleop {
         t_s: f64,
         dt_s: f64,
         robots: &[RobotState<'_>],
+        device: Option<&DeviceInput>,
         taus: &mut [Vec<f64>],
+        device_force_n: &mut [f64],
     ) -> Result<(), String> {
         let m = self.task_dim();
         // Slaves: decompose; they send (X_L, Xdot_L) back, the master X_m
@@ -703,8 +774,41 @@ impl Teleop {
         let observed = self.cooperative.observe(&views, dt_s).map(|_| ());
         self.work.views = recycle(views);
         observed.map_err(|e| e.to_string())?;
-        let mv = &robots[self.master().index()];
-        self.fill_outgoing(mv.x);
+        // A handle of the model (an atomic increment), so the master's view
+        // may borrow it while the loop's state changes.
+        let shared = std::sync::Arc::clone(&self.model);
+        let master = match (&shared.master, device) {
+            (MasterSide::Robot(id), _) => {
+                let r = &robots[id.index()];
+                MasterState {
+                    robot: Some(r),
+                    inertia: &r.task.inertia,
+                    coriolis: &r.task.coriolis,
+                    gravity: &r.task.gravity,
+                    x: r.x,
+                    xd: r.xd,
+                }
+            }
+            (
+                MasterSide::Device {
+                    inertia,
+                    coriolis,
+                    gravity,
+                },
+                Some(d),
+            ) => MasterState {
+                robot: None,
+                inertia,
+                coriolis,
+                gravity,
+                x: &d.x_m,
+                xd: &d.xd_m,
+            },
+            (MasterSide::Device { .. }, None) => {
+                return Err("the master is a device, and the run has no device input".into());
+            }
+        };
+        self.fill_outgoing(master.x);
         let w = &mut self.work;
         let t0 = self.profile.then(std::time::Instant::now);
         self.channel.backward.send(t_s, &self.backward_buf);
@@ -737,11 +841,11 @@ impl Teleop {
         master_force_into(
             &model.master_gains,
             &MasterInput {
-                inertia: &mv.task.inertia,
-                coriolis: &mv.task.coriolis,
-                gravity: &mv.task.gravity,
-                x_m: mv.x,
-                xd_m: mv.xd,
+                inertia: master.inertia,
+                coriolis: master.coriolis,
+                gravity: master.gravity,
+                x_m: master.x,
+                xd_m: master.xd,
                 x_l_delayed,
                 xd_l_delayed,
                 rate_bound: model.master_rate_bound,
@@ -749,18 +853,26 @@ impl Teleop {
             out,
             &mut w.scratch,
         );
-        let master = model.master.index();
-        task_to_joint(
-            mv,
-            &out.force,
-            model.null_space_rate,
-            &mut taus[master],
-            &mut w.null_space[master],
-        );
+        if let Some(r) = master.robot {
+            let i = r.id.index();
+            task_to_joint(
+                r,
+                &out.force,
+                model.null_space_rate,
+                &mut taus[i],
+                &mut w.null_space[i],
+            );
+        }
+        // A device master renders U_m itself; a force device shows the
+        // simulated master's.
+        if device_force_n.len() == m {
+            device_force_n.copy_from_slice(out.force.as_slice());
+        }
 
         let sig = &mut self.signals;
-        sig.x_m.copy_from_slice(mv.x);
+        sig.x_m.copy_from_slice(master.x);
         sig.x_l_received.copy_from_slice(x_l_delayed);
+        sig.xd_l_received.copy_from_slice(xd_l_delayed);
         sig.e_m.copy_from_slice(out.error.as_slice());
         sig.delay_forward_s = self.channel.forward.model().delay_at(t_s);
         sig.delay_backward_s = self.channel.backward.model().delay_at(t_s);
@@ -786,7 +898,7 @@ impl Controller for Teleop {
     }
 
     fn init(&mut self, input: &ControlInput<'_>) -> Result<(), ControlError> {
-        Teleop::init(self, input.robots).map_err(ControlError::Failed)
+        Teleop::init(self, input.robots, input.device).map_err(ControlError::Failed)
     }
 
     fn control(
@@ -794,8 +906,15 @@ impl Controller for Teleop {
         input: &ControlInput<'_>,
         output: &mut ControlOutput<'_>,
     ) -> Result<(), ControlError> {
-        self.step(input.t_s, input.dt_s, input.robots, output.torques)
-            .map_err(ControlError::Failed)
+        self.step(
+            input.t_s,
+            input.dt_s,
+            input.robots,
+            input.device,
+            output.torques,
+            output.device_force_n,
+        )
+        .map_err(ControlError::Failed)
     }
 
     fn after_step(&mut self, t_s: f64, applied: &[Vec<f64>]) {

@@ -14,6 +14,8 @@ mod custom_controller_example;
 mod delay_channel;
 mod delay_sweep;
 mod determinism;
+mod device_link;
+mod device_protocol;
 mod figures;
 mod golden_check;
 mod grasp_holds;
