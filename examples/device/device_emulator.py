@@ -117,8 +117,14 @@ def main():
     p.add_argument("--axes", type=int, default=3)
     p.add_argument("--rate", type=float, default=1000.0, help="datagrams per second")
     p.add_argument("--duration", type=float, default=10.0, help="seconds to send")
+    # The default lifts the grasp from where the device engages it (0) to
+    # 4 cm and back, at rest at the start: 0.02 + 0.02 sin(2 pi 0.2 t - 90 deg).
     p.add_argument("--amplitude", type=float, nargs="+", default=[0.0, 0.0, 0.02],
                    help="sinusoid amplitude per axis, m (or N); one value for every axis")
+    p.add_argument("--offset", type=float, nargs="+", default=[0.0, 0.0, 0.02],
+                   help="sinusoid offset per axis, m (or N)")
+    p.add_argument("--phase-deg", type=float, nargs="+", default=[0.0, 0.0, -90.0],
+                   help="sinusoid phase per axis, degrees")
     p.add_argument("--frequency", type=float, nargs="+", default=[0.2],
                    help="sinusoid frequency per axis, Hz")
     p.add_argument("--trace", help="CSV: time_s, values per axis [, velocities per axis]")
@@ -140,8 +146,10 @@ def main():
 
     per_axis = lambda v: v * a.axes if len(v) == 1 else v
     amp, freq = per_axis(a.amplitude), per_axis(a.frequency)
-    if len(amp) != a.axes or len(freq) != a.axes:
-        sys.exit("--amplitude and --frequency take one value or one per axis (%d)" % a.axes)
+    offset, phase = per_axis(a.offset), [math.radians(d) for d in per_axis(a.phase_deg)]
+    if not all(len(v) == a.axes for v in (amp, freq, offset, phase)):
+        sys.exit("--amplitude, --offset, --phase-deg and --frequency take one value or one per axis (%d)"
+                 % a.axes)
     trace = read_trace(a.trace, a.axes) if a.trace else None
     kind = KIND_STATE if a.mode == "state" else KIND_FORCE
 
@@ -172,8 +180,8 @@ def main():
                 x, xd = trace_at(trace, t, a.axes)
             else:
                 w_ = [2 * math.pi * f for f in freq]
-                x = [amp[i] * math.sin(w_[i] * t) for i in range(a.axes)]
-                xd = [amp[i] * w_[i] * math.cos(w_[i] * t) for i in range(a.axes)]
+                x = [offset[i] + amp[i] * math.sin(w_[i] * t + phase[i]) for i in range(a.axes)]
+                xd = [amp[i] * w_[i] * math.cos(w_[i] * t + phase[i]) for i in range(a.axes)]
             values = x + xd if kind == KIND_STATE else x
             msg = encode(kind, seq, now, values, a.axes)
             paused = a.pause_at and a.pause_at[0] <= t < a.pause_at[0] + a.pause_at[1]

@@ -13,6 +13,7 @@ pub mod world;
 
 use rerun::{RecordingStream, TimeColumn};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// Why recording failed.
 #[derive(Debug, thiserror::Error)]
@@ -102,6 +103,8 @@ pub struct Recorder {
     /// Why the stream to the viewer failed at the end, if it did.
     pub viewer_error: Option<String>,
     batch_steps: usize,
+    /// Builds and sends the batches off the simulation's thread.
+    writer: Option<Writer>,
     times_s: Vec<f64>,
     steps: Vec<i64>,
     series: Vec<ScalarSeries>,
@@ -111,7 +114,7 @@ pub struct Recorder {
 
 /// A buffered scalar series: `width` values per row, row after row.
 struct ScalarSeries {
-    path: String,
+    path: Arc<str>,
     width: usize,
     values: Vec<f64>,
 }
@@ -136,7 +139,7 @@ pub enum BatchKind {
 pub struct BatchId(usize);
 
 struct Batch {
-    path: String,
+    path: Arc<str>,
     kind: BatchKind,
     a: Vec<[f32; 3]>,
     b: Vec<[f32; 3]>,
@@ -147,7 +150,7 @@ struct Batch {
 }
 
 /// A pose series' entity path, translations and quaternions (xyzw) per row.
-type PoseSeries = (String, Vec<[f32; 3]>, Vec<[f32; 4]>);
+type PoseSeries = (Arc<str>, Vec<[f32; 3]>, Vec<[f32; 4]>);
 
 /// Rows buffered at the pose rate: poses (translation, quaternion xyzw) and
 /// variable-length batches, written with one `send_columns` per series.
@@ -236,6 +239,7 @@ impl Recorder {
             }
         };
         let stream = stream.map_err(|e| sdk_err(&label, e))?;
+        let writer = Writer::spawn(stream.clone(), label.clone());
         let batch_steps = if matches!(viewer, ViewerLink::Connected(_)) {
             LIVE_BATCH_STEPS
         } else {
@@ -248,6 +252,7 @@ impl Recorder {
             viewer,
             viewer_error: None,
             batch_steps,
+            writer: Some(writer),
             times_s: Vec::with_capacity(batch_steps),
             steps: Vec::with_capacity(batch_steps),
             series: Vec::new(),
@@ -310,7 +315,7 @@ impl Recorder {
             )
             .map_err(|e| sdk_err(&self.label, e))?;
         self.series.push(ScalarSeries {
-            path,
+            path: path.into(),
             width: names.len(),
             values: Vec::with_capacity(self.batch_steps * names.len()),
         });
@@ -340,7 +345,7 @@ impl Recorder {
     pub fn pose_series(&mut self, path: impl Into<String>) -> PoseId {
         self.poses
             .series
-            .push((path.into(), Vec::new(), Vec::new()));
+            .push((path.into().into(), Vec::new(), Vec::new()));
         PoseId(self.poses.series.len() - 1)
     }
 
@@ -367,7 +372,7 @@ impl Recorder {
     /// Registers a batched series (points, segments or arrows per pose row).
     pub fn batch_series(&mut self, path: impl Into<String>, kind: BatchKind) -> BatchId {
         self.poses.batches.push(Batch {
-            path: path.into(),
+            path: path.into().into(),
             kind,
             a: Vec::new(),
             b: Vec::new(),
@@ -407,90 +412,89 @@ impl Recorder {
         batch.lengths.push(batch.a.len() - before);
     }
 
-    /// Writes the buffered poses and batches, one `send_columns` per series.
+    /// Hands the buffered poses and batches to the writer thread (one
+    /// `send_columns` per series there).
     pub fn flush_poses(&mut self) -> Result<(), RecordError> {
         if self.poses.times_s.is_empty() {
             return Ok(());
         }
-        let stream = self.stream.as_ref().expect("recorder used after finish");
-        let n = self.poses.times_s.len();
-        let times = time_columns(&self.poses.times_s, &self.poses.steps);
-        for (path, tr, rot) in self.poses.series.iter_mut() {
-            if tr.len() != n {
-                continue; // a series without a value in every row is not written
-            }
-            let times = times.clone();
-            let cols = rerun::Transform3D::update_fields()
-                .with_many_translation(tr.iter().copied())
-                .with_many_quaternion(rot.iter().map(|q| rerun::Quaternion::from_xyzw(*q)))
-                .columns_of_unit_batches()
-                .map_err(|e| sdk_err(&self.label, e))?;
-            stream
-                .send_columns(path.as_str(), times, cols)
-                .map_err(|e| sdk_err(&self.label, e))?;
-            tr.clear();
-            rot.clear();
-        }
-        for batch in self.poses.batches.iter_mut() {
-            if batch.lengths.len() != n {
-                continue;
-            }
-            let times = times.clone();
-            let lengths = batch.lengths.clone();
-            let cols: Vec<_> = match batch.kind {
-                BatchKind::Points => rerun::Points3D::update_fields()
-                    .with_positions(batch.a.iter().copied())
-                    .columns(lengths)
-                    .map(|c| c.collect()),
-                BatchKind::Strips => {
-                    strips_column(&batch.a, &batch.strip_points, lengths).map(|c| vec![c])
-                }
-                BatchKind::Arrows => rerun::Arrows3D::update_fields()
-                    .with_origins(batch.a.iter().copied())
-                    .with_vectors(batch.b.iter().copied())
-                    .columns(lengths)
-                    .map(|c| c.collect()),
-            }
-            .map_err(|e| sdk_err(&self.label, e))?;
-            stream
-                .send_columns(batch.path.as_str(), times, cols)
-                .map_err(|e| sdk_err(&self.label, e))?;
-            batch.a.clear();
-            batch.b.clear();
-            batch.lengths.clear();
-            batch.strip_points.clear();
-        }
-        self.poses.times_s.clear();
-        self.poses.steps.clear();
-        Ok(())
+        let rows = self.poses.times_s.len();
+        let p = &mut self.poses;
+        let job = PoseJob {
+            times_s: take_keeping_capacity(&mut p.times_s),
+            steps: take_keeping_capacity(&mut p.steps),
+            series: p
+                .series
+                .iter_mut()
+                .map(|(path, tr, rot)| {
+                    (
+                        path.clone(),
+                        take_keeping_capacity(tr),
+                        take_keeping_capacity(rot),
+                    )
+                })
+                .collect(),
+            batches: p
+                .batches
+                .iter_mut()
+                .map(|b| Batch {
+                    path: b.path.clone(),
+                    kind: b.kind,
+                    a: take_keeping_capacity(&mut b.a),
+                    b: take_keeping_capacity(&mut b.b),
+                    lengths: take_keeping_capacity(&mut b.lengths),
+                    strip_points: take_keeping_capacity(&mut b.strip_points),
+                })
+                .collect(),
+        };
+        debug_assert_eq!(job.times_s.len(), rows);
+        self.send(Job::Poses(job))
     }
 
-    /// Writes the buffered scalars, one `send_columns` per series.
+    /// Hands the buffered scalars to the writer thread (one `send_columns`
+    /// per series there).
     pub fn flush_scalars(&mut self) -> Result<(), RecordError> {
         if self.times_s.is_empty() {
             return Ok(());
         }
-        let stream = self.stream.as_ref().expect("recorder used after finish");
-        let n = self.times_s.len();
-        let times = time_columns(&self.times_s, &self.steps);
-        for series in self.series.iter_mut() {
-            if series.values.is_empty() {
-                continue;
-            }
-            series.values.resize(n * series.width, f64::NAN);
-            let times = times.clone();
-            let cols = rerun::Scalars::update_fields()
-                .with_scalars(series.values.iter().copied())
-                .columns(std::iter::repeat_n(series.width, n))
-                .map_err(|e| sdk_err(&self.label, e))?;
-            stream
-                .send_columns(series.path.as_str(), times, cols)
-                .map_err(|e| sdk_err(&self.label, e))?;
-            series.values.clear();
+        let job = ScalarJob {
+            times_s: take_keeping_capacity(&mut self.times_s),
+            steps: take_keeping_capacity(&mut self.steps),
+            series: self
+                .series
+                .iter_mut()
+                .map(|s| ScalarSeries {
+                    path: s.path.clone(),
+                    width: s.width,
+                    values: take_keeping_capacity(&mut s.values),
+                })
+                .collect(),
+        };
+        self.send(Job::Scalars(job))
+    }
+
+    fn send(&mut self, job: Job) -> Result<(), RecordError> {
+        let writer = self.writer.as_ref().expect("recorder used after finish");
+        if writer.jobs.send(job).is_err() {
+            // The writer stopped on an error: finishing reports it.
+            return self.join_writer();
         }
-        self.times_s.clear();
-        self.steps.clear();
         Ok(())
+    }
+
+    /// Waits for the writer to send everything handed to it; its error.
+    fn join_writer(&mut self) -> Result<(), RecordError> {
+        let Some(writer) = self.writer.take() else {
+            return Ok(());
+        };
+        drop(writer.jobs);
+        match writer.thread.join() {
+            Ok(result) => result,
+            Err(_) => Err(sdk_err(
+                &self.label,
+                "the recording's writer thread panicked",
+            )),
+        }
     }
 
     /// Flushes, closes the file (footer written) and renames it into place;
@@ -512,7 +516,10 @@ impl Recorder {
             return Ok(());
         }
         self.finished = true;
-        let flushed = self.flush_scalars().and(self.flush_poses());
+        let flushed = self
+            .flush_scalars()
+            .and(self.flush_poses())
+            .and(self.join_writer());
         if let Some(stream) = self.stream.take() {
             if let Err(e) = stream.flush_blocking() {
                 match (&self.viewer, &self.file) {
@@ -571,6 +578,131 @@ impl Drop for Recorder {
     fn drop(&mut self) {
         let _ = self.finish_inner();
     }
+}
+
+/// A batch of scalar rows for the writer.
+struct ScalarJob {
+    times_s: Vec<f64>,
+    steps: Vec<i64>,
+    series: Vec<ScalarSeries>,
+}
+
+/// A batch of pose rows for the writer.
+struct PoseJob {
+    times_s: Vec<f64>,
+    steps: Vec<i64>,
+    series: Vec<PoseSeries>,
+    batches: Vec<Batch>,
+}
+
+enum Job {
+    Scalars(ScalarJob),
+    Poses(PoseJob),
+}
+
+/// Batches handed over but not yet written, at most: a writer that falls
+/// behind slows the simulation rather than growing without bound.
+const WRITER_QUEUE: usize = 4;
+
+/// The thread that turns batches into Arrow columns and sends them: the
+/// simulation's thread only moves its buffers over, so a live run is not
+/// held up for the milliseconds a batch of a thousand steps takes.
+struct Writer {
+    jobs: std::sync::mpsc::SyncSender<Job>,
+    thread: std::thread::JoinHandle<Result<(), RecordError>>,
+}
+
+impl Writer {
+    fn spawn(stream: RecordingStream, label: PathBuf) -> Self {
+        let (jobs, rx) = std::sync::mpsc::sync_channel::<Job>(WRITER_QUEUE);
+        let thread = std::thread::Builder::new()
+            .name("coteleop-recorder".into())
+            .spawn(move || {
+                for job in rx {
+                    let sent = match job {
+                        Job::Scalars(j) => send_scalars(&stream, j),
+                        Job::Poses(j) => send_poses(&stream, j),
+                    };
+                    // Stop at the first error; dropping `rx` tells the sender.
+                    sent.map_err(|e| sdk_err(&label, e))?;
+                }
+                Ok(())
+            })
+            .expect("the recording's writer thread starts");
+        Self { jobs, thread }
+    }
+}
+
+/// The vector's contents, leaving it empty with the same capacity (the
+/// next batch fills it without growing).
+fn take_keeping_capacity<T>(v: &mut Vec<T>) -> Vec<T> {
+    let capacity = v.capacity();
+    std::mem::replace(v, Vec::with_capacity(capacity))
+}
+
+/// One `send_columns` per scalar series; a series without values in some
+/// rows gets NaN there.
+fn send_scalars(stream: &RecordingStream, job: ScalarJob) -> Result<(), String> {
+    let n = job.times_s.len();
+    let times = time_columns(&job.times_s, &job.steps);
+    for mut series in job.series {
+        if series.values.is_empty() {
+            continue;
+        }
+        series.values.resize(n * series.width, f64::NAN);
+        let cols = rerun::Scalars::update_fields()
+            .with_scalars(series.values.iter().copied())
+            .columns(std::iter::repeat_n(series.width, n))
+            .map_err(|e| e.to_string())?;
+        stream
+            .send_columns(&*series.path, times.clone(), cols)
+            .map_err(|e| e.to_string())?;
+    }
+    Ok(())
+}
+
+/// One `send_columns` per pose series and batch with a value in every row.
+fn send_poses(stream: &RecordingStream, job: PoseJob) -> Result<(), String> {
+    let n = job.times_s.len();
+    let times = time_columns(&job.times_s, &job.steps);
+    for (path, tr, rot) in job.series {
+        if tr.len() != n {
+            continue; // a series without a value in every row is not written
+        }
+        let cols = rerun::Transform3D::update_fields()
+            .with_many_translation(tr)
+            .with_many_quaternion(rot.into_iter().map(rerun::Quaternion::from_xyzw))
+            .columns_of_unit_batches()
+            .map_err(|e| e.to_string())?;
+        stream
+            .send_columns(&*path, times.clone(), cols)
+            .map_err(|e| e.to_string())?;
+    }
+    for batch in job.batches {
+        if batch.lengths.len() != n {
+            continue;
+        }
+        let lengths = batch.lengths;
+        let cols: Vec<_> = match batch.kind {
+            BatchKind::Points => rerun::Points3D::update_fields()
+                .with_positions(batch.a)
+                .columns(lengths)
+                .map(|c| c.collect()),
+            BatchKind::Strips => {
+                strips_column(&batch.a, &batch.strip_points, lengths).map(|c| vec![c])
+            }
+            BatchKind::Arrows => rerun::Arrows3D::update_fields()
+                .with_origins(batch.a)
+                .with_vectors(batch.b)
+                .columns(lengths)
+                .map(|c| c.collect()),
+        }
+        .map_err(|e| e.to_string())?;
+        stream
+            .send_columns(&*batch.path, times.clone(), cols)
+            .map_err(|e| e.to_string())?;
+    }
+    Ok(())
 }
 
 /// LineStrips3D strips of many rows as one column: `points` of all strips

@@ -15,6 +15,8 @@ const LAMBDA: f64 = 1.0;
 const K_M: f64 = 2.0;
 const RATE_BOUND: f64 = 0.2;
 const LIFT_M: f64 = 0.03;
+/// Below the law's largest force in the lift, so some replies are clamped.
+const MAX_FORCE_N: f64 = 0.04;
 
 fn header(kind: u16, seq: u64, t: f64, axes: u32) -> Vec<u8> {
     let mut b = Vec::with_capacity(80);
@@ -121,6 +123,8 @@ fn a_device_master_drives_the_grasp_and_feels_the_master_law() {
             "device.wait_s=20",
             "--set",
             "control.master.delay_rate_bound=0.2",
+            "--set",
+            &format!("device.max_force_n={MAX_FORCE_N}"),
         ])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -254,23 +258,35 @@ fn a_device_master_drives_the_grasp_and_feels_the_master_law() {
     assert!(safe.iter().all(|r| r.force == [0.0; 3]));
 
     // The force is the master law on what the device sent and the X_L the
-    // master side received (hold: X_m is the record itself).
-    let mut checked = 0;
-    for r in replies.iter().filter(|r| r.flags == 0) {
+    // master side received (hold: X_m is the record itself); above
+    // max_force_n, the law's direction at that magnitude, flagged CLAMPED.
+    let (mut checked, mut clamped) = (0, 0);
+    for r in replies.iter().filter(|r| r.flags & 1 == 0) {
         let Some((x, xd, _)) = sent.get(&r.echo_seq) else {
             continue;
         };
-        let f = master_law(x, xd, &r.x_l, &r.xd_l);
-        for (law, got) in f.iter().zip(&r.force) {
+        let law = master_law(x, xd, &r.x_l, &r.xd_l);
+        let norm = law.iter().map(|f| f * f).sum::<f64>().sqrt();
+        let expected = if norm > MAX_FORCE_N {
+            assert_eq!(r.flags, 2, "clamped, flagged");
+            clamped += 1;
+            law.map(|f| f * MAX_FORCE_N / norm)
+        } else {
+            assert_eq!(r.flags, 0, "{law:?} needs no clamping");
+            law
+        };
+        for (want, got) in expected.iter().zip(&r.force) {
             assert!(
-                (law - got).abs() <= 1e-12 * (1.0 + law.abs()),
-                "law {f:?} vs sent {:?}",
+                (want - got).abs() <= 1e-12 * (1.0 + want.abs()),
+                "law {law:?} expected {expected:?}, sent {:?}",
                 r.force
             );
         }
         checked += 1;
     }
     assert!(checked > 3000, "{checked} replies checked");
+    assert!(clamped > 10, "{clamped} replies clamped");
+    assert!(dev["clamped_updates"].as_u64().unwrap() >= clamped, "{dev}");
 
     // The sponge moved with the device: the slaves and the grasped sponge
     // are LIFT_M higher at the end.
@@ -331,6 +347,10 @@ fn the_reference_emulator_drives_a_force_input() {
             "0.0",
             "0.0",
             "0.05",
+            "--offset",
+            "0.0",
+            "--phase-deg",
+            "0.0",
             "--drop-every",
             "7",
             "--reorder-every",
