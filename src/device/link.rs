@@ -141,9 +141,15 @@ impl DeviceLink {
                     continue;
                 }
             };
-            if self
+            // After a silence past the timeout a device may have restarted
+            // its count: its next record starts a new session.
+            let session_over = self
                 .newest
-                .is_some_and(|n| record.sequence <= n.record.sequence)
+                .is_some_and(|n| now.duration_since(n.at).as_secs_f64() > self.model.timeout_s);
+            if !session_over
+                && self
+                    .newest
+                    .is_some_and(|n| record.sequence <= n.record.sequence)
             {
                 self.report.drop(DropReason::Reordered);
                 continue;

@@ -264,7 +264,7 @@ pub struct DeviceReport {
     /// Records taken (valid and newer than the last).
     pub taken: u64,
     /// Datagrams dropped, by reason: bad_magic, bad_version, bad_kind,
-    /// bad_length, bad_axes, non_finite, reordered.
+    /// bad_length, bad_axes, non_finite, out_of_range, reordered.
     pub dropped: BTreeMap<&'static str, u64>,
     /// Socket errors while reading.
     pub receive_errors: u64,

@@ -26,6 +26,14 @@ pub const MAX_SLAVES: usize = 16;
 pub const MAX_DATAGRAM_BYTES: usize =
     HEADER_BYTES + REPLY_BLOCK_BYTES + 8 * (3 * MAX_AXES + MAX_SLAVES * MAX_AXES);
 
+/// The largest position a device record may carry, m (a workspace, not a
+/// room, away from where it engaged).
+pub const MAX_POSITION_M: f64 = 10.0;
+/// The largest velocity a device record may carry, m/s.
+pub const MAX_VELOCITY_M_S: f64 = 100.0;
+/// The largest force a device record may carry, N.
+pub const MAX_FORCE_N: f64 = 10_000.0;
+
 /// Reply flag: no valid datagram for `timeout_ms`; the slaves hold and
 /// F_m is zero.
 pub const FLAG_SAFE: u32 = 1;
@@ -81,19 +89,24 @@ pub enum DropReason {
     BadAxes,
     /// A NaN or infinite value or timestamp.
     NonFinite,
+    /// A value no device reaches: a position beyond [`MAX_POSITION_M`], a
+    /// velocity beyond [`MAX_VELOCITY_M_S`], a force beyond
+    /// [`MAX_FORCE_N`].
+    OutOfRange,
     /// A sequence number not above the last one taken (late or repeated).
     Reordered,
 }
 
 impl DropReason {
     /// Every reason, in the order the summary lists them.
-    pub const ALL: [DropReason; 7] = [
+    pub const ALL: [DropReason; 8] = [
         Self::BadMagic,
         Self::BadVersion,
         Self::BadKind,
         Self::BadLength,
         Self::BadAxes,
         Self::NonFinite,
+        Self::OutOfRange,
         Self::Reordered,
     ];
 
@@ -106,6 +119,7 @@ impl DropReason {
             Self::BadLength => "bad_length",
             Self::BadAxes => "bad_axes",
             Self::NonFinite => "non_finite",
+            Self::OutOfRange => "out_of_range",
             Self::Reordered => "reordered",
         }
     }
@@ -185,6 +199,17 @@ pub fn decode_device(bytes: &[u8], kind: Kind, axes: usize) -> Result<DeviceReco
     }
     if !header.timestamp_s.is_finite() || values[..n].iter().any(|v| !v.is_finite()) {
         return Err(DropReason::NonFinite);
+    }
+    let within = |v: &[f64], bound: f64| v.iter().all(|x| x.abs() <= bound);
+    let in_range = match kind {
+        Kind::DeviceState => {
+            within(&values[..axes], MAX_POSITION_M)
+                && within(&values[axes..2 * axes], MAX_VELOCITY_M_S)
+        }
+        Kind::DeviceForce | Kind::SimReply => within(&values[..axes], MAX_FORCE_N),
+    };
+    if !in_range {
+        return Err(DropReason::OutOfRange);
     }
     Ok(DeviceRecord {
         kind,

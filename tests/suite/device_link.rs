@@ -54,6 +54,8 @@ struct Reply {
     x_l: [f64; 3],
     xd_l: [f64; 3],
     slaves_z: Vec<f64>,
+    /// 1 for a reply to the device's first session, 0 for the current.
+    session: usize,
 }
 
 fn parse_reply(b: &[u8]) -> Reply {
@@ -71,6 +73,7 @@ fn parse_reply(b: &[u8]) -> Reply {
         x_l: [v(3), v(4), v(5)],
         xd_l: [v(6), v(7), v(8)],
         slaves_z: (0..k).map(|s| v(9 + 3 * s + 2)).collect(),
+        session: 0,
     }
 }
 
@@ -143,6 +146,9 @@ fn a_device_master_drives_the_grasp_and_feels_the_master_law() {
     let mut buf = [0u8; 1024];
     let start = Instant::now();
     let mut malformed_sent = false;
+    let mut restarted = false;
+    // The records of the first session, once the device restarted.
+    let mut sessions = Vec::new();
     let mut flood_sent = 0u64;
     // The device runs until the simulation's replies stop.
     let mut last_reply = Instant::now();
@@ -150,8 +156,14 @@ fn a_device_master_drives_the_grasp_and_feels_the_master_law() {
         let t = start.elapsed().as_secs_f64();
         let (z, zd) = lift(t);
         let (x, xd) = ([0.0, 0.0, z], [0.0, 0.0, zd]);
-        // Silent for 0.3 s from 2.0 s: the link goes safe.
+        // Silent for 0.3 s from 2.0 s: the link goes safe. Then the device
+        // comes back restarted, its sequence from 1: a new session.
         let silent = (2.0..2.3).contains(&t);
+        if t >= 2.3 && !restarted {
+            restarted = true;
+            seq = 0;
+            sessions.push(std::mem::take(&mut sent));
+        }
         if !silent {
             seq += 1;
             sock.send_to(&state(seq, t, x, xd), &sim).unwrap();
@@ -196,7 +208,10 @@ fn a_device_master_drives_the_grasp_and_feels_the_master_law() {
         loop {
             match sock.recv_from(&mut buf) {
                 Ok((n, _)) => {
-                    let r = parse_reply(&buf[..n]);
+                    let mut r = parse_reply(&buf[..n]);
+                    // Which session's record it answers: the new one's
+                    // numbers stay below the old one's in this test.
+                    r.session = usize::from(!restarted || r.echo_seq > seq);
                     // The round trip: a record's send to the first reply
                     // that answers it.
                     if r.flags == 0
@@ -260,15 +275,20 @@ fn a_device_master_drives_the_grasp_and_feels_the_master_law() {
     // The force is the master law on what the device sent and the X_L the
     // master side received (hold: X_m is the record itself); above
     // max_force_n, the law's direction at that magnitude, flagged CLAMPED.
-    let (mut checked, mut clamped) = (0, 0);
+    let (mut checked, mut clamped, mut restarted_checked) = (0, 0, 0);
     for r in replies.iter().filter(|r| r.flags & 1 == 0) {
-        let Some((x, xd, _)) = sent.get(&r.echo_seq) else {
+        let records = if r.session == 1 { &sessions[0] } else { &sent };
+        let Some((x, xd, _)) = records.get(&r.echo_seq) else {
             continue;
         };
         let law = master_law(x, xd, &r.x_l, &r.xd_l);
         let norm = law.iter().map(|f| f * f).sum::<f64>().sqrt();
         let expected = if norm > MAX_FORCE_N {
-            assert_eq!(r.flags, 2, "clamped, flagged");
+            assert_eq!(
+                r.flags, 2,
+                "clamped, flagged: seq {} law {law:?} sent {:?}",
+                r.echo_seq, r.force
+            );
             clamped += 1;
             law.map(|f| f * MAX_FORCE_N / norm)
         } else {
@@ -283,8 +303,14 @@ fn a_device_master_drives_the_grasp_and_feels_the_master_law() {
             );
         }
         checked += 1;
+        restarted_checked += usize::from(r.session == 0);
     }
     assert!(checked > 3000, "{checked} replies checked");
+    // The restarted device was taken again, its low numbers not "late".
+    assert!(
+        restarted_checked > 1000,
+        "{restarted_checked} after the restart"
+    );
     assert!(clamped > 10, "{clamped} replies clamped");
     assert!(dev["clamped_updates"].as_u64().unwrap() >= clamped, "{dev}");
 

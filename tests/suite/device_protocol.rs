@@ -106,6 +106,19 @@ fn every_malformed_datagram_is_refused_with_its_reason() {
             );
         }
     }
+    let put =
+        |at: usize, v: f64| move |b: &mut Vec<u8>| b[at..at + 8].copy_from_slice(&v.to_le_bytes());
+    assert_eq!(
+        with(&put(32, 10.5)),
+        Err(DropReason::OutOfRange),
+        "a position of 10.5 m"
+    );
+    assert_eq!(
+        with(&put(56, -101.0)),
+        Err(DropReason::OutOfRange),
+        "a velocity of 101 m/s"
+    );
+    assert!(with(&put(32, 9.9)).is_ok());
     assert!(with(&|_| ()).is_ok());
 }
 
@@ -122,7 +135,7 @@ proptest! {
         axes in 1usize..=6,
         seq in any::<u64>(),
         t in -1e9f64..1e9,
-        values in proptest::collection::vec(-1e6f64..1e6, 12),
+        values in proptest::collection::vec(-9.9f64..9.9, 12),
         force in any::<bool>(),
         flip in any::<(usize, u8)>(),
     ) {
