@@ -95,6 +95,9 @@ pub struct CooperativeSignals {
     pub f_l: DVector<f64>,
     /// F_S.
     pub f_s: DVector<f64>,
+    /// (T_L - G_L) . Xdot_L: the power the locked law puts into the locked
+    /// system beyond its gravity compensation, W.
+    pub locked_power_w: f64,
 }
 
 /// The slaves' controller with its state.
@@ -317,6 +320,7 @@ impl Cooperative {
             },
             dt_s,
         );
+        sig.locked_power_w = (0..m).map(|a| (t_l[a] - dec.g_l[a]) * dec.xd_l[a]).sum();
         // Eq. 26: cancel the coupling of eq. 14-15 (it neither creates nor
         // dissipates power, C_LS + C_SL^T = 0).
         ensure_len(&mut sig.u_l, m);

@@ -21,6 +21,7 @@ pub const KINDS: &[ControllerKind] = &[
     crate::teleop::HOSMC,
     crate::teleop::SMC,
     crate::teleop::PD,
+    crate::teleop::P_PLUS_D,
 ];
 
 /// The kind named `name`.

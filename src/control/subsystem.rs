@@ -23,6 +23,8 @@
 //!   (the chattering the higher order removes).
 //! - **PD** (refs. 7, 10-12): T = G - kp e - kd e' - ki int e, no model of
 //!   the inertia, no force feedforward.
+//! - **P+d**: T = G - kp e - b Xdot, the damping on the system's own
+//!   velocity: the slave side of the P+d teleoperation scheme.
 
 use super::ensure_len;
 use nalgebra::{DMatrix, DVector};
@@ -87,6 +89,15 @@ pub enum SubsystemLaw {
         lambda: DVector<f64>,
         /// k, N.
         k: DVector<f64>,
+    },
+    /// P+d: proportional on e plus damping on the system's own velocity
+    /// (not on e'), plus model gravity: T = G - kp e - b Xdot (Nuño,
+    /// Basañez, Ortega and Spong, IJRR 28(7), 2009).
+    PPlusD {
+        /// N/m.
+        kp: DVector<f64>,
+        /// N s/m.
+        b: DVector<f64>,
     },
     /// PD (PID with `ki`) plus model gravity.
     Pd {
@@ -255,6 +266,12 @@ impl SubsystemController {
                 for r in 0..n {
                     t[r] -= k[r] * self.surface[r].signum();
                 }
+            }
+            SubsystemLaw::PPlusD { kp, b } => {
+                for r in 0..n {
+                    t[r] = i.gravity[r] - kp[r] * i.e[r] - b[r] * i.xd[r];
+                }
+                self.surface.copy_from(i.e);
             }
             SubsystemLaw::Pd { kp, kd, ki } => {
                 let integral = self.integral.get_or_insert_with(|| DVector::zeros(n));

@@ -188,6 +188,13 @@ pub struct Summary {
     pub shape_error_final_m: Option<f64>,
     /// RMS of |X_m - X_L(t - T_b)| (minus the offset) after settle, m.
     pub master_error_rms_m: Option<f64>,
+    /// The largest energy the channel had generated at any time, J: the
+    /// running integral of each side's control force (less its gravity
+    /// compensation) times its velocity, at the master and at the locked
+    /// system. Passive: at most 0 (it starts at 0).
+    pub channel_energy_max_j: Option<f64>,
+    /// That integral at the end of the run, J.
+    pub channel_energy_final_j: Option<f64>,
     /// Mean over the controlled joints of (total variation of the joint
     /// torque per second) / (its RMS), after settle, 1/s. For a torque
     /// c + A sin(2 pi f t) this is 4 A f / RMS: frequency times relative
@@ -239,6 +246,8 @@ pub struct TeleopMetrics {
     effort_sq: Vec<f64>,
     effort_steps: u64,
     chatter_steps: u64,
+    channel_energy_max_j: f64,
+    channel_energy_final_j: f64,
 }
 
 #[derive(Debug, Clone, Default)]
@@ -275,6 +284,9 @@ pub struct TeleopErrors {
     pub shape_m: f64,
     /// |X_m - X_L(t - T_b)| (offset removed).
     pub master_m: f64,
+    /// The energy the channel has generated so far, J (whole run, no
+    /// settling: passivity holds from the start or not at all).
+    pub channel_energy_j: f64,
 }
 
 impl TeleopMetrics {
@@ -294,6 +306,8 @@ impl TeleopMetrics {
             effort_sq: vec![0.0; dofs.len()],
             effort_steps: 0,
             chatter_steps: 0,
+            channel_energy_max_j: 0.0,
+            channel_energy_final_j: 0.0,
         }
     }
 
@@ -305,6 +319,8 @@ impl TeleopMetrics {
             *sq += tau.iter().map(|x| x * x).sum::<f64>();
         }
         self.shape_final_m = errors.shape_m;
+        self.channel_energy_final_j = errors.channel_energy_j;
+        self.channel_energy_max_j = self.channel_energy_max_j.max(errors.channel_energy_j);
         if t_s < self.settle_s {
             return;
         }
@@ -331,6 +347,8 @@ impl TeleopMetrics {
         s.shape_error_rms_m = self.shape.rms();
         s.shape_error_final_m = (self.effort_steps > 0).then_some(self.shape_final_m);
         s.master_error_rms_m = self.master.rms();
+        s.channel_energy_max_j = (self.effort_steps > 0).then_some(self.channel_energy_max_j);
+        s.channel_energy_final_j = (self.effort_steps > 0).then_some(self.channel_energy_final_j);
         let duration = self.chatter_steps as f64 * dt_s;
         let mut indices = Vec::new();
         for stats in &self.joints {

@@ -62,6 +62,10 @@ pub const ERRORS: &str = "errors";
 pub const CONTROL: &str = "control";
 /// The channel's delays.
 pub const CHANNEL: &str = "channel";
+/// Group of the channel's passivity: the energy it has generated.
+pub const PASSIVITY: &str = "passivity";
+/// The energy the channel has generated so far, J (passive: at most 0).
+pub const CHANNEL_ENERGY: &str = "signals/passivity/channel_energy_j";
 /// Group of an external device's link.
 pub const DEVICE: &str = "device";
 /// The force sent to the device, N (an instance per task axis).

@@ -48,6 +48,7 @@ struct TeleopSeries {
     s_l: SeriesId,
     s_s: Vec<SeriesId>,
     delays: [SeriesId; 2],
+    channel_energy: SeriesId,
 }
 
 const AXIS_NAMES: [&str; 6] = ["x", "y", "z", "rx", "ry", "rz"];
@@ -305,6 +306,7 @@ fn register_series(
                     rec.series(layout::DELAY_FORWARD, &["forward_delay_s"])?,
                     rec.series(layout::DELAY_BACKWARD, &["backward_delay_s"])?,
                 ],
+                channel_energy: rec.series(layout::CHANNEL_ENERGY, &["channel_energy_j"])?,
             })
         }
     };
@@ -376,6 +378,7 @@ fn record_step(
         per_pair(&ts.s_s, s_s.as_slice());
         rec.scalars(ts.delays[0], &[sig.delay_forward_s]);
         rec.scalars(ts.delays[1], &[sig.delay_backward_s]);
+        rec.scalars(ts.channel_energy, &[sig.channel_energy_j]);
     }
     // The sponge's shape after this step, computed once by the metrics.
     if let (Some(o), Some(sp)) = (&data.sponge_shape, &ids.sponge) {

@@ -261,6 +261,7 @@ pub fn figure_views(
             .with_origin(root(&layout::teleop(layout::ERRORS, "master"))),
     );
     v.push(TimeSeriesView::new("Delays").with_origin(group(layout::CHANNEL)));
+    v.push(TimeSeriesView::new("Channel energy").with_origin(group(layout::PASSIVITY)));
     if device_link {
         v.push(TimeSeriesView::new("Device link").with_origin(group(layout::DEVICE)));
     }

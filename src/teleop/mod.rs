@@ -41,6 +41,9 @@ pub struct TeleopSignals {
     pub delay_forward_s: f64,
     /// T_b(t), s.
     pub delay_backward_s: f64,
+    /// The energy the channel has put into the master and the locked
+    /// system so far, J (passive: never above zero).
+    pub channel_energy_j: f64,
 }
 
 /// The teleoperation loop of a scene: the channel, the master's law and the
@@ -63,6 +66,8 @@ pub struct Teleop {
     pub profile: bool,
     /// Seconds in the delay lines (when profiling).
     pub channel_s: f64,
+    /// See [`TeleopSignals::channel_energy_j`].
+    channel_energy_j: f64,
 }
 
 /// The constant part of the loop, compiled from the scene.
@@ -76,12 +81,22 @@ pub struct TeleopModel {
     cooperative: Cooperative,
     master_gains: MasterGains,
     master_rate_bound: f64,
+    master_law: MasterLaw,
     /// Fixed workspace offset, or measured at the first update.
     offset: WorkspaceOffset,
     null_space_rate: f64,
     settle_s: f64,
     dofs: Vec<usize>,
     control_dt_s: f64,
+}
+
+/// The master side's law.
+#[derive(Debug, Clone)]
+enum MasterLaw {
+    /// The paper's synchronization control (eq. 21-22).
+    Synchronization,
+    /// P+d: U_m = G_m - K (X_m - X_L(t - T_b)) - B_m Xdot_m.
+    PPlusD { k: DVector<f64>, b: DVector<f64> },
 }
 
 /// Where the master is.
@@ -330,6 +345,76 @@ pub const PD: ControllerKind = ControllerKind {
     },
 };
 
+/// `control.kind = "p_plus_d"`: the classic P+d scheme, same decomposition.
+pub const P_PLUS_D: ControllerKind = ControllerKind {
+    name: "p_plus_d",
+    summary: "P+d (Nuño, Basañez, Ortega, Spong 2009): P on the delayed position error plus local damping at both ends of the channel, master to locked system; PD on the shape system",
+    tables: &[
+        SHARED_TABLES[0],
+        SHARED_TABLES[1],
+        SHARED_TABLES[2],
+        Table::of::<PPlusDSpec>("p_plus_d"),
+    ],
+    compile: |ctx| {
+        compile(ctx, |ctx, m, k| {
+            let spec: PPlusDSpec = ctx.table("p_plus_d")?;
+            let mut errors = FieldErrors::default();
+            let kc = errors.take("control.p_plus_d.k", gains(&spec.k, m, false));
+            let b_m = errors.take("control.p_plus_d.b_m", gains(&spec.b_m, m, false));
+            let b_l = errors.take("control.p_plus_d.b_l", gains(&spec.b_l, m, false));
+            let kp_s = errors.take("control.p_plus_d.kp_s", gains(&spec.kp_s, k, false));
+            let kd_s = errors.take("control.p_plus_d.kd_s", gains(&spec.kd_s, k, false));
+            let (Some(kc), Some(b_m), Some(b_l), Some(kp_s), Some(kd_s)) =
+                (kc, b_m, b_l, kp_s, kd_s)
+            else {
+                return Err(errors);
+            };
+            if spec.enforce_delay_condition {
+                let (tf, tb) = (
+                    ctx.channel.forward.max_delay(),
+                    ctx.channel.backward.max_delay(),
+                );
+                for a in 0..m {
+                    if let Some(need) = p_plus_d_damping_shortfall(kc[a], b_m[a], b_l[a], tf, tb) {
+                        errors.add(ctx.error(
+                            "p_plus_d.b_l",
+                            format!(
+                                "axis {a}: P+d needs 4 B_m B_L > (Tbar_f^2 + Tbar_b^2) K^2 for delays up to {tf} s and {tb} s; with K = {} N/m, B_m B_L = {} is below {need}: raise b_m or b_l, lower k, or set enforce_delay_condition = false to run it anyway",
+                                kc[a],
+                                b_m[a] * b_l[a]
+                            ),
+                        ));
+                    }
+                }
+                if !errors.is_empty() {
+                    return Err(errors);
+                }
+            }
+            Ok((
+                Law::PPlusD { k: kc, b_l, b_m },
+                Law::Pd {
+                    kp: kp_s,
+                    kd: kd_s,
+                    ki: DVector::zeros(k),
+                },
+            ))
+        })
+    },
+};
+
+/// The P+d condition 4 B_m B_L > (Tbar_f^2 + Tbar_b^2) K^2 (Nuño et al.
+/// 2009): None when it holds, else the product B_m B_L must exceed.
+pub fn p_plus_d_damping_shortfall(
+    k: f64,
+    b_m: f64,
+    b_l: f64,
+    max_forward_s: f64,
+    max_backward_s: f64,
+) -> Option<f64> {
+    let need = 0.25 * (max_forward_s.powi(2) + max_backward_s.powi(2)) * k * k;
+    (b_m * b_l <= need && k > 0.0).then_some(need)
+}
+
 /// The tables every teleoperation kind reads.
 const SHARED_TABLES: [Table; 3] = [
     Table::of::<CooperativeSpec>("cooperative"),
@@ -351,6 +436,12 @@ enum Law {
         kd: DVector<f64>,
         ki: DVector<f64>,
     },
+    /// P+d on the locked system; the scheme's master side with it.
+    PPlusD {
+        k: DVector<f64>,
+        b_l: DVector<f64>,
+        b_m: DVector<f64>,
+    },
 }
 
 impl Law {
@@ -363,6 +454,7 @@ impl Law {
             },
             Law::Smc { k } => SubsystemLaw::Smc { lambda, k },
             Law::Pd { kp, kd, ki } => SubsystemLaw::Pd { kp, kd, ki },
+            Law::PPlusD { k, b_l, .. } => SubsystemLaw::PPlusD { kp: k, b: b_l },
         }
     }
 }
@@ -591,6 +683,13 @@ fn compile(
     else {
         return Err(errors);
     };
+    let master_law = match &locked {
+        Law::PPlusD { k, b_m, .. } => MasterLaw::PPlusD {
+            k: k.clone(),
+            b: b_m.clone(),
+        },
+        _ => MasterLaw::Synchronization,
+    };
     let params = CooperativeParams {
         locked: locked.with_lambda(lambda_l),
         shape: shape.with_lambda(lambda_s),
@@ -618,6 +717,7 @@ fn compile(
         cooperative,
         master_gains: MasterGains { lambda, k_m },
         master_rate_bound,
+        master_law,
         offset,
         null_space_rate: coop.null_space_rate_per_s,
         settle_s: ctx.settle_s,
@@ -649,6 +749,7 @@ impl Teleop {
             work: StepWork::default(),
             profile: false,
             channel_s: 0.0,
+            channel_energy_j: 0.0,
             model,
         }
     }
@@ -836,23 +937,43 @@ impl Teleop {
             );
         }
 
-        // Master: eq. 21-22.
+        // Master: eq. 21-22, or the scheme's own master side.
         let out = &mut w.master;
-        master_force_into(
-            &model.master_gains,
-            &MasterInput {
-                inertia: master.inertia,
-                coriolis: master.coriolis,
-                gravity: master.gravity,
-                x_m: master.x,
-                xd_m: master.xd,
-                x_l_delayed,
-                xd_l_delayed,
-                rate_bound: model.master_rate_bound,
-            },
-            out,
-            &mut w.scratch,
-        );
+        match &model.master_law {
+            MasterLaw::Synchronization => master_force_into(
+                &model.master_gains,
+                &MasterInput {
+                    inertia: master.inertia,
+                    coriolis: master.coriolis,
+                    gravity: master.gravity,
+                    x_m: master.x,
+                    xd_m: master.xd,
+                    x_l_delayed,
+                    xd_l_delayed,
+                    rate_bound: model.master_rate_bound,
+                },
+                out,
+                &mut w.scratch,
+            ),
+            MasterLaw::PPlusD { k, b } => {
+                for v in [&mut out.force, &mut out.error, &mut out.sync_velocity] {
+                    ensure_len(v, m);
+                }
+                for a in 0..m {
+                    out.error[a] = master.x[a] - x_l_delayed[a];
+                    out.sync_velocity[a] = master.xd[a];
+                    out.force[a] = master.gravity[a] - k[a] * out.error[a] - b[a] * master.xd[a];
+                }
+            }
+        }
+        // The channel's power into the two ports it drives (the master and
+        // the locked system), each side's control force less its gravity
+        // compensation: the passivity observer's flow.
+        let master_power_w: f64 = (0..m)
+            .map(|a| (out.force[a] - master.gravity[a]) * master.xd[a])
+            .sum();
+        self.channel_energy_j += (master_power_w + self.cooperative.signals.locked_power_w) * dt_s;
+        self.signals.channel_energy_j = self.channel_energy_j;
         if let Some(r) = master.robot {
             let i = r.id.index();
             task_to_joint(
@@ -887,6 +1008,7 @@ impl Teleop {
             locked_m: c.e_l.norm(),
             shape_m: c.e_s.norm(),
             master_m: self.signals.e_m.iter().map(|x| x * x).sum::<f64>().sqrt(),
+            channel_energy_j: self.channel_energy_j,
         };
         self.metrics.update(t_s, &errors, taus);
     }

@@ -228,6 +228,68 @@ impl Default for CoopPdSpec {
     }
 }
 
+/// `[control.p_plus_d]`: the P+d scheme of Nuño, Basañez, Ortega and
+/// Spong ("Position tracking for non-linear teleoperators with variable
+/// time delay", IJRR 28(7), 2009), master to locked system:
+/// U_m = G_m - K (X_m - X_L(t - T_b)) - B_m Xdot_m and
+/// U_L = G_L - K (X_L - X_d) - B_L Xdot_L, X_d = X_m(t - T_f) + offset;
+/// the shape system under PD with gravity, as in `pd`.
+///
+/// Their condition for delays bounded by Tbar_f and Tbar_b (any rate of
+/// change) is 4 B_m B_L > (Tbar_f^2 + Tbar_b^2) K^2, per axis here; a scene
+/// that breaks it is refused unless `enforce_delay_condition = false`.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PPlusDSpec {
+    /// K, the coupling stiffness on both sides, N/m.
+    #[serde(default = "default_p_plus_d_k", deserialize_with = "one_or_many")]
+    pub k: Vec<f64>,
+    /// B_m, the master's damping, N s/m.
+    #[serde(default = "default_p_plus_d_b_m", deserialize_with = "one_or_many")]
+    pub b_m: Vec<f64>,
+    /// B_L, the locked system's damping, N s/m.
+    #[serde(default = "default_p_plus_d_b_l", deserialize_with = "one_or_many")]
+    pub b_l: Vec<f64>,
+    /// Shape PD, N/m.
+    #[serde(default = "default_pd_kp", deserialize_with = "one_or_many")]
+    pub kp_s: Vec<f64>,
+    /// Shape PD, N s/m.
+    #[serde(default = "default_pd_kd", deserialize_with = "one_or_many")]
+    pub kd_s: Vec<f64>,
+    /// Refuse gains that break the delay condition (default true).
+    #[serde(default = "default_true")]
+    pub enforce_delay_condition: bool,
+}
+
+fn default_true() -> bool {
+    true
+}
+fn default_p_plus_d_k() -> Vec<f64> {
+    vec![400.0]
+}
+/// With K = 400 N/m and the paper's delays (Tbar up to 0.4 s each way),
+/// B_m B_L must exceed 0.08 * 400^2 = 12800 (N s/m)^2: a light master
+/// damping and a heavy locked one, 40 * 400 = 16000.
+fn default_p_plus_d_b_m() -> Vec<f64> {
+    vec![40.0]
+}
+fn default_p_plus_d_b_l() -> Vec<f64> {
+    vec![400.0]
+}
+
+impl Default for PPlusDSpec {
+    fn default() -> Self {
+        Self {
+            k: default_p_plus_d_k(),
+            b_m: default_p_plus_d_b_m(),
+            b_l: default_p_plus_d_b_l(),
+            kp_s: default_pd_kp(),
+            kd_s: default_pd_kd(),
+            enforce_delay_condition: true,
+        }
+    }
+}
+
 /// `[control.differentiator]`: Lipschitz constants L of Levant's
 /// differentiators (bounds on the highest derivative of the signal).
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]

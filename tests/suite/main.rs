@@ -7,6 +7,7 @@
 mod common;
 
 mod bench_tables;
+mod classic_schemes;
 mod control_rate;
 mod controller_comparison;
 mod cuboid_closest_point;

@@ -1,0 +1,98 @@
+//! The classic schemes beside the paper's controller, checked against
+//! their theory through the channel energy (the passivity observer's
+//! number): P+d (Nuño, Basañez, Ortega and Spong 2009) is passive under
+//! 4 B_m B_L > (Tbar_f^2 + Tbar_b^2) K^2, holds the grasp, and breaks where
+//! the condition fails.
+
+use crate::common::crate_path;
+use coteleop::runner::{RunError, RunOptions, Simulation};
+
+/// paper_sim under P+d with `sets`; the summary, whether the run ended
+/// or diverged.
+fn p_plus_d(sets: &[&str]) -> coteleop::metrics::Summary {
+    let mut all = vec!["control.kind=\"p_plus_d\""];
+    all.extend_from_slice(sets);
+    let mut sim = Simulation::from_scene_file(crate_path("scenes/paper_sim.toml"), &all).unwrap();
+    match sim.run(&RunOptions::default()) {
+        Ok(s) => s,
+        Err(RunError::Diverged { summary, .. }) => *summary,
+        Err(e) => panic!("{e}"),
+    }
+}
+
+/// The jitter-and-loss channel: delays in [0.2, 0.3] s, 10 % of the
+/// packets lost, both ways.
+const JITTER_AND_LOSS: [&str; 2] = [
+    "channel.forward={model=\"jitter\", base_s=0.2, jitter_s=0.1, correlation_s=0.5, loss=0.1}",
+    "channel.backward={model=\"jitter\", base_s=0.2, jitter_s=0.1, correlation_s=0.5, loss=0.1, seed=7}",
+];
+
+#[test]
+fn p_plus_d_is_passive_and_holds_the_grasp_under_its_condition() {
+    // The defaults (K = 400 N/m, B_m = 40, B_L = 400 N s/m) meet the
+    // condition for eq. 63's delays (Tbar 0.3 and 0.25 s): 16000 > 6100.
+    for (name, sets) in [
+        ("eq. 63 delays", &[][..]),
+        ("jitter, 10 % loss", &JITTER_AND_LOSS[..]),
+    ] {
+        let s = p_plus_d(sets);
+        let e_max = s.channel_energy_max_j.unwrap();
+        assert!(
+            e_max < 5e-3,
+            "{name}: the channel generated {e_max} J at its worst"
+        );
+        assert!(!s.sponge_dropped, "{name}");
+        assert!(s.held_steps > 15_000, "{name}: held {} steps", s.held_steps);
+        assert!(
+            s.locked_error_rms_m.unwrap() < 2e-3,
+            "{name}: {:?}",
+            s.locked_error_rms_m
+        );
+    }
+}
+
+#[test]
+fn p_plus_d_breaks_below_its_damping_bound() {
+    // B_m B_L = 160, far below the 6100 the condition asks for: the
+    // channel generates energy and the loop diverges: the condition is
+    // sufficient, and here it is also needed.
+    let s = p_plus_d(&[
+        "control.p_plus_d.b_m=4",
+        "control.p_plus_d.b_l=40",
+        "control.p_plus_d.enforce_delay_condition=false",
+    ]);
+    let e_max = s.channel_energy_max_j.unwrap();
+    assert!(e_max > 1.0, "the channel generated only {e_max} J");
+    assert!(s.sponge_dropped);
+}
+
+#[test]
+fn p_plus_d_refuses_gains_the_delays_break() {
+    // A constant 0.5 s both ways needs B_m B_L > 0.125 K^2 = 20000 with
+    // K = 400: the defaults' 16000 are refused, naming the bound.
+    let err = Simulation::from_scene_file(
+        crate_path("scenes/paper_sim.toml"),
+        &[
+            "control.kind=\"p_plus_d\"",
+            "channel.forward={model=\"constant\", delay_s=0.5}",
+            "channel.backward={model=\"constant\", delay_s=0.5}",
+        ],
+    )
+    .err()
+    .expect("refused")
+    .to_string();
+    assert!(
+        err.contains("control.p_plus_d.b_l")
+            && err.contains("4 B_m B_L > (Tbar_f^2 + Tbar_b^2) K^2")
+            && err.contains("B_m B_L = 16000 is below 20000"),
+        "{err}"
+    );
+    assert_eq!(
+        coteleop::teleop::p_plus_d_damping_shortfall(400.0, 40.0, 400.0, 0.5, 0.5),
+        Some(20000.0)
+    );
+    assert_eq!(
+        coteleop::teleop::p_plus_d_damping_shortfall(400.0, 40.0, 400.0, 0.3, 0.25),
+        None
+    );
+}
