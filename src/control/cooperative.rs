@@ -122,6 +122,9 @@ pub struct Cooperative {
     work: ControlWork,
     /// Signals of the last step.
     pub signals: CooperativeSignals,
+    /// A scheme's own force on the locked system for the next update, in
+    /// place of the locked law: T_L = G_L + this.
+    network_force: Option<DVector<f64>>,
 }
 
 /// Buffers of [`Cooperative::control`].
@@ -139,6 +142,8 @@ struct ControlWork {
     /// e_L', e_S'.
     e_l_dot: DVector<f64>,
     e_s_dot: DVector<f64>,
+    /// T_L when a scheme gives the locked force.
+    t_l_network: DVector<f64>,
 }
 
 impl Cooperative {
@@ -169,6 +174,7 @@ impl Cooperative {
                 xd_l: DVector::zeros(m),
                 ..Default::default()
             },
+            network_force: None,
         })
     }
 
@@ -227,6 +233,24 @@ impl Cooperative {
         dec.decompose_forces(&forces, &mut sig.f_l, &mut sig.f_s);
         self.forces = recycle(forces);
         Ok((&self.signals.x_l, &self.signals.xd_l))
+    }
+
+    /// Makes the locked system's force of the next [`Cooperative::control`]
+    /// G_L + `force` instead of the locked law's (None: the law again). A
+    /// teleoperation scheme whose slave side is not a tracking law (wave
+    /// variables) acts on the locked system this way; the shape system
+    /// keeps its law.
+    pub fn set_network_force(&mut self, force: Option<&[f64]>) {
+        match force {
+            Some(f) => {
+                let buf = self
+                    .network_force
+                    .get_or_insert_with(|| DVector::zeros(f.len()));
+                ensure_len(buf, f.len());
+                buf.copy_from_slice(f);
+            }
+            None => self.network_force = None,
+        }
     }
 
     /// The slaves' task forces U_i at time `t_s`, given the locked system's
@@ -290,21 +314,31 @@ impl Cooperative {
             w.e_s_dot[a] = dec.xd_s[a] - w.xs_v[a];
         }
 
-        let t_l = self.locked.force(
-            &SubsystemInput {
-                inertia: &dec.m_l,
-                coriolis: &dec.c_l,
-                gravity: &dec.g_l,
-                force: &sig.f_l,
-                xd: &dec.xd_l,
-                xdd: &w.xdd_l,
-                e: &sig.e_l,
-                e_dot: &w.e_l_dot,
-                desired_vel: &w.xd_d,
-                desired_acc: &w.xdd_d,
-            },
-            dt_s,
-        );
+        let t_l = if let Some(f) = &self.network_force {
+            // No sliding variable: the surface shows e_L.
+            ensure_len(&mut self.locked.surface, m);
+            self.locked.surface.copy_from(&sig.e_l);
+            ensure_len(&mut w.t_l_network, m);
+            w.t_l_network.copy_from(&dec.g_l);
+            w.t_l_network += f;
+            &w.t_l_network
+        } else {
+            self.locked.force(
+                &SubsystemInput {
+                    inertia: &dec.m_l,
+                    coriolis: &dec.c_l,
+                    gravity: &dec.g_l,
+                    force: &sig.f_l,
+                    xd: &dec.xd_l,
+                    xdd: &w.xdd_l,
+                    e: &sig.e_l,
+                    e_dot: &w.e_l_dot,
+                    desired_vel: &w.xd_d,
+                    desired_acc: &w.xdd_d,
+                },
+                dt_s,
+            )
+        };
         let t_s_force = self.shape.force(
             &SubsystemInput {
                 inertia: &dec.m_s,

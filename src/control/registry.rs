@@ -22,6 +22,7 @@ pub const KINDS: &[ControllerKind] = &[
     crate::teleop::SMC,
     crate::teleop::PD,
     crate::teleop::P_PLUS_D,
+    crate::teleop::WAVE,
 ];
 
 /// The kind named `name`.

@@ -68,6 +68,7 @@ pub struct Teleop {
     pub channel_s: f64,
     /// See [`TeleopSignals::channel_energy_j`].
     channel_energy_j: f64,
+    wave: WaveState,
 }
 
 /// The constant part of the loop, compiled from the scene.
@@ -97,6 +98,35 @@ enum MasterLaw {
     Synchronization,
     /// P+d: U_m = G_m - K (X_m - X_L(t - T_b)) - B_m Xdot_m.
     PPlusD { k: DVector<f64>, b: DVector<f64> },
+    /// Wave variables at both ends (the slave side too).
+    Wave(WaveParams),
+}
+
+/// The wave scheme's settings.
+#[derive(Debug, Clone)]
+struct WaveParams {
+    /// b, the wave impedance, N s/m.
+    b: DVector<f64>,
+    /// The slave side's PD on the wave command, N/m and N s/m.
+    k_s: DVector<f64>,
+    b_s: DVector<f64>,
+    /// Scale received waves by sqrt(1 - dT/dt).
+    rate_gain: bool,
+}
+
+/// The wave scheme's state and buffers (empty for the other schemes).
+#[derive(Debug, Clone, Default)]
+struct WaveState {
+    /// X_sd, the slave side's integrated command, m (starts at X_L(0)).
+    x_sd: Vec<f64>,
+    x_sd_now: Vec<f64>,
+    xd_sd: Vec<f64>,
+    u_m: Vec<f64>,
+    force_s: Vec<f64>,
+    /// v_s, then X_L - offset (for the master's error and display).
+    sent_back: Vec<f64>,
+    x_l_received: Vec<f64>,
+    zeros: Vec<f64>,
 }
 
 /// Where the master is.
@@ -402,6 +432,50 @@ pub const P_PLUS_D: ControllerKind = ControllerKind {
     },
 };
 
+/// `control.kind = "wave"`: wave variables with the sqrt(1 - dT/dt) gain.
+pub const WAVE: ControllerKind = ControllerKind {
+    name: "wave",
+    summary: "wave variables (Niemeyer and Slotine 1991) with the sqrt(1 - dT/dt) gain of Lozano, Chopra and Spong (2002) for time-varying delay, master to locked system; PD on the shape system",
+    tables: &[
+        SHARED_TABLES[0],
+        SHARED_TABLES[1],
+        SHARED_TABLES[2],
+        Table::of::<WaveSpec>("wave"),
+    ],
+    compile: |ctx| {
+        compile(ctx, |ctx, m, k| {
+            let spec: WaveSpec = ctx.table("wave")?;
+            let mut errors = FieldErrors::default();
+            let b_s = errors.take("control.wave.b_s", gains(&spec.b_s, m, true));
+            let b = if spec.b.is_empty() {
+                b_s.clone()
+            } else {
+                errors.take("control.wave.b", gains(&spec.b, m, true))
+            };
+            let k_s = errors.take("control.wave.k_s", gains(&spec.k_s, m, false));
+            let kp_s = errors.take("control.wave.kp_s", gains(&spec.kp_s, k, false));
+            let kd_s = errors.take("control.wave.kd_s", gains(&spec.kd_s, k, false));
+            let (Some(b), Some(b_s), Some(k_s), Some(kp_s), Some(kd_s)) = (b, b_s, k_s, kp_s, kd_s)
+            else {
+                return Err(errors);
+            };
+            Ok((
+                Law::Wave(WaveParams {
+                    b,
+                    k_s,
+                    b_s,
+                    rate_gain: spec.rate_gain,
+                }),
+                Law::Pd {
+                    kp: kp_s,
+                    kd: kd_s,
+                    ki: DVector::zeros(k),
+                },
+            ))
+        })
+    },
+};
+
 /// The P+d condition 4 B_m B_L > (Tbar_f^2 + Tbar_b^2) K^2 (Nuño et al.
 /// 2009): None when it holds, else the product B_m B_L must exceed.
 pub fn p_plus_d_damping_shortfall(
@@ -442,6 +516,8 @@ enum Law {
         b_l: DVector<f64>,
         b_m: DVector<f64>,
     },
+    /// Wave variables at both ends (the locked law is not used).
+    Wave(WaveParams),
 }
 
 impl Law {
@@ -455,6 +531,12 @@ impl Law {
             Law::Smc { k } => SubsystemLaw::Smc { lambda, k },
             Law::Pd { kp, kd, ki } => SubsystemLaw::Pd { kp, kd, ki },
             Law::PPlusD { k, b_l, .. } => SubsystemLaw::PPlusD { kp: k, b: b_l },
+            // Its locked force comes from the waves; this law only sizes
+            // the controller.
+            Law::Wave(p) => SubsystemLaw::PPlusD {
+                kp: p.k_s,
+                b: p.b_s,
+            },
         }
     }
 }
@@ -688,6 +770,7 @@ fn compile(
             k: k.clone(),
             b: b_m.clone(),
         },
+        Law::Wave(p) => MasterLaw::Wave(p.clone()),
         _ => MasterLaw::Synchronization,
     };
     let params = CooperativeParams {
@@ -750,6 +833,16 @@ impl Teleop {
             profile: false,
             channel_s: 0.0,
             channel_energy_j: 0.0,
+            wave: WaveState {
+                x_sd: vec![0.0; m],
+                x_sd_now: vec![0.0; m],
+                xd_sd: vec![0.0; m],
+                u_m: vec![0.0; m],
+                force_s: vec![0.0; m],
+                sent_back: vec![0.0; 2 * m],
+                x_l_received: vec![0.0; m],
+                zeros: vec![0.0; m],
+            },
             model,
         }
     }
@@ -844,12 +937,27 @@ impl Teleop {
             }
         }
         self.fill_outgoing(x_m);
-        self.channel
-            .backward
-            .hold_until_first_arrival(&self.backward_buf);
-        self.channel
-            .forward
-            .hold_until_first_arrival(&self.work.x_m_sent);
+        if matches!(self.model.master_law, MasterLaw::Wave(_)) {
+            // At rest no wave travels; X_sd starts at the grasp.
+            let x_l = &self.cooperative.signals.x_l;
+            let ws = &mut self.wave;
+            for a in 0..m {
+                ws.x_sd[a] = x_l[a];
+                ws.sent_back[a] = 0.0;
+                ws.sent_back[m + a] = x_l[a] - self.offset[a];
+            }
+            self.channel
+                .backward
+                .hold_until_first_arrival(&ws.sent_back);
+            self.channel.forward.hold_until_first_arrival(&ws.zeros);
+        } else {
+            self.channel
+                .backward
+                .hold_until_first_arrival(&self.backward_buf);
+            self.channel
+                .forward
+                .hold_until_first_arrival(&self.work.x_m_sent);
+        }
         Ok(())
     }
 
@@ -912,13 +1020,78 @@ impl Teleop {
         self.fill_outgoing(master.x);
         let w = &mut self.work;
         let t0 = self.profile.then(std::time::Instant::now);
-        self.channel.backward.send(t_s, &self.backward_buf);
-        self.channel.forward.send(t_s, &w.x_m_sent);
-        // Slaves get X_d = X_m(t - T_f) + offset, the master X_L(t - T_b)
-        // and Xdot_L(t - T_b).
-        let x_d = self.channel.forward.receive(t_s);
-        let received = self.channel.backward.receive(t_s);
-        let (x_l_delayed, xd_l_delayed) = received.split_at(m);
+        let (x_d, x_l_delayed, xd_l_delayed): (&[f64], &[f64], &[f64]) = match &shared.master_law {
+            MasterLaw::Wave(p) => {
+                // Waves (Niemeyer and Slotine): the master sends
+                // u_m = sqrt(2b) Xdot_m + v_m and feels F_m = b Xdot_m +
+                // sqrt(2b) v_m; the slave side turns the received u_s into
+                // the command Xdot_sd against its local PD force F_s and
+                // returns v_s = sqrt(2/b) F_s - u_s. Each received wave is
+                // scaled by sqrt(1 - dT/dt) (Lozano, Chopra and Spong), so
+                // the channel stores what it does not deliver.
+                let ws = &mut self.wave;
+                let gain = |rate: f64| {
+                    if p.rate_gain {
+                        (1.0 - rate).max(0.0).sqrt()
+                    } else {
+                        1.0
+                    }
+                };
+                let g_b = gain(self.channel.backward.model().rate_at(t_s));
+                let received = self.channel.backward.receive(t_s);
+                ws.x_l_received.copy_from_slice(&received[m..2 * m]);
+                let out = &mut w.master;
+                for v in [&mut out.force, &mut out.error, &mut out.sync_velocity] {
+                    ensure_len(v, m);
+                }
+                for a in 0..m {
+                    let (b, r) = (p.b[a], (2.0 * p.b[a]).sqrt());
+                    let v_m = g_b * received[a];
+                    ws.u_m[a] = r * master.xd[a] + v_m;
+                    // The network pushes the master with -F_m.
+                    out.force[a] = master.gravity[a] - (b * master.xd[a] + r * v_m);
+                    out.error[a] = master.x[a] - ws.x_l_received[a];
+                    out.sync_velocity[a] = master.xd[a];
+                }
+                self.channel.forward.send(t_s, &ws.u_m);
+                let g_f = gain(self.channel.forward.model().rate_at(t_s));
+                let u_s = self.channel.forward.receive(t_s);
+                let c = &self.cooperative.signals;
+                for a in 0..m {
+                    let (b, r) = (p.b[a], (2.0 * p.b[a]).sqrt());
+                    let u = g_f * u_s[a];
+                    // F_s = B_s (Xdot_sd - Xdot_L) + K_s (X_sd - X_L) with
+                    // Xdot_sd = (sqrt(2b) u - F_s) / b, solved for F_s.
+                    let f = (p.b_s[a] * (r * u / b - c.xd_l[a])
+                        + p.k_s[a] * (ws.x_sd[a] - c.x_l[a]))
+                        * b
+                        / (b + p.b_s[a]);
+                    ws.force_s[a] = f;
+                    ws.xd_sd[a] = (r * u - f) / b;
+                    ws.sent_back[a] = (2.0 / b).sqrt() * f - u;
+                    ws.sent_back[m + a] = c.x_l[a] - self.offset[a];
+                }
+                self.channel.backward.send(t_s, &ws.sent_back);
+                self.cooperative
+                    .set_network_force(Some(ws.force_s.as_slice()));
+                // The slaves track X_sd; it moves with the command after.
+                ws.x_sd_now.copy_from_slice(&ws.x_sd);
+                for a in 0..m {
+                    ws.x_sd[a] += ws.xd_sd[a] * dt_s;
+                }
+                (&ws.x_sd_now, &ws.x_l_received, &ws.zeros)
+            }
+            _ => {
+                self.channel.backward.send(t_s, &self.backward_buf);
+                self.channel.forward.send(t_s, &w.x_m_sent);
+                // Slaves get X_d = X_m(t - T_f) + offset, the master
+                // X_L(t - T_b) and Xdot_L(t - T_b).
+                let x_d = self.channel.forward.receive(t_s);
+                let received = self.channel.backward.receive(t_s);
+                let (x_l_delayed, xd_l_delayed) = received.split_at(m);
+                (x_d, x_l_delayed, xd_l_delayed)
+            }
+        };
         if let Some(t0) = t0 {
             self.channel_s += t0.elapsed().as_secs_f64();
         }
@@ -955,6 +1128,8 @@ impl Teleop {
                 out,
                 &mut w.scratch,
             ),
+            // Computed with the waves above.
+            MasterLaw::Wave(_) => {}
             MasterLaw::PPlusD { k, b } => {
                 for v in [&mut out.force, &mut out.error, &mut out.sync_velocity] {
                     ensure_len(v, m);

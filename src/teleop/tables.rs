@@ -290,6 +290,59 @@ impl Default for PPlusDSpec {
     }
 }
 
+/// `[control.wave]`: wave variables (Niemeyer and Slotine, "Stable
+/// adaptive teleoperation", IEEE J. Oceanic Engineering 16(1), 1991) with
+/// the time-varying-delay gain sqrt(1 - dT/dt) of Lozano, Chopra and Spong
+/// ("Passivation of force reflecting bilateral teleoperators with time
+/// varying delay", Mechatronics 2002), master to locked system; the
+/// locked system tracks the wave command with a local PD, the shape
+/// system holds under PD with gravity.
+///
+/// Tuning: b sets the feel (a large b is stiff and heavy, a small one soft
+/// and light); matching it to the slave's local damping, b = B_s, removes
+/// the wave reflections at the slave (Niemeyer and Slotine, IJRR 2004),
+/// which is the default.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct WaveSpec {
+    /// b, the wave impedance, N s/m (default: `b_s`, matched).
+    #[serde(default, deserialize_with = "one_or_many")]
+    pub b: Vec<f64>,
+    /// K_s, the locked system's stiffness to the wave command, N/m.
+    #[serde(default = "default_p_plus_d_k", deserialize_with = "one_or_many")]
+    pub k_s: Vec<f64>,
+    /// B_s, its damping, N s/m.
+    #[serde(default = "default_wave_b_s", deserialize_with = "one_or_many")]
+    pub b_s: Vec<f64>,
+    /// Shape PD, N/m.
+    #[serde(default = "default_pd_kp", deserialize_with = "one_or_many")]
+    pub kp_s: Vec<f64>,
+    /// Shape PD, N s/m.
+    #[serde(default = "default_pd_kd", deserialize_with = "one_or_many")]
+    pub kd_s: Vec<f64>,
+    /// Scale every received wave by sqrt(1 - dT/dt) (default true; false
+    /// is the plain scheme, not passive under time-varying delay).
+    #[serde(default = "default_true")]
+    pub rate_gain: bool,
+}
+
+fn default_wave_b_s() -> Vec<f64> {
+    vec![40.0]
+}
+
+impl Default for WaveSpec {
+    fn default() -> Self {
+        Self {
+            b: Vec::new(),
+            k_s: default_p_plus_d_k(),
+            b_s: default_wave_b_s(),
+            kp_s: default_pd_kp(),
+            kd_s: default_pd_kd(),
+            rate_gain: true,
+        }
+    }
+}
+
 /// `[control.differentiator]`: Lipschitz constants L of Levant's
 /// differentiators (bounds on the highest derivative of the signal).
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]

@@ -2,7 +2,9 @@
 //! their theory through the channel energy (the passivity observer's
 //! number): P+d (Nuño, Basañez, Ortega and Spong 2009) is passive under
 //! 4 B_m B_L > (Tbar_f^2 + Tbar_b^2) K^2, holds the grasp, and breaks where
-//! the condition fails.
+//! the condition fails; wave variables are passive under time-varying
+//! delay with the sqrt(1 - dT/dt) gain (Lozano, Chopra and Spong 2002) and
+//! generate energy without it.
 
 use crate::common::crate_path;
 use coteleop::runner::{RunError, RunOptions, Simulation};
@@ -95,4 +97,39 @@ fn p_plus_d_refuses_gains_the_delays_break() {
         coteleop::teleop::p_plus_d_damping_shortfall(400.0, 40.0, 400.0, 0.3, 0.25),
         None
     );
+}
+
+/// paper_sim under wave variables without gravity (the scheme reflects
+/// every unmodelled weight to the operator, whom paper_sim's hand does not
+/// resist), delays 0.2 + 0.15 sin t each way (|dT/dt| up to 0.15).
+fn wave(rate_gain: bool) -> coteleop::metrics::Summary {
+    let gain = format!("control.wave.rate_gain={rate_gain}");
+    let sets = [
+        "control.kind=\"wave\"",
+        gain.as_str(),
+        "sim.gravity=[0.0, 0.0, 0.0]",
+        "channel.forward={model=\"sinusoid\", amplitude_s=0.15, omega_rad_s=1.0, offset_s=0.2}",
+        "channel.backward={model=\"sinusoid\", amplitude_s=0.15, omega_rad_s=1.0, offset_s=0.2, phase_rad=1.0}",
+    ];
+    let mut sim = Simulation::from_scene_file(crate_path("scenes/paper_sim.toml"), &sets).unwrap();
+    sim.run(&RunOptions::default()).unwrap()
+}
+
+#[test]
+fn waves_with_the_rate_gain_never_generate_energy_and_without_it_do() {
+    // With sqrt(1 - dT/dt) on every received wave the channel only stores
+    // and dissipates: its energy never rises above zero.
+    let passive = wave(true);
+    assert!(
+        passive.channel_energy_max_j.unwrap() <= 1e-9,
+        "{:?}",
+        passive.channel_energy_max_j
+    );
+    assert!(!passive.sponge_dropped);
+    assert!(passive.locked_error_rms_m.unwrap() < 1e-3);
+    // Without it a shrinking delay compresses the waves in time and the
+    // channel hands out more energy than it was given.
+    let plain = wave(false);
+    let e = plain.channel_energy_max_j.unwrap();
+    assert!(e > 5e-3, "the plain scheme generated only {e} J");
 }
