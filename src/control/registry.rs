@@ -23,6 +23,7 @@ pub const KINDS: &[ControllerKind] = &[
     crate::teleop::PD,
     crate::teleop::P_PLUS_D,
     crate::teleop::WAVE,
+    crate::teleop::TDPA,
 ];
 
 /// The kind named `name`.

@@ -69,6 +69,7 @@ pub struct Teleop {
     /// See [`TeleopSignals::channel_energy_j`].
     channel_energy_j: f64,
     wave: WaveState,
+    tdpa: TdpaState,
 }
 
 /// The constant part of the loop, compiled from the scene.
@@ -100,6 +101,84 @@ enum MasterLaw {
     PPlusD { k: DVector<f64>, b: DVector<f64> },
     /// Wave variables at both ends (the slave side too).
     Wave(WaveParams),
+    /// Position-position coupling under the time-domain passivity
+    /// approach, at both ends.
+    Tdpa(TdpaParams),
+}
+
+/// The TDPA scheme's settings.
+#[derive(Debug, Clone)]
+struct TdpaParams {
+    /// K, the coupling stiffness on both sides, N/m.
+    k: DVector<f64>,
+    /// Local damping of the master and of the locked system, N s/m.
+    b_m: DVector<f64>,
+    b_l: DVector<f64>,
+    /// Output energy allowed beyond the other side's input, J.
+    threshold_j: f64,
+}
+
+/// One port's passivity observer and controller.
+#[derive(Debug, Clone, Default)]
+pub struct PassivityPort {
+    /// Energy the coupling force has taken from the robot, J.
+    pub input_j: f64,
+    /// Energy it has given the robot, J.
+    pub output_j: f64,
+    /// Energy the passivity controller has dissipated, J.
+    pub dissipated_j: f64,
+    /// Updates at which it acted.
+    pub active_updates: u64,
+}
+
+impl PassivityPort {
+    /// Observes the power of the coupling force `force` on a robot moving
+    /// at `velocity` over `dt_s` and, if the output would exceed
+    /// `allowed_output_j`, damps the force so that it ends exactly there.
+    pub fn observe_and_limit(
+        &mut self,
+        force: &mut [f64],
+        velocity: &[f64],
+        allowed_output_j: f64,
+        dt_s: f64,
+    ) {
+        let power: f64 = force.iter().zip(velocity).map(|(f, v)| f * v).sum();
+        if power > 0.0 {
+            let room_j = (allowed_output_j - self.output_j).max(0.0);
+            let v2: f64 = velocity.iter().map(|v| v * v).sum();
+            if power * dt_s > room_j && v2 > 0.0 {
+                // F' = F - alpha v with F' . v dt = room.
+                let alpha = (power - room_j / dt_s) / v2;
+                for (f, v) in force.iter_mut().zip(velocity) {
+                    *f -= alpha * v;
+                }
+                self.dissipated_j += power * dt_s - room_j;
+                self.active_updates += 1;
+                self.output_j += room_j;
+                return;
+            }
+            self.output_j += power * dt_s;
+        } else {
+            self.input_j -= power * dt_s;
+        }
+    }
+}
+
+/// The TDPA scheme's state and buffers.
+#[derive(Debug, Clone, Default)]
+struct TdpaState {
+    master: PassivityPort,
+    slave: PassivityPort,
+    coupling_m: Vec<f64>,
+    coupling_s: Vec<f64>,
+    force_s: Vec<f64>,
+    /// X_m + offset, then the master's input energy.
+    sent_forward: Vec<f64>,
+    /// X_L - offset, Xdot_L, then the slave's input energy.
+    sent_back: Vec<f64>,
+    x_d: Vec<f64>,
+    x_l_received: Vec<f64>,
+    xd_l_received: Vec<f64>,
 }
 
 /// The wave scheme's settings.
@@ -476,6 +555,54 @@ pub const WAVE: ControllerKind = ControllerKind {
     },
 };
 
+/// `control.kind = "tdpa"`: position-position coupling under the
+/// time-domain passivity approach.
+pub const TDPA: ControllerKind = ControllerKind {
+    name: "tdpa",
+    summary: "position-position coupling under the time-domain passivity approach (Hannaford and Ryu 2002; Ryu, Artigas and Preusche 2010): passivity observers and controllers at both ends, energies sent with the positions; PD on the shape system",
+    tables: &[
+        SHARED_TABLES[0],
+        SHARED_TABLES[1],
+        SHARED_TABLES[2],
+        Table::of::<TdpaSpec>("tdpa"),
+    ],
+    compile: |ctx| {
+        compile(ctx, |ctx, m, k| {
+            let spec: TdpaSpec = ctx.table("tdpa")?;
+            let mut errors = FieldErrors::default();
+            let kc = errors.take("control.tdpa.k", gains(&spec.k, m, false));
+            let b_m = errors.take("control.tdpa.b_m", gains(&spec.b_m, m, false));
+            let b_l = errors.take("control.tdpa.b_l", gains(&spec.b_l, m, false));
+            let kp_s = errors.take("control.tdpa.kp_s", gains(&spec.kp_s, k, false));
+            let kd_s = errors.take("control.tdpa.kd_s", gains(&spec.kd_s, k, false));
+            if !(spec.energy_threshold_j.is_finite() && spec.energy_threshold_j >= 0.0) {
+                errors.add(ctx.error(
+                    "tdpa.energy_threshold_j",
+                    format!("must be >= 0 J, got {}", spec.energy_threshold_j),
+                ));
+            }
+            let (Some(kc), Some(b_m), Some(b_l), Some(kp_s), Some(kd_s), true) =
+                (kc, b_m, b_l, kp_s, kd_s, errors.is_empty())
+            else {
+                return Err(errors);
+            };
+            Ok((
+                Law::Tdpa(TdpaParams {
+                    k: kc,
+                    b_m,
+                    b_l,
+                    threshold_j: spec.energy_threshold_j,
+                }),
+                Law::Pd {
+                    kp: kp_s,
+                    kd: kd_s,
+                    ki: DVector::zeros(k),
+                },
+            ))
+        })
+    },
+};
+
 /// The P+d condition 4 B_m B_L > (Tbar_f^2 + Tbar_b^2) K^2 (Nuño et al.
 /// 2009): None when it holds, else the product B_m B_L must exceed.
 pub fn p_plus_d_damping_shortfall(
@@ -518,6 +645,8 @@ enum Law {
     },
     /// Wave variables at both ends (the locked law is not used).
     Wave(WaveParams),
+    /// TDPA at both ends (the locked law is not used).
+    Tdpa(TdpaParams),
 }
 
 impl Law {
@@ -537,6 +666,7 @@ impl Law {
                 kp: p.k_s,
                 b: p.b_s,
             },
+            Law::Tdpa(p) => SubsystemLaw::PPlusD { kp: p.k, b: p.b_l },
         }
     }
 }
@@ -771,6 +901,7 @@ fn compile(
             b: b_m.clone(),
         },
         Law::Wave(p) => MasterLaw::Wave(p.clone()),
+        Law::Tdpa(p) => MasterLaw::Tdpa(p.clone()),
         _ => MasterLaw::Synchronization,
     };
     let params = CooperativeParams {
@@ -815,7 +946,16 @@ impl Teleop {
         let m = model.master_gains.lambda.len();
         Self {
             cooperative: model.cooperative.clone(),
-            channel: Channel::new(&model.channel, m, 2 * m, model.control_dt_s),
+            // TDPA sends each side's input energy with its position.
+            channel: {
+                let energy = usize::from(matches!(model.master_law, MasterLaw::Tdpa(_)));
+                Channel::new(
+                    &model.channel,
+                    m + energy,
+                    2 * m + energy,
+                    model.control_dt_s,
+                )
+            },
             offset: match &model.offset {
                 WorkspaceOffset::Fixed(v) => v.clone(),
                 WorkspaceOffset::Aligned => DVector::zeros(m),
@@ -842,6 +982,17 @@ impl Teleop {
                 sent_back: vec![0.0; 2 * m],
                 x_l_received: vec![0.0; m],
                 zeros: vec![0.0; m],
+            },
+            tdpa: TdpaState {
+                coupling_m: vec![0.0; m],
+                coupling_s: vec![0.0; m],
+                force_s: vec![0.0; m],
+                sent_forward: vec![0.0; m + 1],
+                sent_back: vec![0.0; 2 * m + 1],
+                x_d: vec![0.0; m],
+                x_l_received: vec![0.0; m],
+                xd_l_received: vec![0.0; m],
+                ..Default::default()
             },
             model,
         }
@@ -937,7 +1088,22 @@ impl Teleop {
             }
         }
         self.fill_outgoing(x_m);
-        if matches!(self.model.master_law, MasterLaw::Wave(_)) {
+        if matches!(self.model.master_law, MasterLaw::Tdpa(_)) {
+            // Each side holds the other's initial position, and no energy.
+            let x_l = &self.cooperative.signals.x_l;
+            let ts = &mut self.tdpa;
+            for a in 0..m {
+                ts.sent_forward[a] = x_m[a] + self.offset[a];
+                ts.sent_back[a] = x_l[a] - self.offset[a];
+                ts.sent_back[m + a] = 0.0;
+            }
+            self.channel
+                .forward
+                .hold_until_first_arrival(&ts.sent_forward);
+            self.channel
+                .backward
+                .hold_until_first_arrival(&ts.sent_back);
+        } else if matches!(self.model.master_law, MasterLaw::Wave(_)) {
             // At rest no wave travels; X_sd starts at the grasp.
             let x_l = &self.cooperative.signals.x_l;
             let ws = &mut self.wave;
@@ -1081,6 +1247,65 @@ impl Teleop {
                 }
                 (&ws.x_sd_now, &ws.x_l_received, &ws.zeros)
             }
+            MasterLaw::Tdpa(p) => {
+                // Position-position coupling with the time-domain
+                // passivity approach: each side observes the energy its
+                // coupling force takes from its robot (input) and gives to
+                // it (output), sends its input energy along with its
+                // position, and lets its output exceed the other side's
+                // received input by at most the threshold: beyond, a
+                // passivity controller (a variable damper) dissipates the
+                // excess (Ryu, Artigas and Preusche 2010).
+                let ts = &mut self.tdpa;
+                let from_slave = self.channel.backward.receive(t_s);
+                ts.x_l_received.copy_from_slice(&from_slave[..m]);
+                ts.xd_l_received.copy_from_slice(&from_slave[m..2 * m]);
+                let slave_input_j = from_slave[2 * m];
+                let from_master = self.channel.forward.receive(t_s);
+                ts.x_d.copy_from_slice(&from_master[..m]);
+                let master_input_j = from_master[m];
+                let out = &mut w.master;
+                for v in [&mut out.force, &mut out.error, &mut out.sync_velocity] {
+                    ensure_len(v, m);
+                }
+                for a in 0..m {
+                    out.error[a] = master.x[a] - ts.x_l_received[a];
+                    out.sync_velocity[a] = master.xd[a];
+                    ts.coupling_m[a] = -p.k[a] * out.error[a];
+                }
+                ts.master.observe_and_limit(
+                    &mut ts.coupling_m,
+                    master.xd,
+                    slave_input_j + p.threshold_j,
+                    dt_s,
+                );
+                for a in 0..m {
+                    out.force[a] = master.gravity[a] + ts.coupling_m[a] - p.b_m[a] * master.xd[a];
+                }
+                let c = &self.cooperative.signals;
+                for a in 0..m {
+                    ts.coupling_s[a] = -p.k[a] * (c.x_l[a] - ts.x_d[a]);
+                }
+                ts.slave.observe_and_limit(
+                    &mut ts.coupling_s,
+                    c.xd_l.as_slice(),
+                    master_input_j + p.threshold_j,
+                    dt_s,
+                );
+                for a in 0..m {
+                    ts.force_s[a] = ts.coupling_s[a] - p.b_l[a] * c.xd_l[a];
+                    ts.sent_forward[a] = master.x[a] + self.offset[a];
+                    ts.sent_back[a] = c.x_l[a] - self.offset[a];
+                    ts.sent_back[m + a] = c.xd_l[a];
+                }
+                ts.sent_forward[m] = ts.master.input_j;
+                ts.sent_back[2 * m] = ts.slave.input_j;
+                self.channel.forward.send(t_s, &ts.sent_forward);
+                self.channel.backward.send(t_s, &ts.sent_back);
+                self.cooperative
+                    .set_network_force(Some(ts.force_s.as_slice()));
+                (&ts.x_d, &ts.x_l_received, &ts.xd_l_received)
+            }
             _ => {
                 self.channel.backward.send(t_s, &self.backward_buf);
                 self.channel.forward.send(t_s, &w.x_m_sent);
@@ -1128,8 +1353,8 @@ impl Teleop {
                 out,
                 &mut w.scratch,
             ),
-            // Computed with the waves above.
-            MasterLaw::Wave(_) => {}
+            // Computed with the waves, or the passivity controller, above.
+            MasterLaw::Wave(_) | MasterLaw::Tdpa(_) => {}
             MasterLaw::PPlusD { k, b } => {
                 for v in [&mut out.force, &mut out.error, &mut out.sync_velocity] {
                     ensure_len(v, m);

@@ -343,6 +343,59 @@ impl Default for WaveSpec {
     }
 }
 
+/// `[control.tdpa]`: position-position coupling, U_m = G_m - K (X_m -
+/// X_L(t - T_b)) - B_m Xdot_m and T_L = G_L - K (X_L - X_d) - B_L Xdot_L,
+/// with a passivity observer and controller on each coupling force (Ryu,
+/// Artigas and Preusche, "A passive bilateral control scheme for a
+/// teleoperator with time-varying communication delay", Mechatronics
+/// 20(7), 2010; Hannaford and Ryu 2002). The observers need no bound on the
+/// delay or its rate and tolerate lost packets (the energies only grow, so
+/// a held value is a safe one).
+///
+/// Tuning: K and the damping set the transparency, not the stability; the
+/// energy threshold trades a little activity of the channel (up to that
+/// many joules beyond the received input) for fewer damping bursts; 0 is
+/// strictly passive.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct TdpaSpec {
+    /// K, the coupling stiffness on both sides, N/m.
+    #[serde(default = "default_p_plus_d_k", deserialize_with = "one_or_many")]
+    pub k: Vec<f64>,
+    /// B_m, the master's local damping, N s/m.
+    #[serde(default = "default_tdpa_b_m", deserialize_with = "one_or_many")]
+    pub b_m: Vec<f64>,
+    /// B_L, the locked system's local damping, N s/m.
+    #[serde(default = "default_p_plus_d_b_m", deserialize_with = "one_or_many")]
+    pub b_l: Vec<f64>,
+    /// Shape PD, N/m.
+    #[serde(default = "default_pd_kp", deserialize_with = "one_or_many")]
+    pub kp_s: Vec<f64>,
+    /// Shape PD, N s/m.
+    #[serde(default = "default_pd_kd", deserialize_with = "one_or_many")]
+    pub kd_s: Vec<f64>,
+    /// Output energy allowed beyond the other side's input, J.
+    #[serde(default)]
+    pub energy_threshold_j: f64,
+}
+
+fn default_tdpa_b_m() -> Vec<f64> {
+    vec![4.0]
+}
+
+impl Default for TdpaSpec {
+    fn default() -> Self {
+        Self {
+            k: default_p_plus_d_k(),
+            b_m: default_tdpa_b_m(),
+            b_l: default_p_plus_d_b_m(),
+            kp_s: default_pd_kp(),
+            kd_s: default_pd_kd(),
+            energy_threshold_j: 0.0,
+        }
+    }
+}
+
 /// `[control.differentiator]`: Lipschitz constants L of Levant's
 /// differentiators (bounds on the highest derivative of the signal).
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]

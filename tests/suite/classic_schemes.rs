@@ -4,7 +4,8 @@
 //! 4 B_m B_L > (Tbar_f^2 + Tbar_b^2) K^2, holds the grasp, and breaks where
 //! the condition fails; wave variables are passive under time-varying
 //! delay with the sqrt(1 - dT/dt) gain (Lozano, Chopra and Spong 2002) and
-//! generate energy without it.
+//! generate energy without it; TDPA (Ryu, Artigas and Preusche 2010) keeps
+//! a coupling passive that diverges without its passivity controller.
 
 use crate::common::crate_path;
 use coteleop::runner::{RunError, RunOptions, Simulation};
@@ -132,4 +133,89 @@ fn waves_with_the_rate_gain_never_generate_energy_and_without_it_do() {
     let plain = wave(false);
     let e = plain.channel_energy_max_j.unwrap();
     assert!(e > 5e-3, "the plain scheme generated only {e} J");
+}
+
+/// paper_sim under TDPA with `sets`.
+fn tdpa(sets: &[&str]) -> coteleop::metrics::Summary {
+    let mut all = vec!["control.kind=\"tdpa\""];
+    all.extend_from_slice(sets);
+    let mut sim = Simulation::from_scene_file(crate_path("scenes/paper_sim.toml"), &all).unwrap();
+    match sim.run(&RunOptions::default()) {
+        Ok(s) => s,
+        Err(RunError::Diverged { summary, .. }) => *summary,
+        Err(e) => panic!("{e}"),
+    }
+}
+
+/// Damping far too low for plain position-position coupling under the
+/// paper's delays.
+const LOW_DAMPING: [&str; 2] = ["control.tdpa.b_m=0.5", "control.tdpa.b_l=4"];
+
+#[test]
+fn tdpa_keeps_the_channel_passive_where_the_plain_coupling_diverges() {
+    let mut jitter: Vec<&str> = LOW_DAMPING.to_vec();
+    jitter.extend_from_slice(&JITTER_AND_LOSS);
+    for (name, sets) in [
+        ("default gains, eq. 63 delays", Vec::new()),
+        ("low damping, eq. 63 delays", LOW_DAMPING.to_vec()),
+        ("low damping, jitter, 10 % loss", jitter),
+    ] {
+        let s = tdpa(&sets);
+        let e = s.channel_energy_max_j.unwrap();
+        assert!(e <= 1e-9, "{name}: the channel generated {e} J");
+        assert!(!s.sponge_dropped, "{name}");
+        assert!(s.held_steps > 15_000, "{name}: held {}", s.held_steps);
+    }
+    // The same coupling with the passivity controller out of the way (an
+    // energy allowance no run reaches) generates tens of joules and drops
+    // the sponge.
+    let mut plain = LOW_DAMPING.to_vec();
+    plain.push("control.tdpa.energy_threshold_j=1e9");
+    let s = tdpa(&plain);
+    assert!(
+        s.channel_energy_max_j.unwrap() > 1.0,
+        "{:?}",
+        s.channel_energy_max_j
+    );
+    assert!(s.sponge_dropped);
+}
+
+#[test]
+fn tdpa_without_its_passivity_controller_is_p_plus_d() {
+    // Two implementations of one law: TDPA's coupling with the controller
+    // never acting, and the P+d kind with the same gains.
+    let t = tdpa(&[
+        "control.tdpa.b_m=4",
+        "control.tdpa.b_l=40",
+        "control.tdpa.energy_threshold_j=1e9",
+        "sim.duration_s=5",
+    ]);
+    let p = p_plus_d(&[
+        "control.p_plus_d.b_m=4",
+        "control.p_plus_d.b_l=40",
+        "control.p_plus_d.enforce_delay_condition=false",
+        "sim.duration_s=5",
+    ]);
+    // Equal to rounding: the forces are summed in another order.
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * (a.abs() + b.abs()).max(1e-12);
+    for (name, a, b) in [
+        (
+            "channel energy",
+            t.channel_energy_final_j,
+            p.channel_energy_final_j,
+        ),
+        ("locked error", t.locked_error_rms_m, p.locked_error_rms_m),
+        ("master error", t.master_error_rms_m, p.master_error_rms_m),
+        ("shape error", t.shape_error_rms_m, p.shape_error_rms_m),
+    ] {
+        let (a, b) = (a.unwrap(), b.unwrap());
+        assert!(close(a, b), "{name}: tdpa {a} vs p_plus_d {b}");
+    }
+    for (a, b) in t
+        .sponge_centroid_final_m
+        .iter()
+        .zip(&p.sponge_centroid_final_m)
+    {
+        assert!(close(*a, *b), "sponge centroid: {a} vs {b}");
+    }
 }
