@@ -6,7 +6,7 @@
 
 use crate::runner::{RunError, RunOptions, Simulation};
 use crate::timing::PhaseTimes;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Simulated seconds per run of the scaling tables (they run many
 /// configurations; the main rows run each scene for its own duration).
@@ -572,6 +572,96 @@ pub fn free_motion_error(robots_dir: &Path, dt_s: f64, substeps: usize) -> Resul
         x = std::array::from_fn(|i| x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
     }
     Ok((q[0] - x[0]).abs().max((q[1] - x[1]).abs()))
+}
+
+/// The teleoperation kinds the comparison runs, the paper's first.
+pub const TELEOP_KINDS: [&str; 6] = ["hosmc", "smc", "pd", "p_plus_d", "wave", "tdpa"];
+
+/// The comparison's channels: the scene's own delays (eq. 63 on
+/// paper_sim), a constant 0.5 s, and jitter in [0.2, 0.3] s with 10 % of
+/// the packets lost, both ways.
+pub const COMPARISON_CHANNELS: [(&str, &[&str]); 3] = [
+    ("scene's delays", &[]),
+    (
+        "constant 0.5 s",
+        &[
+            "channel.forward={model=\"constant\", delay_s=0.5}",
+            "channel.backward={model=\"constant\", delay_s=0.5}",
+        ],
+    ),
+    (
+        "jitter, 10 % loss",
+        &[
+            "channel.forward={model=\"jitter\", base_s=0.2, jitter_s=0.1, correlation_s=0.5, loss=0.1}",
+            "channel.backward={model=\"jitter\", base_s=0.2, jitter_s=0.1, correlation_s=0.5, loss=0.1, seed=7}",
+        ],
+    ),
+];
+
+/// One line of the comparison: every teleoperation kind on each scene
+/// under each channel, one run each (the numbers are the physics', not the
+/// machine's): tracking, channel energy, chatter, and how the run ended.
+pub fn comparison_table(scenes: &[PathBuf], base: &[String]) -> Result<(), RunError> {
+    println!(
+        "{:<18} {:<18} {:<9} {:>10} {:>10} {:>10} {:>12} {:>8}  outcome",
+        "scene", "channel", "kind", "locked mm", "shape mm", "master mm", "E_max mJ", "chatter"
+    );
+    for scene in scenes {
+        let name = scene.file_stem().and_then(|s| s.to_str()).unwrap_or("?");
+        for (channel, sets) in COMPARISON_CHANNELS {
+            for kind in TELEOP_KINDS {
+                let mut all: Vec<String> = base.to_vec();
+                all.push(format!("control.kind=\"{kind}\""));
+                all.extend(sets.iter().map(|s| s.to_string()));
+                let all: Vec<&str> = all.iter().map(String::as_str).collect();
+                let row = match Simulation::from_scene_file(scene, &all) {
+                    Err(RunError::Scene(e)) => {
+                        let first = e.to_string();
+                        let why = first.lines().next().unwrap_or("").to_string();
+                        let short = if why.contains("P+d needs") {
+                            "refused: breaks the P+d delay condition".to_string()
+                        } else {
+                            format!("refused: {why}")
+                        };
+                        println!(
+                            "{name:<18} {channel:<18} {kind:<9} {:>10} {:>10} {:>10} {:>12} {:>8}  {short}",
+                            "", "", "", "", ""
+                        );
+                        continue;
+                    }
+                    Err(e) => return Err(e),
+                    Ok(mut sim) => match sim.run(&RunOptions::default()) {
+                        Ok(s) => (s, None),
+                        Err(RunError::Diverged {
+                            summary, source, ..
+                        }) => (*summary, Some(source.to_string())),
+                        Err(e) => return Err(e),
+                    },
+                };
+                let (s, failed) = row;
+                let mm = |v: Option<f64>| v.map_or("-".into(), |x| format!("{:.3}", x * 1e3));
+                let outcome = match (&failed, s.sponge_dropped) {
+                    (Some(_), _) => format!("diverged at {:.2} s", s.sim_time_s),
+                    (None, true) => format!(
+                        "dropped at {:.2} s",
+                        s.sponge_dropped_at_s.unwrap_or(s.sim_time_s)
+                    ),
+                    (None, false) => "held".into(),
+                };
+                println!(
+                    "{name:<18} {channel:<18} {kind:<9} {:>10} {:>10} {:>10} {:>12} {:>8}  {outcome}",
+                    mm(s.locked_error_rms_m),
+                    mm(s.shape_error_rms_m),
+                    mm(s.master_error_rms_m),
+                    s.channel_energy_max_j
+                        .map_or("-".into(), |e| format!("{:.3}", e * 1e3)),
+                    s.torque_chatter_index
+                        .map_or("-".into(), |c| format!("{c:.2}")),
+                );
+            }
+        }
+    }
+    Ok(())
 }
 
 /// paper_sim unrecorded with the overrides `base` plus `extra`.

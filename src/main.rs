@@ -99,6 +99,12 @@ enum Command {
         /// x discretization x gains, with ripple and errors).
         #[arg(long)]
         ripple: bool,
+        /// Instead, compare every teleoperation kind (hosmc, smc, pd,
+        /// p_plus_d, wave, tdpa) on the scenes under the scene's delays, a
+        /// constant 0.5 s and jitter with 10 % loss: tracking, channel
+        /// energy, chatter, outcome (one run each).
+        #[arg(long)]
+        classics: bool,
         /// Instead, time a study: runs per second at --jobs 1 and 2 (the
         /// study run whole each time) and the per-run overhead.
         #[arg(long, value_name = "STUDY.toml")]
@@ -822,6 +828,27 @@ fn run_check(
     Ok(())
 }
 
+/// `bench --classics`: every teleoperation kind on the scenes (default
+/// paper_sim and paper_experiment) under the comparison's channels.
+fn run_comparison(
+    mut scenes: Vec<PathBuf>,
+    duration: Option<f64>,
+    mut sets: Vec<String>,
+) -> std::result::Result<(), Failure> {
+    if scenes.is_empty() {
+        scenes = vec![
+            PathBuf::from("scenes/paper_sim.toml"),
+            PathBuf::from("scenes/paper_experiment.toml"),
+        ];
+    }
+    sets.extend(duration.map(|d| format!("sim.duration_s={d}")));
+    println!(
+        "teleoperation kinds compared: rms errors after metrics.settle_s, in mm; E_max: the most energy the channel had generated, mJ (passive: <= 0); chatter: torque total variation per second over RMS, 1/s"
+    );
+    coteleop::bench::comparison_table(&scenes, &sets)?;
+    Ok(())
+}
+
 fn run_bench(
     mut scenes: Vec<PathBuf>,
     duration: Option<f64>,
@@ -961,10 +988,12 @@ fn main() -> ExitCode {
             set,
             scaling,
             ripple,
+            classics,
             study,
         } => match study {
             Some(study) => coteleop::bench::study_table(&study, &[1, 2], 10)
                 .map_err(|e| Failure::from(anyhow::Error::from(e))),
+            None if classics => run_comparison(scenes, duration, set),
             None => run_bench(scenes, duration, repeats, set, scaling, ripple),
         },
         Command::Sweep(args) => run_sweep(args),

@@ -133,3 +133,40 @@ fn process_cpu_clock_advances_with_work_and_counts_the_run() {
         "cpu {cpu} us, wall {us} us per step: {row}"
     );
 }
+
+#[test]
+fn the_classics_comparison_covers_every_kind_channel_and_scene() {
+    let out = crate::common::coteleop()
+        .current_dir(crate::common::crate_path(""))
+        .args(["bench", "--classics", "--duration", "0.3"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for scene in ["paper_sim", "paper_experiment"] {
+        for (channel, _) in coteleop::bench::COMPARISON_CHANNELS {
+            for kind in coteleop::bench::TELEOP_KINDS {
+                let rows = text
+                    .lines()
+                    .filter(|l| {
+                        l.starts_with(scene)
+                            && l.contains(channel)
+                            && l.split_whitespace().any(|w| w == kind)
+                    })
+                    .count();
+                assert_eq!(rows, 1, "{scene}, {channel}, {kind}:\n{text}");
+            }
+        }
+    }
+    // P+d's condition refuses the constant 0.5 s with its default gains.
+    assert_eq!(
+        text.matches("refused: breaks the P+d delay condition")
+            .count(),
+        2,
+        "{text}"
+    );
+}
