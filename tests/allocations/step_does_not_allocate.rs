@@ -60,3 +60,19 @@ fn a_teleoperation_step_of_the_experiment_allocates_nothing() {
 fn a_simple_controller_step_allocates_nothing() {
     assert_no_allocation("scenes/grasp_lift.toml");
 }
+
+#[test]
+fn the_classic_schemes_steps_allocate_nothing() {
+    for kind in ["p_plus_d", "wave", "tdpa"] {
+        let set = format!("control.kind=\"{kind}\"");
+        let found = step_allocations(
+            "scenes/paper_experiment.toml",
+            &["sim.duration_s=3.5", set.as_str()],
+        );
+        assert!(
+            found.is_empty(),
+            "{kind}: (step, control allocations, apply allocations): {:?}",
+            &found[..found.len().min(20)]
+        );
+    }
+}
