@@ -10,10 +10,11 @@
 use crate::common::crate_path;
 use coteleop::runner::{RunError, RunOptions, Simulation};
 
-/// paper_sim under P+d with `sets`; the summary, whether the run ended
-/// or diverged.
-fn p_plus_d(sets: &[&str]) -> coteleop::metrics::Summary {
-    let mut all = vec!["control.kind=\"p_plus_d\""];
+/// paper_sim under control kind `kind` with `sets`; the summary, whether
+/// the run ended or diverged.
+fn run_kind(kind: &str, sets: &[&str]) -> coteleop::metrics::Summary {
+    let chosen = format!("control.kind=\"{kind}\"");
+    let mut all = vec![chosen.as_str()];
     all.extend_from_slice(sets);
     let mut sim = Simulation::from_scene_file(crate_path("scenes/paper_sim.toml"), &all).unwrap();
     match sim.run(&RunOptions::default()) {
@@ -21,6 +22,10 @@ fn p_plus_d(sets: &[&str]) -> coteleop::metrics::Summary {
         Err(RunError::Diverged { summary, .. }) => *summary,
         Err(e) => panic!("{e}"),
     }
+}
+
+fn p_plus_d(sets: &[&str]) -> coteleop::metrics::Summary {
+    run_kind("p_plus_d", sets)
 }
 
 /// The jitter-and-loss channel: delays in [0.2, 0.3] s, 10 % of the
@@ -105,15 +110,15 @@ fn p_plus_d_refuses_gains_the_delays_break() {
 /// resist), delays 0.2 + 0.15 sin t each way (|dT/dt| up to 0.15).
 fn wave(rate_gain: bool) -> coteleop::metrics::Summary {
     let gain = format!("control.wave.rate_gain={rate_gain}");
-    let sets = [
-        "control.kind=\"wave\"",
-        gain.as_str(),
-        "sim.gravity=[0.0, 0.0, 0.0]",
-        "channel.forward={model=\"sinusoid\", amplitude_s=0.15, omega_rad_s=1.0, offset_s=0.2}",
-        "channel.backward={model=\"sinusoid\", amplitude_s=0.15, omega_rad_s=1.0, offset_s=0.2, phase_rad=1.0}",
-    ];
-    let mut sim = Simulation::from_scene_file(crate_path("scenes/paper_sim.toml"), &sets).unwrap();
-    sim.run(&RunOptions::default()).unwrap()
+    run_kind(
+        "wave",
+        &[
+            gain.as_str(),
+            "sim.gravity=[0.0, 0.0, 0.0]",
+            "channel.forward={model=\"sinusoid\", amplitude_s=0.15, omega_rad_s=1.0, offset_s=0.2}",
+            "channel.backward={model=\"sinusoid\", amplitude_s=0.15, omega_rad_s=1.0, offset_s=0.2, phase_rad=1.0}",
+        ],
+    )
 }
 
 #[test]
@@ -135,16 +140,8 @@ fn waves_with_the_rate_gain_never_generate_energy_and_without_it_do() {
     assert!(e > 5e-3, "the plain scheme generated only {e} J");
 }
 
-/// paper_sim under TDPA with `sets`.
 fn tdpa(sets: &[&str]) -> coteleop::metrics::Summary {
-    let mut all = vec!["control.kind=\"tdpa\""];
-    all.extend_from_slice(sets);
-    let mut sim = Simulation::from_scene_file(crate_path("scenes/paper_sim.toml"), &all).unwrap();
-    match sim.run(&RunOptions::default()) {
-        Ok(s) => s,
-        Err(RunError::Diverged { summary, .. }) => *summary,
-        Err(e) => panic!("{e}"),
-    }
+    run_kind("tdpa", sets)
 }
 
 /// Damping far too low for plain position-position coupling under the
