@@ -603,8 +603,17 @@ pub const COMPARISON_CHANNELS: [(&str, &[&str]); 3] = [
 /// machine's): tracking, channel energy, chatter, and how the run ended.
 pub fn comparison_table(scenes: &[PathBuf], base: &[String]) -> Result<(), RunError> {
     println!(
-        "{:<18} {:<18} {:<9} {:>10} {:>10} {:>10} {:>12} {:>8}  outcome",
-        "scene", "channel", "kind", "locked mm", "shape mm", "master mm", "E_max mJ", "chatter"
+        "{:<18} {:<18} {:<9} {:>10} {:>10} {:>10} {:>12} {:>8} {:>8} {:>8}  outcome",
+        "scene",
+        "channel",
+        "kind",
+        "locked mm",
+        "shape mm",
+        "master mm",
+        "E_max mJ",
+        "chatter",
+        "F rms N",
+        "F ratio"
     );
     for scene in scenes {
         let name = scene.file_stem().and_then(|s| s.to_str()).unwrap_or("?");
@@ -624,8 +633,8 @@ pub fn comparison_table(scenes: &[PathBuf], base: &[String]) -> Result<(), RunEr
                             format!("refused: {why}")
                         };
                         println!(
-                            "{name:<18} {channel:<18} {kind:<9} {:>10} {:>10} {:>10} {:>12} {:>8}  {short}",
-                            "", "", "", "", ""
+                            "{name:<18} {channel:<18} {kind:<9} {:>10} {:>10} {:>10} {:>12} {:>8} {:>8} {:>8}  {short}",
+                            "", "", "", "", "", "", ""
                         );
                         continue;
                     }
@@ -640,6 +649,7 @@ pub fn comparison_table(scenes: &[PathBuf], base: &[String]) -> Result<(), RunEr
                 };
                 let (s, failed) = row;
                 let mm = |v: Option<f64>| v.map_or("-".into(), |x| format!("{:.3}", x * 1e3));
+                let num = |v: Option<f64>| v.map_or("-".into(), |x| format!("{x:.2}"));
                 let outcome = match (&failed, s.sponge_dropped) {
                     (Some(_), _) => format!("diverged at {:.2} s", s.sim_time_s),
                     (None, true) => format!(
@@ -649,14 +659,15 @@ pub fn comparison_table(scenes: &[PathBuf], base: &[String]) -> Result<(), RunEr
                     (None, false) => "held".into(),
                 };
                 println!(
-                    "{name:<18} {channel:<18} {kind:<9} {:>10} {:>10} {:>10} {:>12} {:>8}  {outcome}",
+                    "{name:<18} {channel:<18} {kind:<9} {:>10} {:>10} {:>10} {:>12} {:>8} {:>8} {:>8}  {outcome}",
                     mm(s.locked_error_rms_m),
                     mm(s.shape_error_rms_m),
                     mm(s.master_error_rms_m),
                     s.channel_energy_max_j
                         .map_or("-".into(), |e| format!("{:.3}", e * 1e3)),
-                    s.torque_chatter_index
-                        .map_or("-".into(), |c| format!("{c:.2}")),
+                    num(s.torque_chatter_index),
+                    num(s.force_tracking_rms_n),
+                    num(s.force_ratio_mean),
                 );
             }
         }

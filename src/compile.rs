@@ -90,6 +90,8 @@ pub struct ObjectModel {
     pub pose: Isometry3<f64>,
     /// Friction coefficient.
     pub friction: f64,
+    /// Fixed in the world.
+    pub fixed: bool,
 }
 
 /// The operator's hand: a plant input on one robot's end effector.
@@ -308,6 +310,7 @@ fn compile_into(loaded: &LoadedScene, errors: &mut FieldErrors) -> Option<SimMod
                 mass_kg: o.mass_kg,
                 pose: iso(&o.xyz, &o.rpy),
                 friction: o.friction,
+                fixed: o.fixed,
             });
         }
     }

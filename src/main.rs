@@ -100,9 +100,10 @@ enum Command {
         #[arg(long)]
         ripple: bool,
         /// Instead, compare every teleoperation kind (hosmc, smc, pd,
-        /// p_plus_d, wave, tdpa) on the scenes under the scene's delays, a
+        /// p_plus_d, wave, tdpa) on the scenes (default paper_sim,
+        /// paper_experiment, contact_wall) under the scene's delays, a
         /// constant 0.5 s and jitter with 10 % loss: tracking, channel
-        /// energy, chatter, outcome (one run each).
+        /// energy, chatter, force tracking, outcome (one run each).
         #[arg(long)]
         classics: bool,
         /// Instead, time a study: runs per second at --jobs 1 and 2 (the
@@ -839,11 +840,12 @@ fn run_comparison(
         scenes = vec![
             PathBuf::from("scenes/paper_sim.toml"),
             PathBuf::from("scenes/paper_experiment.toml"),
+            PathBuf::from("scenes/contact_wall.toml"),
         ];
     }
     sets.extend(duration.map(|d| format!("sim.duration_s={d}")));
     println!(
-        "teleoperation kinds compared: rms errors after metrics.settle_s, in mm; E_max: the most energy the channel had generated, mJ (passive: <= 0); chatter: torque total variation per second over RMS, 1/s"
+        "teleoperation kinds compared: rms errors after metrics.settle_s, in mm; E_max: the most energy the channel had generated, mJ (passive: <= 0); chatter: torque total variation per second over RMS, 1/s; while the sponge touches a fixed object: F rms, the rms of |F_h + F_L|, N, and F ratio, the mean |F_L| / |F_h| (1: the operator feels the wall at scale)"
     );
     coteleop::bench::comparison_table(&scenes, &sets)?;
     Ok(())

@@ -29,6 +29,41 @@ pub struct MetricsObserver {
     /// The slaves' pads and end effectors of a step (buffers kept across steps).
     pads: Vec<&'static crate::plant::PadContact>,
     ee: Vec<nalgebra::Vector3<f64>>,
+    force: ForceTracking,
+}
+
+/// Force tracking of a teleoperation run while the sponge touches an
+/// object: F_h against the environment's force on the locked system F_L
+/// (transparent: F_h = -F_L, the operator feels what the slaves meet).
+#[derive(Debug, Clone, Default)]
+struct ForceTracking {
+    steps: u64,
+    error_sq_sum: f64,
+    ratio_sum: f64,
+    ratio_steps: u64,
+}
+
+impl ForceTracking {
+    fn update(&mut self, f_h: &[f64], f_l: &[f64]) {
+        let err_sq: f64 = f_h.iter().zip(f_l).map(|(h, l)| (h + l) * (h + l)).sum();
+        self.error_sq_sum += err_sq;
+        self.steps += 1;
+        let h = f_h.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let l = f_l.iter().map(|x| x * x).sum::<f64>().sqrt();
+        // A ratio needs a push to compare with.
+        if h > 1e-3 {
+            self.ratio_sum += l / h;
+            self.ratio_steps += 1;
+        }
+    }
+
+    fn write(&self, s: &mut Summary) {
+        s.contact_steps = self.steps;
+        s.force_tracking_rms_n =
+            (self.steps > 0).then(|| (self.error_sq_sum / self.steps as f64).sqrt());
+        s.force_ratio_mean =
+            (self.ratio_steps > 0).then(|| self.ratio_sum / self.ratio_steps as f64);
+    }
 }
 
 impl MetricsObserver {
@@ -51,6 +86,7 @@ impl MetricsObserver {
             ripple: RippleMetrics::new(m.ripple, &views, model.sponge.is_some()),
             pads: Vec::new(),
             ee: Vec::new(),
+            force: ForceTracking::default(),
         }
     }
 
@@ -58,6 +94,7 @@ impl MetricsObserver {
     pub fn write(&self, s: &mut Summary) {
         self.grasp.write(s);
         self.ripple.write(s);
+        self.force.write(s);
     }
 }
 
@@ -72,6 +109,18 @@ impl Observer for MetricsObserver {
         let (Some(shape), Some(sponge)) = (&data.sponge_shape, &plant.sponge) else {
             return Ok(());
         };
+        // The environment: the fixed objects (a free one is carried or
+        // rests on the ground).
+        let touching = (0..plant.objects.len())
+            .any(|i| plant.objects[i].fixed && plant.object_sponge_contact(i).1 > 0);
+        if let (true, Some(tp)) = (touching, data.teleop())
+            && data.operator_force_n.len() == tp.cooperative.signals.f_l.len()
+        {
+            self.force.update(
+                &data.operator_force_n,
+                tp.cooperative.signals.f_l.as_slice(),
+            );
+        }
         // The end of the step just done (as t + dt, the step's start plus one step).
         let dt = model.dt_s();
         let t = (data.step - 1) as f64 * dt + dt;

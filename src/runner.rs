@@ -347,7 +347,7 @@ impl Simulation {
         }
         for o in &model.objects {
             plant
-                .add_box(&o.name, o.size_m, o.mass_kg, o.pose, o.friction)
+                .add_box(&o.name, o.size_m, o.mass_kg, o.pose, o.friction, o.fixed)
                 .map_err(plant_err)?;
         }
         let n = model.robots.len();

@@ -195,6 +195,15 @@ pub struct Summary {
     pub channel_energy_max_j: Option<f64>,
     /// That integral at the end of the run, J.
     pub channel_energy_final_j: Option<f64>,
+    /// Steps in which the sponge touched a fixed object (the environment).
+    pub contact_steps: u64,
+    /// Over those steps, the RMS of |F_h + F_L|, N: the operator's force
+    /// against the environment's force on the locked system (transparent:
+    /// F_h = -F_L).
+    pub force_tracking_rms_n: Option<f64>,
+    /// Over those steps with a push (|F_h| > 1 mN), the mean of
+    /// |F_L| / |F_h| (1: the operator feels the environment at scale).
+    pub force_ratio_mean: Option<f64>,
     /// Mean over the controlled joints of (total variation of the joint
     /// torque per second) / (its RMS), after settle, 1/s. For a torque
     /// c + A sin(2 pi f t) this is 4 A f / RMS: frequency times relative

@@ -110,6 +110,10 @@ pub struct RigidObject {
     pub collider: ColliderHandle,
     /// Full size, m.
     pub size_m: Vector3<f64>,
+    /// Its index among the sponge's obstacles.
+    obstacle: usize,
+    /// Fixed in the world (the environment of a contact task).
+    pub fixed: bool,
 }
 
 /// Contact seen by one robot's end-effector pad during the last step.
@@ -299,6 +303,7 @@ impl Plant {
         mass_kg: f64,
         pose: Isometry3<f64>,
         friction: f64,
+        fixed: bool,
     ) -> Result<usize, PlantError> {
         let positive = |v: f64| v.is_finite() && v > 0.0;
         if !positive(mass_kg) || !size_m.iter().all(|s| positive(*s)) {
@@ -307,8 +312,13 @@ impl Plant {
                 "size and mass must be positive",
             )));
         }
-        let body = self.world.bodies.insert(
+        let builder = if fixed {
+            RigidBodyBuilder::fixed()
+        } else {
             RigidBodyBuilder::dynamic()
+        };
+        let body = self.world.bodies.insert(
+            builder
                 .pose(iso_to_pose(&pose))
                 .can_sleep(false)
                 .linear_damping(0.0)
@@ -341,8 +351,17 @@ impl Plant {
             body,
             collider,
             size_m,
+            obstacle: self.obstacles.len() - 1,
+            fixed,
         });
         Ok(self.objects.len() - 1)
+    }
+
+    /// The sponge's force on object `i` during the last step, N (world),
+    /// and the node contacts it summed (0: not touching).
+    pub fn object_sponge_contact(&self, i: usize) -> (Vector3<f64>, usize) {
+        let w = &self.wrenches[self.objects[i].obstacle];
+        (w.force_n, w.contacts)
     }
 
     /// An external force (N, world) on robot `i`'s link `link` (index into

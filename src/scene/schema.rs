@@ -311,6 +311,10 @@ pub struct ObjectSpec {
     /// Friction coefficient (default 0.8).
     #[serde(default = "default_friction")]
     pub friction: f64,
+    /// Fixed in the world (a wall, a table): it does not move, its mass
+    /// unused (default false).
+    #[serde(default)]
+    pub fixed: bool,
 }
 
 /// `[control]`: which controller runs, at what rate, and the tables the

@@ -147,7 +147,7 @@ fn the_classics_comparison_covers_every_kind_channel_and_scene() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    for scene in ["paper_sim", "paper_experiment"] {
+    for scene in ["paper_sim", "paper_experiment", "contact_wall"] {
         for (channel, _) in coteleop::bench::COMPARISON_CHANNELS {
             for kind in coteleop::bench::TELEOP_KINDS {
                 let rows = text
@@ -166,7 +166,7 @@ fn the_classics_comparison_covers_every_kind_channel_and_scene() {
     assert_eq!(
         text.matches("refused: breaks the P+d delay condition")
             .count(),
-        2,
+        3,
         "{text}"
     );
 }

@@ -216,3 +216,30 @@ fn tdpa_without_its_passivity_controller_is_p_plus_d() {
         assert!(close(*a, *b), "sponge centroid: {a} vs {b}");
     }
 }
+
+#[test]
+fn the_wall_is_felt_through_the_passive_schemes_and_only_counted_where_it_is() {
+    let run = |scene: &str, kind: &str| {
+        let set = format!("control.kind=\"{kind}\"");
+        let mut sim = Simulation::from_scene_file(crate_path(scene), &[set.as_str()]).unwrap();
+        sim.run(&RunOptions::default()).unwrap()
+    };
+    // contact_wall: the sponge pressed on the fixed wall for seconds; under
+    // TDPA the environment's force on the locked system balances the hand's
+    // push to within 10 % on average (F_L = -F_h is transparency).
+    let s = run("scenes/contact_wall.toml", "tdpa");
+    assert!(!s.sponge_dropped);
+    assert!(
+        s.contact_steps > 4000,
+        "{} steps in contact",
+        s.contact_steps
+    );
+    let ratio = s.force_ratio_mean.unwrap();
+    assert!((0.9..1.1).contains(&ratio), "|F_L| / |F_h| = {ratio}");
+    assert!(s.force_tracking_rms_n.unwrap() < 1.0);
+    // paper_experiment's sponge rests on a free pedestal and touches no
+    // fixed object: no contact, no force tracking.
+    let s = run("scenes/paper_experiment.toml", "hosmc");
+    assert_eq!(s.contact_steps, 0);
+    assert_eq!(s.force_tracking_rms_n, None);
+}

@@ -74,6 +74,7 @@ fn box_rest_height(model: &RobotModel) -> f64 {
             0.1,
             Isometry3::translation(0.5, 0.0, 0.08),
             0.8,
+            false,
         )
         .unwrap();
     let mut tau = vec![vec![0.0]];
@@ -161,6 +162,7 @@ fn master_touches_nothing() {
             0.1,
             Isometry3::translation(0.4, 0.0, 0.2),
             0.8,
+            false,
         )
         .unwrap();
     let mut tau = vec![vec![0.0, 0.0]];
@@ -229,4 +231,39 @@ fn joint_pd_with_gravity_compensation_holds_its_pose() {
             );
         }
     }
+}
+
+#[test]
+fn a_fixed_box_carries_a_load_without_moving() {
+    // A 2 kg box dropped on a fixed 10 cm table box (its "mass" unused):
+    // the table stays where it is, the box comes to rest on its top face.
+    let mut plant = coteleop::plant::Plant::new(PlantConfig {
+        dt_s: 1e-3,
+        substeps: 4,
+        gravity: Vector3::new(0.0, 0.0, -9.81),
+        ground: false,
+    })
+    .unwrap();
+    let table = Isometry3::translation(0.0, 0.0, 0.5);
+    plant
+        .add_box("table", Vector3::new(0.3, 0.3, 0.1), 1.0, table, 0.8, true)
+        .unwrap();
+    plant
+        .add_box(
+            "load",
+            Vector3::new(0.05, 0.05, 0.05),
+            2.0,
+            Isometry3::translation(0.0, 0.0, 0.6),
+            0.8,
+            false,
+        )
+        .unwrap();
+    let mut tau: Vec<Vec<f64>> = Vec::new();
+    for _ in 0..1500 {
+        plant.step(&mut tau).unwrap();
+    }
+    let at = |i: usize| plant.body_pose(plant.objects[i].body).translation.vector;
+    assert_eq!(at(0), table.translation.vector, "the table moved");
+    // Top face at 0.55, the load's half height 0.025.
+    assert!((at(1).z - 0.575).abs() < 2e-3, "load at z = {}", at(1).z);
 }
