@@ -66,6 +66,8 @@ pub const CHANNEL: &str = "channel";
 pub const PASSIVITY: &str = "passivity";
 /// The energy the channel has generated so far, J (passive: at most 0).
 pub const CHANNEL_ENERGY: &str = "signals/passivity/channel_energy_j";
+/// Group of the environment's force on the locked system.
+pub const CONTACT: &str = "contact";
 /// Group of an external device's link.
 pub const DEVICE: &str = "device";
 /// The force sent to the device, N (an instance per task axis).

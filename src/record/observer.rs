@@ -49,6 +49,9 @@ struct TeleopSeries {
     s_s: Vec<SeriesId>,
     delays: [SeriesId; 2],
     channel_energy: SeriesId,
+    /// F_L, the environment's force on the locked system (the force
+    /// tracking's other side, against F_h).
+    f_env: SeriesId,
 }
 
 const AXIS_NAMES: [&str; 6] = ["x", "y", "z", "rx", "ry", "rz"];
@@ -272,6 +275,7 @@ fn register_series(
                 per_axis("locked", "x_l")?,
                 per_axis("locked", "x_d")?,
             );
+            let f_env = per_axis(layout::CONTACT, "f_env_n")?;
             let (x_l_received, e_l, e_m, s_l) = (
                 per_axis("master", "x_l_received")?,
                 per_axis("errors", "locked")?,
@@ -307,6 +311,7 @@ fn register_series(
                     rec.series(layout::DELAY_BACKWARD, &["backward_delay_s"])?,
                 ],
                 channel_energy: rec.series(layout::CHANNEL_ENERGY, &["channel_energy_j"])?,
+                f_env,
             })
         }
     };
@@ -379,6 +384,7 @@ fn record_step(
         rec.scalars(ts.delays[0], &[sig.delay_forward_s]);
         rec.scalars(ts.delays[1], &[sig.delay_backward_s]);
         rec.scalars(ts.channel_energy, &[sig.channel_energy_j]);
+        rec.scalars(ts.f_env, c.f_l.as_slice());
     }
     // The sponge's shape after this step, computed once by the metrics.
     if let (Some(o), Some(sp)) = (&data.sponge_shape, &ids.sponge) {

@@ -262,6 +262,10 @@ pub fn figure_views(
     );
     v.push(TimeSeriesView::new("Delays").with_origin(group(layout::CHANNEL)));
     v.push(TimeSeriesView::new("Channel energy").with_origin(group(layout::PASSIVITY)));
+    v.push(
+        TimeSeriesView::new("Environment force F_L (against F_h)")
+            .with_origin(group(layout::CONTACT)),
+    );
     if device_link {
         v.push(TimeSeriesView::new("Device link").with_origin(group(layout::DEVICE)));
     }
