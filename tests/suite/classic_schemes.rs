@@ -133,8 +133,18 @@ fn waves_with_the_rate_gain_never_generate_energy_and_without_it_do() {
     );
     assert!(!passive.sponge_dropped);
     assert!(passive.locked_error_rms_m.unwrap() < 1e-3);
-    // Without it a shrinking delay compresses the waves in time and the
-    // channel hands out more energy than it was given.
+    // Jitter with 10 % loss (a lost wave sample is held): none generated.
+    let mut lossy = vec!["control.wave.rate_gain=true", "sim.gravity=[0.0, 0.0, 0.0]"];
+    lossy.extend_from_slice(&JITTER_AND_LOSS);
+    let s = run_kind("wave", &lossy);
+    assert!(
+        s.channel_energy_max_j.unwrap() <= 1e-9,
+        "{:?}",
+        s.channel_energy_max_j
+    );
+    assert!(!s.sponge_dropped);
+    // Without the gain a shrinking delay compresses the waves in time and
+    // the channel hands out more energy than it was given.
     let plain = wave(false);
     let e = plain.channel_energy_max_j.unwrap();
     assert!(e > 5e-3, "the plain scheme generated only {e} J");
