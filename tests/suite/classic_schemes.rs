@@ -253,3 +253,15 @@ fn the_wall_is_felt_through_the_passive_schemes_and_only_counted_where_it_is() {
     assert_eq!(s.contact_steps, 0);
     assert_eq!(s.force_tracking_rms_n, None);
 }
+
+#[test]
+fn waves_hold_the_grasp_on_paper_sim_when_the_hand_holds_what_they_reflect() {
+    // Under eq. 63 delays, with gravity, the slaves' weight error reaches
+    // the operator: a hand with 20 N/m of stiffness (paper_sim's own is a
+    // damper only) carries it, and the grasp holds, the channel passive.
+    let s = run_kind("wave", &["operator.stiffness_n_per_m=[20.0, 20.0]"]);
+    assert!(!s.sponge_dropped);
+    assert!(s.held_steps > 15_000, "held {}", s.held_steps);
+    assert!(s.channel_energy_max_j.unwrap() <= 1e-9);
+    assert!(s.locked_error_rms_m.unwrap() < 3e-3);
+}
