@@ -863,9 +863,33 @@ fn compile_channel(loaded: &LoadedScene, errors: &mut FieldErrors) -> Option<Cha
         "channel.backward",
         Direction::Backward,
     );
+    let (forward, backward) = (forward?, backward?);
+    // A line keeps the samples of its largest delay or of the run, the
+    // shorter; beyond the cap that is memory no run can use.
+    let dt = sc.sim.dt_s;
+    for (field, m) in [
+        ("channel.forward", &forward),
+        ("channel.backward", &backward),
+    ] {
+        let span_s = m.max_delay().min(sc.sim.duration_s);
+        let samples = span_s / dt;
+        if !(samples.is_finite() && samples < crate::channel::MAX_SAMPLES as f64) {
+            errors.push(
+                field,
+                format!(
+                    "delays up to {} s over a {} s run keep {samples:.3e} samples at dt = {dt} s, above the cap of {:.0e}: shorten the delay or the run",
+                    m.max_delay(),
+                    sc.sim.duration_s,
+                    crate::channel::MAX_SAMPLES as f64
+                ),
+            );
+            return None;
+        }
+    }
     Some(ChannelModel {
-        forward: forward?,
-        backward: backward?,
+        forward,
+        backward,
+        horizon_s: sc.sim.duration_s,
     })
 }
 

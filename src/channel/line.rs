@@ -5,6 +5,10 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::collections::VecDeque;
 
+/// The most samples a line keeps: over a day at 1 kHz; a longer run is
+/// refused when it is compiled.
+pub const MAX_SAMPLES: usize = 100_000_000;
+
 /// One direction of the channel for vectors of a fixed dimension.
 #[derive(Debug, Clone)]
 pub struct DelayLine {
@@ -27,9 +31,23 @@ impl DelayLine {
     /// A line for `dim`-vectors sent every `dt_s`, holding `initial` until
     /// the first sample arrives.
     pub fn new(model: DelayModel, initial: Vec<f64>, dt_s: f64) -> Self {
+        Self::with_horizon(model, initial, dt_s, f64::INFINITY)
+    }
+
+    /// [`DelayLine::new`] for a line sent to for at most `horizon_s`: it
+    /// keeps no more samples than that, so its memory is bounded by the run
+    /// and not by the delay (a delay longer than the run holds the initial
+    /// value throughout).
+    pub fn with_horizon(model: DelayModel, initial: Vec<f64>, dt_s: f64, horizon_s: f64) -> Self {
         let dim = initial.len();
-        // Every sample younger than the largest delay, plus two to bracket.
-        let capacity = (model.max_delay() / dt_s).ceil() as usize + 3;
+        // Every sample younger than the largest delay (or sent within the
+        // horizon), plus two to bracket.
+        let span_steps = (model.max_delay().min(horizon_s) / dt_s).ceil();
+        assert!(
+            span_steps.is_finite() && span_steps < MAX_SAMPLES as f64,
+            "a delay line of {span_steps} samples: give it a horizon (the run's duration)"
+        );
+        let capacity = span_steps as usize + 3;
         let rng = ChaCha8Rng::seed_from_u64(model.loss_seed());
         Self {
             model,

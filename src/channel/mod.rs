@@ -13,7 +13,7 @@ mod delay;
 mod line;
 
 pub use delay::{DelayModel, DelaySpec};
-pub use line::DelayLine;
+pub use line::{DelayLine, MAX_SAMPLES};
 
 /// Why a delay trace file could not be read.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -38,6 +38,9 @@ pub struct ChannelModel {
     pub forward: DelayModel,
     /// Slaves -> master, T_b(t).
     pub backward: DelayModel,
+    /// How long the channel runs, s (the run's duration): a delay line
+    /// never keeps more samples than it will be sent, whatever the delay.
+    pub horizon_s: f64,
 }
 
 impl Default for ChannelModel {
@@ -45,6 +48,7 @@ impl Default for ChannelModel {
         Self {
             forward: DelayModel::Constant(0.0),
             backward: DelayModel::Constant(0.0),
+            horizon_s: f64::INFINITY,
         }
     }
 }
@@ -69,8 +73,18 @@ impl Channel {
         dt_s: f64,
     ) -> Self {
         Self {
-            forward: DelayLine::new(model.forward.clone(), vec![0.0; forward_width], dt_s),
-            backward: DelayLine::new(model.backward.clone(), vec![0.0; backward_width], dt_s),
+            forward: DelayLine::with_horizon(
+                model.forward.clone(),
+                vec![0.0; forward_width],
+                dt_s,
+                model.horizon_s,
+            ),
+            backward: DelayLine::with_horizon(
+                model.backward.clone(),
+                vec![0.0; backward_width],
+                dt_s,
+                model.horizon_s,
+            ),
         }
     }
 }

@@ -95,9 +95,23 @@ impl PlantConfig {
                 "must be three finite numbers, m/s^2",
             ));
         }
+        // A hundred times the Earth's: beyond, no arm or grasp means anything.
+        // amax first: the norm of [0, 0, 1e308] overflows.
+        if self.gravity.amax() > MAX_GRAVITY_M_S2 || self.gravity.norm() > MAX_GRAVITY_M_S2 {
+            return Err(FieldError::new(
+                "sim.gravity",
+                format!(
+                    "{:?} m/s^2 is beyond {MAX_GRAVITY_M_S2} m/s^2 in magnitude (the Earth's is 9.81)",
+                    self.gravity.as_slice()
+                ),
+            ));
+        }
         Ok(())
     }
 }
+
+/// The largest gravity a scene may set, m/s^2.
+pub const MAX_GRAVITY_M_S2: f64 = 1000.0;
 
 /// A free rigid box (test objects, props).
 #[derive(Debug, Clone)]

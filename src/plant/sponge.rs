@@ -30,6 +30,13 @@ use super::contact::{Frame, Obstacle, ObstacleWrench};
 use crate::field::FieldError;
 use nalgebra::{Isometry3, Matrix3, Point3, UnitQuaternion, Vector3};
 
+/// The smallest side a sponge may have, m (at or below: no sponge).
+pub const MIN_SIZE_M: f64 = 1e-9;
+/// The largest side, m.
+pub const MAX_SIZE_M: f64 = 1e3;
+/// The smallest mass, kg.
+pub const MIN_MASS_KG: f64 = 1e-9;
+
 /// What a scene says about the sponge.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SpongeParams {
@@ -152,10 +159,19 @@ impl SpongeModel {
                 ));
             }
         }
-        if !params.size_m.iter().all(|s| s.is_finite() && *s > 0.0) {
+        // Sizes and masses at or below a nanometre or a microgram are no
+        // sponge: the lattice's stable step would shrink without bound.
+        if !params
+            .size_m
+            .iter()
+            .all(|s| s.is_finite() && *s > MIN_SIZE_M && *s <= MAX_SIZE_M)
+        {
             return Err(bad(
                 "size_m",
-                "every side must be a positive length in m".into(),
+                format!(
+                    "every side must be a length above {MIN_SIZE_M:e} m and at most {MAX_SIZE_M} m, got {:?}",
+                    params.size_m.as_slice()
+                ),
             ));
         }
         let positive = |field: &str, v: f64| {
@@ -166,6 +182,12 @@ impl SpongeModel {
             }
         };
         positive("mass_kg", params.mass_kg)?;
+        if params.mass_kg <= MIN_MASS_KG {
+            return Err(bad(
+                "mass_kg",
+                format!("must be above {MIN_MASS_KG:e} kg, got {}", params.mass_kg),
+            ));
+        }
         positive("stiffness_n_per_m", params.stiffness_n_per_m)?;
         if !(params.damping_n_s_per_m.is_finite() && params.damping_n_s_per_m >= 0.0) {
             return Err(bad(

@@ -66,17 +66,29 @@ fn normal_run_records_the_documented_entities() {
 fn diverged_run_leaves_a_valid_recording_and_says_when() {
     let dir = temp_dir("rec-diverged");
     let rrd = dir.join("boom.rrd");
-    // An absurd gravity makes everything fly apart within a few steps.
+    // P+d with a damping far below its delay bound: the loop blows up in
+    // under 3 s (gravities that would make the plant fly apart are refused
+    // as outside physics).
     let out = coteleop()
         .arg("run")
-        .arg(crate_path("scenes/grasp_lift.toml"))
-        .args(["--set", "sim.gravity=[0.0, 0.0, -1e6]", "--rrd"])
+        .arg(crate_path("scenes/paper_sim.toml"))
+        .args([
+            "--set",
+            "control.kind=\"p_plus_d\"",
+            "--set",
+            "control.p_plus_d.b_m=1",
+            "--set",
+            "control.p_plus_d.b_l=10",
+            "--set",
+            "control.p_plus_d.enforce_delay_condition=false",
+            "--rrd",
+        ])
         .arg(&rrd)
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{stderr}");
-    assert!(stderr.contains("diverged at t ="), "{stderr}");
+    assert!(stderr.contains("failed at t ="), "{stderr}");
     assert!(stderr.contains("boom.rrd"), "names the recording: {stderr}");
     let chunks = read_rrd(&rrd).expect("the diverged run's recording decodes");
     assert!(rows(&chunks, "/signals/robots/slave1/tau") > 0);

@@ -366,3 +366,39 @@ fn a_bad_rate_or_channel_does_not_hide_the_controllers_errors() {
     // The delay model is refused as a whole, at its table in the file.
     assert!(err.contains("channel.backward: |dT/dt|"), "{err}");
 }
+
+#[test]
+fn values_outside_physics_are_refused_at_once_and_their_neighbours_run() {
+    // Each used to hang for minutes, panic or abort; each is now a clear
+    // error before the run, and its sensible neighbour still runs.
+    let scene = crate_path("scenes/paper_sim.toml");
+    let refused: [(&str, &str); 6] = [
+        ("sim.gravity=[0.0, 0.0, -1e308]", "sim.gravity"),
+        ("sim.gravity=[0.0, 0.0, -1001.0]", "sim.gravity"),
+        ("sponge.size_m=[1e-300, 0.1, 0.11]", "sponge.size_m"),
+        ("sponge.mass_kg=1e-12", "sponge.mass_kg"),
+        ("channel.forward.offset_s=1e12", "channel.forward"),
+        ("channel.forward.offset_s=1e15", "channel.forward"),
+    ];
+    for (set, field) in refused {
+        // A run as long as its delay: the delay line would keep 1e15
+        // samples, refused by the cap rather than allocated.
+        let duration = if field == "channel.forward" {
+            "1e12"
+        } else {
+            "0.05"
+        };
+        let (code, _, stderr) = run(&scene, &["--duration", duration, "--set", set]);
+        assert_eq!(code, Some(2), "{set}: {stderr}");
+        assert!(stderr.contains(field), "{set}: {stderr}");
+    }
+    // Neighbours: a strong but physical gravity, a delay longer than a
+    // short run (its line holds the run's samples, not the delay's).
+    for set in [
+        "sim.gravity=[0.0, 0.0, -100.0]",
+        "channel.forward.offset_s=1e15",
+    ] {
+        let (code, _, stderr) = run(&scene, &["--duration", "0.05", "--set", set]);
+        assert_eq!(code, Some(0), "{set}: {stderr}");
+    }
+}
