@@ -242,12 +242,17 @@ impl SimData {
 
     /// The teleoperation loop, when it is the controller.
     pub fn teleop(&self) -> Option<&Teleop> {
-        (self.controller.as_ref() as &dyn std::any::Any).downcast_ref::<Teleop>()
+        teleop_of(self.controller.as_ref())
     }
 
     fn teleop_mut(&mut self) -> Option<&mut Teleop> {
         (self.controller.as_mut() as &mut dyn std::any::Any).downcast_mut::<Teleop>()
     }
+}
+
+/// The teleoperation loop, when `controller` is one.
+fn teleop_of(controller: &dyn Controller) -> Option<&Teleop> {
+    (controller as &dyn std::any::Any).downcast_ref::<Teleop>()
 }
 
 /// Options of a run.
@@ -831,21 +836,14 @@ impl Simulation {
             }
             let d = &mut self.data;
             let m = d.device_force_n.len();
-            let (x_l, xd_l) = match d.controller.as_ref() as &dyn std::any::Any {
-                c if c.is::<Teleop>() => {
-                    let tp = c.downcast_ref::<Teleop>().expect("checked");
-                    (
-                        tp.signals.x_l_received.as_slice(),
-                        tp.signals.xd_l_received.as_slice(),
-                    )
-                }
-                _ => (&[][..], &[][..]),
-            };
+            // The loop's received X_L and Xdot_L; zeros under a controller
+            // without one.
             let zeros = [0.0; crate::device::protocol::MAX_AXES];
-            let (x_l, xd_l) = if x_l.len() == m {
-                (x_l, xd_l)
-            } else {
-                (&zeros[..m], &zeros[..m])
+            let (x_l, xd_l) = match teleop_of(d.controller.as_ref()).map(|tp| &tp.signals) {
+                Some(s) if s.x_l_received.len() == m => {
+                    (s.x_l_received.as_slice(), s.xd_l_received.as_slice())
+                }
+                _ => (&zeros[..m], &zeros[..m]),
             };
             link.reply(t, &mut d.device_force_n, x_l, xd_l, slaves_x);
         }

@@ -418,7 +418,6 @@ impl Recorder {
         if self.poses.times_s.is_empty() {
             return Ok(());
         }
-        let rows = self.poses.times_s.len();
         let p = &mut self.poses;
         let job = PoseJob {
             times_s: take_keeping_capacity(&mut p.times_s),
@@ -447,7 +446,6 @@ impl Recorder {
                 })
                 .collect(),
         };
-        debug_assert_eq!(job.times_s.len(), rows);
         self.send(Job::Poses(job))
     }
 

@@ -247,6 +247,46 @@ struct MasterState<'a> {
     xd: &'a [f64],
 }
 
+/// The master's view at an update: the simulated arm's, or the device's
+/// (an error when the master is a device and there is no device input).
+fn master_state<'a>(
+    side: &'a MasterSide,
+    robots: &'a [RobotState<'a>],
+    device: Option<&'a DeviceInput>,
+) -> Result<MasterState<'a>, String> {
+    match (side, device) {
+        (MasterSide::Robot(id), _) => {
+            let r = &robots[id.index()];
+            Ok(MasterState {
+                robot: Some(r),
+                inertia: &r.task.inertia,
+                coriolis: &r.task.coriolis,
+                gravity: &r.task.gravity,
+                x: r.x,
+                xd: r.xd,
+            })
+        }
+        (
+            MasterSide::Device {
+                inertia,
+                coriolis,
+                gravity,
+            },
+            Some(d),
+        ) => Ok(MasterState {
+            robot: None,
+            inertia,
+            coriolis,
+            gravity,
+            x: &d.x_m,
+            xd: &d.xd_m,
+        }),
+        (MasterSide::Device { .. }, None) => {
+            Err("the master is a device, and the run has no device input".into())
+        }
+    }
+}
+
 /// Per-step vectors of [`Teleop::control`], kept to reuse their buffers.
 #[derive(Debug, Clone, Default)]
 struct StepWork {
@@ -1074,13 +1114,8 @@ impl Teleop {
         let init = self.cooperative.init(&views);
         self.work.views = recycle(views);
         init.map_err(|e| e.to_string())?;
-        let x_m = match (&self.model.master, device) {
-            (MasterSide::Robot(id), _) => robots[id.index()].x,
-            (MasterSide::Device { .. }, Some(d)) => d.x_m.as_slice(),
-            (MasterSide::Device { .. }, None) => {
-                return Err("the master is a device, and the run has no device input".into());
-            }
-        };
+        let shared = std::sync::Arc::clone(&self.model);
+        let x_m = master_state(&shared.master, robots, device)?.x;
         if matches!(self.model.offset, WorkspaceOffset::Aligned) {
             let x_l = &self.cooperative.signals.x_l;
             for a in 0..m {
@@ -1152,37 +1187,7 @@ impl Teleop {
         // A handle of the model (an atomic increment), so the master's view
         // may borrow it while the loop's state changes.
         let shared = std::sync::Arc::clone(&self.model);
-        let master = match (&shared.master, device) {
-            (MasterSide::Robot(id), _) => {
-                let r = &robots[id.index()];
-                MasterState {
-                    robot: Some(r),
-                    inertia: &r.task.inertia,
-                    coriolis: &r.task.coriolis,
-                    gravity: &r.task.gravity,
-                    x: r.x,
-                    xd: r.xd,
-                }
-            }
-            (
-                MasterSide::Device {
-                    inertia,
-                    coriolis,
-                    gravity,
-                },
-                Some(d),
-            ) => MasterState {
-                robot: None,
-                inertia,
-                coriolis,
-                gravity,
-                x: &d.x_m,
-                xd: &d.xd_m,
-            },
-            (MasterSide::Device { .. }, None) => {
-                return Err("the master is a device, and the run has no device input".into());
-            }
-        };
+        let master = master_state(&shared.master, robots, device)?;
         self.fill_outgoing(master.x);
         let w = &mut self.work;
         let t0 = self.profile.then(std::time::Instant::now);
