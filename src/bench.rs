@@ -7,6 +7,39 @@
 use crate::runner::{RunError, RunOptions, Simulation};
 use crate::timing::PhaseTimes;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::{Arc, OnceLock};
+
+/// The flag that stops the benchmark tables (a signal's, set once by the
+/// command line): every run watches it, and a stopped run ends its table
+/// with [`RunError::Interrupted`], the rows printed so far kept.
+static STOP: OnceLock<Arc<AtomicBool>> = OnceLock::new();
+
+/// Makes every benchmark run from now on stop when `flag` is set.
+pub fn stop_on(flag: Arc<AtomicBool>) {
+    let _ = STOP.set(flag);
+}
+
+fn stop_flag() -> Option<Arc<AtomicBool>> {
+    STOP.get().cloned()
+}
+
+/// Runs `sim` watching the stop flag: a stopped run is an error, a
+/// benchmark's row being the whole run or nothing.
+fn run_whole(sim: &mut Simulation, opts: RunOptions) -> Result<crate::metrics::Summary, RunError> {
+    let opts = RunOptions {
+        interrupt: stop_flag(),
+        ..opts
+    };
+    let s = sim.run(&opts);
+    if sim.interrupted {
+        if let Some(rrd) = &opts.rrd {
+            let _ = std::fs::remove_file(rrd);
+        }
+        return Err(RunError::Interrupted);
+    }
+    s
+}
 
 /// Simulated seconds per run of the scaling tables (they run many
 /// configurations; the main rows run each scene for its own duration).
@@ -92,7 +125,7 @@ fn bench_loaded(
         };
         let cpu0 = crate::timing::process_cpu_time_s();
         let t0 = std::time::Instant::now();
-        let s = sim.run(&opts)?;
+        let s = run_whole(&mut sim, opts)?;
         let wall = t0.elapsed().as_secs_f64();
         let cpu = crate::timing::process_cpu_time_s()
             .zip(cpu0)
@@ -218,6 +251,50 @@ pub fn closed_loop_table(
             println!(
                 "{}",
                 render_row(&bench_scene(scene, sets, record, repeats, &label)?)
+            );
+        }
+    }
+    Ok(())
+}
+
+/// The recording levels, as `record.level` spells them.
+pub const RECORD_LEVELS: [&str; 3] = ["signals", "figures", "full"];
+
+/// Bytes of recording per simulated second of `scene` at `level` (one
+/// recorded run with the overrides `sets`, its file then removed).
+pub fn recording_bytes_per_s(scene: &Path, sets: &[String], level: &str) -> Result<f64, RunError> {
+    let mut sets = sets.to_vec();
+    sets.push(format!("record.level=\"{level}\""));
+    let mut sim = Simulation::from_loaded(&crate::scene::load(scene, &sets)?)?;
+    let rrd = std::env::temp_dir().join(format!(
+        "coteleop-bench-size-{}-{level}.rrd",
+        std::process::id()
+    ));
+    let opts = RunOptions {
+        rrd: Some(rrd.clone()),
+        ..Default::default()
+    };
+    let summary = run_whole(&mut sim, opts)?;
+    let bytes = std::fs::metadata(&rrd).map(|m| m.len()).unwrap_or(0);
+    let _ = std::fs::remove_file(&rrd);
+    Ok(bytes as f64 / summary.sim_time_s.max(f64::MIN_POSITIVE))
+}
+
+/// Prints the recording's size per simulated second at every level, and
+/// what an hour of simulation would take.
+pub fn recording_size_table(scenes: &[PathBuf], sets: &[String]) -> Result<(), RunError> {
+    println!(
+        "{:<24} {:>8} {:>12} {:>10}",
+        "recording size", "level", "MB per sim s", "GB per h"
+    );
+    for scene in scenes {
+        let name = scene.file_stem().and_then(|s| s.to_str()).unwrap_or("?");
+        for level in RECORD_LEVELS {
+            let b = recording_bytes_per_s(scene, sets, level)?;
+            println!(
+                "{name:<24} {level:>8} {:>12.3} {:>10.2}",
+                b / 1e6,
+                b * 3600.0 / 1e9
             );
         }
     }
@@ -639,7 +716,7 @@ pub fn comparison_table(scenes: &[PathBuf], base: &[String]) -> Result<(), RunEr
                         continue;
                     }
                     Err(e) => return Err(e),
-                    Ok(mut sim) => match sim.run(&RunOptions::default()) {
+                    Ok(mut sim) => match run_whole(&mut sim, RunOptions::default()) {
                         Ok(s) => (s, None),
                         Err(RunError::Diverged {
                             summary, source, ..
@@ -757,16 +834,19 @@ pub fn study_table(
             std::env::temp_dir().join(format!("coteleop-bench-study-{}-{j}", std::process::id()));
         let _ = std::fs::remove_dir_all(&out);
         let t0 = std::time::Instant::now();
-        prepared.run_shard(&SweepOptions {
+        let outcome = prepared.run_shard(&SweepOptions {
             out: out.clone(),
             jobs: j,
             shard: Shard::ALL,
             resume: false,
             progress: ProgressMode::Quiet,
-            interrupt: Default::default(),
-        })?;
+            interrupt: stop_flag().unwrap_or_default(),
+        });
         let wall = t0.elapsed().as_secs_f64();
         let _ = std::fs::remove_dir_all(&out);
+        if outcome?.interrupted {
+            return Err(crate::study::StudyError::Interrupted);
+        }
         let rate = runs as f64 / wall;
         let speedup = rate / *base.get_or_insert(rate);
         println!("{j:>5} {wall:>9.2} {rate:>8.2} {speedup:>7.2}x");

@@ -16,7 +16,10 @@ use crate::operator::{ForceProfile, Operator, read_force_trace};
 use crate::plant::robot::RobotShapes;
 use crate::plant::sponge::{SpongeModel, SpongeParams};
 use crate::plant::{Plant, PlantConfig};
-use crate::scene::{LoadedScene, OperatorKind, RobotSpec, Role, SceneErrors, UncertaintyKind};
+use crate::scene::{
+    LoadedScene, OperatorKind, RecordLevel, RecordSpec, RobotSpec, Role, SceneErrors,
+    UncertaintyKind,
+};
 use crate::seed::Direction;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use std::path::PathBuf;
@@ -128,8 +131,8 @@ pub struct SimModel {
     pub total_steps: u64,
     /// Physics steps per control update (`control.rate_hz`).
     pub control_every: u64,
-    /// Physics steps per recorded pose (`record.pose_rate_hz`).
-    pub pose_every: u64,
+    /// What the recording keeps (`[record]`).
+    pub record: RecordModel,
     /// Robots, scene (name) order: `robots[id.index()]`.
     pub robots: Vec<SimRobotModel>,
     /// The sponge's lattice.
@@ -184,6 +187,84 @@ fn iso(xyz: &[f64; 3], rpy: &[f64; 3]) -> Isometry3<f64> {
     )
 }
 
+/// What a recording keeps, in physics steps between rows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RecordModel {
+    /// The scene's `record.level`.
+    pub level: RecordLevel,
+    /// Steps between rows of the signals the figures draw (1: every step).
+    pub figure_every: u64,
+    /// Steps between rows of the signals no figure draws (1: every step).
+    pub signal_every: u64,
+    /// Steps between rows of link poses, sponge nodes and contact arrows;
+    /// None: no motion in 3D.
+    pub pose_every: Option<u64>,
+    /// Steps between rows of the spring polylines (a multiple of
+    /// `pose_every`: they are drawn at pose rows).
+    pub spring_every: Option<u64>,
+}
+
+/// `[record]`'s rates checked against the level and the physics rate.
+fn record_model(spec: &RecordSpec, dt_s: f64, errors: &mut FieldErrors) -> Option<RecordModel> {
+    let physics_hz = 1.0 / dt_s;
+    let level_name = match spec.level {
+        RecordLevel::Signals => "signals",
+        RecordLevel::Figures => "figures",
+        RecordLevel::Full => "full",
+    };
+    let mut ok = true;
+    let mut steps = |field: &str, given: Option<f64>, default: Option<f64>| -> Option<u64> {
+        let rate = match (given, default) {
+            (Some(_), None) => {
+                let what = if matches!(field, "signal_rate_hz" | "figure_rate_hz") {
+                    "records every signal every step; remove it, or set record.level = \"figures\""
+                } else {
+                    "records no motion in 3D; remove it, or set record.level = \"figures\" or \"full\""
+                };
+                errors.push(
+                    format!("record.{field}"),
+                    format!("level \"{level_name}\" {what}"),
+                );
+                ok = false;
+                return None;
+            }
+            (Some(r), _) | (None, Some(r)) => r,
+            (None, None) => return None,
+        };
+        if !(rate.is_finite() && rate > 0.0 && rate <= physics_hz * (1.0 + 1e-9)) {
+            errors.push(
+                format!("record.{field}"),
+                format!(
+                    "must be above 0 and at most the physics rate, {physics_hz} Hz (1 / sim.dt_s), got {rate}"
+                ),
+            );
+            ok = false;
+            return None;
+        }
+        Some(((physics_hz / rate).round() as u64).max(1))
+    };
+    let (figure, signal, pose, spring) = match spec.level {
+        RecordLevel::Signals => (None, None, None, None),
+        RecordLevel::Figures => (Some(physics_hz), Some(100.0), Some(30.0), Some(10.0)),
+        RecordLevel::Full => (None, None, Some(100.0), spec.pose_rate_hz.or(Some(100.0))),
+    };
+    let figure_every = steps("figure_rate_hz", spec.figure_rate_hz, figure).unwrap_or(1);
+    let signal_every = steps("signal_rate_hz", spec.signal_rate_hz, signal).unwrap_or(1);
+    // Rates above the physics' are refused above; the defaults are capped.
+    let cap = |r: Option<f64>| r.map(|r: f64| r.min(physics_hz));
+    let pose_every = steps("pose_rate_hz", spec.pose_rate_hz, cap(pose));
+    let spring_every = steps("spring_rate_hz", spec.spring_rate_hz, cap(spring))
+        .zip(pose_every)
+        .map(|(s, p)| (s as f64 / p as f64).round().max(1.0) as u64 * p);
+    ok.then_some(RecordModel {
+        level: spec.level,
+        figure_every,
+        signal_every,
+        pose_every,
+        spring_every,
+    })
+}
+
 /// Compiles a loaded scene, checking every value; the errors, all of them,
 /// name their place in the scene file (or the `--set` that gave them).
 pub fn compile(loaded: &LoadedScene) -> Result<SimModel, SceneErrors> {
@@ -210,10 +291,7 @@ fn compile_into(loaded: &LoadedScene, errors: &mut FieldErrors) -> Option<SimMod
         ground: sc.sim.ground,
     };
     let plant_ok = errors.take("", plant.check()).is_some();
-    let rate = sc.record.pose_rate_hz;
-    if !(rate.is_finite() && rate > 0.0) {
-        errors.push("record.pose_rate_hz", format!("must be > 0 Hz, got {rate}"));
-    }
+    let record = record_model(&sc.record, plant.dt_s, errors);
     let mut warnings = Vec::new();
 
     // Robots.
@@ -436,7 +514,7 @@ fn compile_into(loaded: &LoadedScene, errors: &mut FieldErrors) -> Option<SimMod
         plant,
         total_steps: (duration_s / plant.dt_s).round() as u64,
         control_every,
-        pose_every: ((1.0 / (rate * plant.dt_s)).round() as u64).max(1),
+        record: record?,
         robots,
         sponge,
         objects,

@@ -407,11 +407,6 @@ fn run_scene(args: RunArgs) -> std::result::Result<(), Failure> {
     {
         eprintln!("warning: --realtime {f}: a device is in the loop, the run keeps to real time");
     }
-    if let (Some(f), Some(_)) = (realtime, &sim.model().device)
-        && f != 1.0
-    {
-        eprintln!("warning: --realtime {f}: a device is in the loop, the run keeps to real time");
-    }
     for w in &sim.model().warnings {
         eprintln!("warning: {w}");
     }
@@ -781,7 +776,25 @@ fn run_check(
     let golden = Golden::read(&expect)?;
     let loaded = coteleop::scene::load(&scene, &set)?;
     let mut sim = Simulation::from_loaded(&loaded)?;
-    let (summary, failure) = match sim.run(&RunOptions::default()) {
+    let stop = Stop::on_signals();
+    let result = sim.run(&RunOptions {
+        interrupt: Some(stop.flag.clone()),
+        ..Default::default()
+    });
+    if sim.interrupted {
+        // A part of the run says nothing about the golden values.
+        return Err(stop.failure(format!(
+            "the run stopped at {:.3} s of {:.3} s: nothing was compared{}",
+            sim.data().time_s(sim.model()),
+            sim.model().total_steps as f64 * sim.model().dt_s(),
+            if update {
+                " and the golden file was not updated"
+            } else {
+                ""
+            }
+        )));
+    }
+    let (summary, failure) = match result {
         Ok(s) => (s, None),
         Err(RunError::Diverged {
             source, summary, ..
@@ -877,6 +890,8 @@ fn run_bench(
         "closed loop, {span}, median of {repeats}; us/step wall time, cpu us all threads of the process (the cost on one core); phases in us per step; errors in mm; ripple: the worst slave joint's torque ripple, % of its RMS; grasp: the worst grasp-force ripple, mN"
     );
     coteleop::bench::closed_loop_table(&scenes, &sets, repeats)?;
+    println!();
+    coteleop::bench::recording_size_table(&scenes, &sets)?;
     if scaling {
         let d = duration.unwrap_or(coteleop::bench::SCALING_DURATION_S);
         coteleop::bench::scaling_tables(Path::new("scenes"), d, repeats, &set)?;
@@ -992,12 +1007,21 @@ fn main() -> ExitCode {
             ripple,
             classics,
             study,
-        } => match study {
-            Some(study) => coteleop::bench::study_table(&study, &[1, 2], 10)
-                .map_err(|e| Failure::from(anyhow::Error::from(e))),
-            None if classics => run_comparison(scenes, duration, set),
-            None => run_bench(scenes, duration, repeats, set, scaling, ripple),
-        },
+        } => {
+            let stop = Stop::on_signals();
+            coteleop::bench::stop_on(stop.flag.clone());
+            let result = match study {
+                Some(study) => coteleop::bench::study_table(&study, &[1, 2], 10)
+                    .map_err(|e| Failure::from(anyhow::Error::from(e))),
+                None if classics => run_comparison(scenes, duration, set),
+                None => run_bench(scenes, duration, repeats, set, scaling, ripple),
+            };
+            match result {
+                Err(_) if stop.flag.load(Ordering::Relaxed) => Err(stop
+                    .failure("the rows printed above are complete; the rest did not run".into())),
+                r => r,
+            }
+        }
         Command::Sweep(args) => run_sweep(args),
     };
     match result {

@@ -67,6 +67,10 @@ pub enum RunError {
     /// An observer failed.
     #[error(transparent)]
     Observe(#[from] ObserveError),
+    /// A signal stopped a run whose caller needs it whole (a benchmark's
+    /// row): nothing of it is reported.
+    #[error("stopped by a signal before the run finished")]
+    Interrupted,
     /// The simulation diverged (or a controller met a state it cannot
     /// handle); the summary and recording cover the run up to the last good
     /// step.

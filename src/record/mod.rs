@@ -106,7 +106,6 @@ pub struct Recorder {
     /// Builds and sends the batches off the simulation's thread.
     writer: Option<Writer>,
     times_s: Vec<f64>,
-    steps: Vec<i64>,
     series: Vec<ScalarSeries>,
     poses: PoseBuffer,
     finished: bool,
@@ -117,6 +116,9 @@ struct ScalarSeries {
     path: Arc<str>,
     width: usize,
     values: Vec<f64>,
+    /// The batch rows the values are in (a series logged at a lower rate
+    /// than the batch's rows has fewer).
+    rows: Vec<u32>,
 }
 
 /// Handle of a pose (Transform3D) series registered with [`Recorder::pose_series`].
@@ -147,6 +149,9 @@ struct Batch {
     lengths: Vec<usize>,
     /// Points per strip (Strips only).
     strip_points: Vec<usize>,
+    /// The pose rows the batch has a row in (a batch logged at a lower
+    /// rate than the poses has fewer).
+    rows: Vec<u32>,
 }
 
 /// A pose series' entity path, translations and quaternions (xyzw) per row.
@@ -254,7 +259,6 @@ impl Recorder {
             batch_steps,
             writer: Some(writer),
             times_s: Vec::with_capacity(batch_steps),
-            steps: Vec::with_capacity(batch_steps),
             series: Vec::new(),
             poses: PoseBuffer {
                 times_s: Vec::new(),
@@ -278,13 +282,12 @@ impl Recorder {
         s.set_time_sequence("step", step as i64);
     }
 
-    /// Starts a row of scalars at (step, time); follow with [`Recorder::scalar`].
-    pub fn begin_scalars(&mut self, step: u64, time_s: f64) -> Result<(), RecordError> {
+    /// Starts a row of scalars at `time_s`; follow with [`Recorder::scalars`].
+    pub fn begin_scalars(&mut self, time_s: f64) -> Result<(), RecordError> {
         if self.times_s.len() >= self.batch_steps {
             self.flush_scalars()?;
         }
         self.times_s.push(time_s);
-        self.steps.push(step as i64);
         Ok(())
     }
 
@@ -318,15 +321,16 @@ impl Recorder {
             path: path.into(),
             width: names.len(),
             values: Vec::with_capacity(self.batch_steps * names.len()),
+            rows: Vec::with_capacity(self.batch_steps),
         });
         Ok(SeriesId(self.series.len() - 1))
     }
 
     /// The values of series `id` in the current row, one per name it was
-    /// registered with. A series without values in a row gets NaN there (a
-    /// gap in the plot).
+    /// registered with. A series need not have values in every row: it is
+    /// written at the rows it has (a second call in a row replaces the first).
     pub fn scalars(&mut self, id: SeriesId, values: &[f64]) {
-        let row = self.times_s.len();
+        let row = self.times_s.len().saturating_sub(1) as u32;
         let series = &mut self.series[id.0];
         assert_eq!(
             values.len(),
@@ -335,9 +339,12 @@ impl Recorder {
             series.path,
             series.width
         );
-        series
-            .values
-            .resize(row.saturating_sub(1) * series.width, f64::NAN);
+        if series.rows.last() == Some(&row) {
+            let start = series.values.len() - series.width;
+            series.values[start..].copy_from_slice(values);
+            return;
+        }
+        series.rows.push(row);
         series.values.extend_from_slice(values);
     }
 
@@ -378,6 +385,7 @@ impl Recorder {
             b: Vec::new(),
             lengths: Vec::new(),
             strip_points: Vec::new(),
+            rows: Vec::new(),
         });
         BatchId(self.poses.batches.len() - 1)
     }
@@ -390,7 +398,9 @@ impl Recorder {
         points: impl IntoIterator<Item = [f32; 3]>,
         points_per_strip: impl IntoIterator<Item = usize>,
     ) {
+        let row = self.poses.times_s.len().saturating_sub(1) as u32;
         let batch = &mut self.poses.batches[id.0];
+        batch.rows.push(row);
         let before = batch.strip_points.len();
         batch.a.extend(points);
         batch.strip_points.extend(points_per_strip);
@@ -405,7 +415,9 @@ impl Recorder {
         a: impl IntoIterator<Item = [f32; 3]>,
         b: impl IntoIterator<Item = [f32; 3]>,
     ) {
+        let row = self.poses.times_s.len().saturating_sub(1) as u32;
         let batch = &mut self.poses.batches[id.0];
+        batch.rows.push(row);
         let before = batch.a.len();
         batch.a.extend(a);
         batch.b.extend(b);
@@ -443,6 +455,7 @@ impl Recorder {
                     b: take_keeping_capacity(&mut b.b),
                     lengths: take_keeping_capacity(&mut b.lengths),
                     strip_points: take_keeping_capacity(&mut b.strip_points),
+                    rows: take_keeping_capacity(&mut b.rows),
                 })
                 .collect(),
         };
@@ -457,7 +470,6 @@ impl Recorder {
         }
         let job = ScalarJob {
             times_s: take_keeping_capacity(&mut self.times_s),
-            steps: take_keeping_capacity(&mut self.steps),
             series: self
                 .series
                 .iter_mut()
@@ -465,6 +477,7 @@ impl Recorder {
                     path: s.path.clone(),
                     width: s.width,
                     values: take_keeping_capacity(&mut s.values),
+                    rows: take_keeping_capacity(&mut s.rows),
                 })
                 .collect(),
         };
@@ -581,7 +594,6 @@ impl Drop for Recorder {
 /// A batch of scalar rows for the writer.
 struct ScalarJob {
     times_s: Vec<f64>,
-    steps: Vec<i64>,
     series: Vec<ScalarSeries>,
 }
 
@@ -638,28 +650,40 @@ fn take_keeping_capacity<T>(v: &mut Vec<T>) -> Vec<T> {
     std::mem::replace(v, Vec::with_capacity(capacity))
 }
 
-/// One `send_columns` per scalar series; a series without values in some
-/// rows gets NaN there.
+/// One `send_columns` per scalar series, at the rows it has values in.
+/// Scalars carry only the `sim_time` timeline: `step` on every row of every
+/// series cost an eighth of the file (poses keep both).
 fn send_scalars(stream: &RecordingStream, job: ScalarJob) -> Result<(), String> {
     let n = job.times_s.len();
-    let times = time_columns(&job.times_s, &job.steps);
-    for mut series in job.series {
-        if series.values.is_empty() {
+    let every_row = [TimeColumn::new_duration_secs(
+        "sim_time",
+        job.times_s.iter().copied(),
+    )];
+    for series in job.series {
+        if series.rows.is_empty() {
             continue;
         }
-        series.values.resize(n * series.width, f64::NAN);
+        let times = if series.rows.len() == n {
+            every_row.clone()
+        } else {
+            [TimeColumn::new_duration_secs(
+                "sim_time",
+                series.rows.iter().map(|&r| job.times_s[r as usize]),
+            )]
+        };
         let cols = rerun::Scalars::update_fields()
             .with_scalars(series.values.iter().copied())
-            .columns(std::iter::repeat_n(series.width, n))
+            .columns(std::iter::repeat_n(series.width, series.rows.len()))
             .map_err(|e| e.to_string())?;
         stream
-            .send_columns(&*series.path, times.clone(), cols)
+            .send_columns(&*series.path, times, cols)
             .map_err(|e| e.to_string())?;
     }
     Ok(())
 }
 
-/// One `send_columns` per pose series and batch with a value in every row.
+/// One `send_columns` per pose series with a value in every row, and per
+/// batch at the rows it has.
 fn send_poses(stream: &RecordingStream, job: PoseJob) -> Result<(), String> {
     let n = job.times_s.len();
     let times = time_columns(&job.times_s, &job.steps);
@@ -677,9 +701,18 @@ fn send_poses(stream: &RecordingStream, job: PoseJob) -> Result<(), String> {
             .map_err(|e| e.to_string())?;
     }
     for batch in job.batches {
-        if batch.lengths.len() != n {
+        if batch.rows.is_empty() {
             continue;
         }
+        let times = if batch.rows.len() == n {
+            times.clone()
+        } else {
+            let rows = || batch.rows.iter().map(|&r| r as usize);
+            [
+                TimeColumn::new_duration_secs("sim_time", rows().map(|r| job.times_s[r])),
+                TimeColumn::new_sequence("step", rows().map(|r| job.steps[r])),
+            ]
+        };
         let lengths = batch.lengths;
         let cols: Vec<_> = match batch.kind {
             BatchKind::Points => rerun::Points3D::update_fields()
@@ -697,7 +730,7 @@ fn send_poses(stream: &RecordingStream, job: PoseJob) -> Result<(), String> {
         }
         .map_err(|e| e.to_string())?;
         stream
-            .send_columns(&*batch.path, times.clone(), cols)
+            .send_columns(&*batch.path, times, cols)
             .map_err(|e| e.to_string())?;
     }
     Ok(())

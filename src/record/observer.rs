@@ -113,16 +113,15 @@ impl Observer for RecordingObserver {
     fn step(&mut self, model: &SimModel, data: &SimData) -> Result<(), ObserveError> {
         let step = data.step - 1;
         let t = step as f64 * model.dt_s();
-        record_step(
-            &mut self.rec,
-            &self.ids,
-            model,
-            data,
-            step,
-            t,
-            step.is_multiple_of(model.pose_every),
-        )
-        .map_err(|e| ObserveError(Box::new(e)))
+        let every = |n: Option<u64>| n.is_some_and(|n| step.is_multiple_of(n));
+        let rows = Rows {
+            figure_signals: step.is_multiple_of(model.record.figure_every),
+            other_signals: step.is_multiple_of(model.record.signal_every),
+            poses: every(model.record.pose_every),
+            springs: every(model.record.spring_every),
+        };
+        record_step(&mut self.rec, &self.ids, model, data, step, t, rows)
+            .map_err(|e| ObserveError(Box::new(e)))
     }
 }
 
@@ -336,6 +335,19 @@ fn register_series(
     })
 }
 
+/// Which groups have a row at a step.
+#[derive(Clone, Copy)]
+struct Rows {
+    /// The signals the figures draw.
+    figure_signals: bool,
+    /// The signals no figure draws.
+    other_signals: bool,
+    /// Link poses, sponge nodes, contact arrows.
+    poses: bool,
+    /// Spring polylines (only at pose rows).
+    springs: bool,
+}
+
 fn record_step(
     rec: &mut Recorder,
     ids: &Series,
@@ -343,56 +355,70 @@ fn record_step(
     data: &SimData,
     step: u64,
     t: f64,
-    poses: bool,
+    rows: Rows,
 ) -> Result<(), RecordError> {
-    rec.begin_scalars(step, t)?;
+    rec.begin_scalars(t)?;
+    // The figures' signals are those `crate::plot::figures` draws.
+    let (figures, others) = (rows.figure_signals, rows.other_signals);
     for (i, (r, s)) in data.robots.iter().zip(&ids.robots).enumerate() {
-        rec.scalars(s.q, &r.q);
-        rec.scalars(s.tau, &data.commands[i]);
-        rec.scalars(s.ee, r.kernels.world_from_ee.translation.vector.as_slice());
-        if let Some(g) = s.grasp {
-            rec.scalars(g, &[data.plant.pad_contact(i).sponge_force_n.norm()]);
+        if figures {
+            rec.scalars(s.tau, &data.commands[i]);
+            if let Some(g) = s.grasp {
+                rec.scalars(g, &[data.plant.pad_contact(i).sponge_force_n.norm()]);
+            }
+        }
+        if others {
+            rec.scalars(s.q, &r.q);
+            rec.scalars(s.ee, r.kernels.world_from_ee.translation.vector.as_slice());
         }
     }
-    if let (Some([force, safe]), Some(input)) = (ids.device, &data.device) {
+    if let (Some([force, safe]), Some(input), true) = (ids.device, &data.device, others) {
         rec.scalars(force, &data.device_force_n);
         rec.scalars(safe, &[f64::from(u8::from(input.safe))]);
     }
     if let (Some(tp), Some(ts)) = (data.teleop(), &ids.teleop) {
         let c = &tp.cooperative.signals;
         let sig = &tp.signals;
-        let (s_l, s_s) = tp.cooperative.surfaces();
-        rec.scalars(ts.f_h, &data.operator_force_n);
-        rec.scalars(ts.x_m, &sig.x_m);
-        rec.scalars(ts.x_l, c.x_l.as_slice());
-        rec.scalars(ts.x_d, c.x_d.as_slice());
-        rec.scalars(ts.x_l_received, &sig.x_l_received);
-        rec.scalars(ts.e_l, c.e_l.as_slice());
-        rec.scalars(ts.e_m, &sig.e_m);
-        rec.scalars(ts.s_l, s_l.as_slice());
         // Pair signals: the pairs' axes one after the other.
         let m = sig.x_m.len();
-        let mut per_pair = |ids: &[SeriesId], values: &[f64]| {
+        let per_pair = |rec: &mut Recorder, ids: &[SeriesId], values: &[f64]| {
             for (&id, v) in ids.iter().zip(values.chunks(m)) {
                 rec.scalars(id, v);
             }
         };
-        per_pair(&ts.x_s, c.x_s.as_slice());
-        per_pair(&ts.x_s_desired, c.x_s_desired.as_slice());
-        per_pair(&ts.e_s, c.e_s.as_slice());
-        per_pair(&ts.s_s, s_s.as_slice());
-        rec.scalars(ts.delays[0], &[sig.delay_forward_s]);
-        rec.scalars(ts.delays[1], &[sig.delay_backward_s]);
-        rec.scalars(ts.channel_energy, &[sig.channel_energy_j]);
-        rec.scalars(ts.f_env, c.f_l.as_slice());
+        if figures {
+            rec.scalars(ts.f_h, &data.operator_force_n);
+            rec.scalars(ts.x_m, &sig.x_m);
+            rec.scalars(ts.x_l, c.x_l.as_slice());
+            rec.scalars(ts.x_d, c.x_d.as_slice());
+            rec.scalars(ts.e_l, c.e_l.as_slice());
+            rec.scalars(ts.delays[0], &[sig.delay_forward_s]);
+            rec.scalars(ts.delays[1], &[sig.delay_backward_s]);
+            per_pair(rec, &ts.x_s, c.x_s.as_slice());
+            per_pair(rec, &ts.x_s_desired, c.x_s_desired.as_slice());
+            per_pair(rec, &ts.e_s, c.e_s.as_slice());
+        }
+        if others {
+            let (s_l, s_s) = tp.cooperative.surfaces();
+            per_pair(rec, &ts.s_s, s_s.as_slice());
+            rec.scalars(ts.x_l_received, &sig.x_l_received);
+            rec.scalars(ts.e_m, &sig.e_m);
+            rec.scalars(ts.s_l, s_l.as_slice());
+            rec.scalars(ts.channel_energy, &[sig.channel_energy_j]);
+            rec.scalars(ts.f_env, c.f_l.as_slice());
+        }
     }
     // The sponge's shape after this step, computed once by the metrics.
     if let (Some(o), Some(sp)) = (&data.sponge_shape, &ids.sponge) {
-        rec.scalars(sp[0], &[o.compression_m]);
-        rec.scalars(sp[1], &[o.elastic_energy_j]);
-        rec.scalars(sp[2], o.centroid_m.as_slice());
+        if figures {
+            rec.scalars(sp[0], &[o.compression_m]);
+        }
+        if others {
+            rec.scalars(sp[1], &[o.elastic_energy_j]);
+            rec.scalars(sp[2], o.centroid_m.as_slice());
+        }
     }
-    if !poses {
+    if !rows.poses {
         return Ok(());
     }
     rec.set_time(step, t);
@@ -420,12 +446,14 @@ fn record_step(
     if let (Some(sim), Some((nodes, springs, paths))) = (&data.plant.sponge, &ids.sponge_nodes) {
         let p = |v: &Vector3<f64>| [v.x as f32, v.y as f32, v.z as f32];
         rec.batch(*nodes, sim.state.pos.iter().map(p), []);
-        let pos = &sim.state.pos;
-        rec.strips(
-            *springs,
-            paths.iter().flatten().map(|&v| p(&pos[v])),
-            paths.iter().map(Vec::len),
-        );
+        if rows.springs {
+            let pos = &sim.state.pos;
+            rec.strips(
+                *springs,
+                paths.iter().flatten().map(|&v| p(&pos[v])),
+                paths.iter().map(Vec::len),
+            );
+        }
     }
     Ok(())
 }

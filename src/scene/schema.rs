@@ -352,29 +352,49 @@ impl Default for ControlSpec {
 }
 
 /// `[record]`.
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct RecordSpec {
     /// Output recording, relative to the scene file (default
     /// `<scene name>.rrd` in the working directory).
     #[serde(default)]
     pub rrd: Option<PathBuf>,
-    /// Rate of link poses, sponge nodes and contact arrows, Hz (default 100).
-    #[serde(default = "default_pose_rate")]
-    pub pose_rate_hz: f64,
+    /// What is recorded (default `"figures"`).
+    #[serde(default)]
+    pub level: RecordLevel,
+    /// Rate of the signals the figures draw (the paper's figures, the
+    /// delays, the grasp forces, the sponge's compression), Hz; `"figures"`
+    /// level only (default: every step).
+    #[serde(default)]
+    pub figure_rate_hz: Option<f64>,
+    /// Rate of the signals no figure draws (joint positions, end-effector
+    /// positions, sliding surfaces, ...), Hz; `"figures"` level only
+    /// (default 100; the other levels record every signal every step).
+    #[serde(default)]
+    pub signal_rate_hz: Option<f64>,
+    /// Rate of link poses, sponge nodes and contact arrows, Hz (default
+    /// 30 at `"figures"`, 100 at `"full"`; `"signals"` records none).
+    #[serde(default)]
+    pub pose_rate_hz: Option<f64>,
+    /// Rate of the sponge's spring polylines, Hz (default 10 at
+    /// `"figures"`, the pose rate at `"full"`).
+    #[serde(default)]
+    pub spring_rate_hz: Option<f64>,
 }
 
-fn default_pose_rate() -> f64 {
-    100.0
-}
-
-impl Default for RecordSpec {
-    fn default() -> Self {
-        Self {
-            rrd: None,
-            pose_rate_hz: default_pose_rate(),
-        }
-    }
+/// How much of a run the recording keeps.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RecordLevel {
+    /// Every signal every step, the static 3D geometry, no motion in 3D.
+    Signals,
+    /// The figures' signals every step, the other signals at
+    /// `signal_rate_hz`, the 3D scene at `pose_rate_hz` (springs at
+    /// `spring_rate_hz`): sized for long runs.
+    #[default]
+    Figures,
+    /// Every signal every step and the whole 3D scene at `pose_rate_hz`.
+    Full,
 }
 
 /// `[metrics]`.

@@ -57,6 +57,9 @@ pub enum StudyError {
     /// The threads of the runs could not be started.
     #[error("cannot start the runs' threads: {0}; lower --jobs")]
     Threads(String),
+    /// A signal stopped a benchmark's study before it finished.
+    #[error("stopped by a signal before the study finished")]
+    Interrupted,
     /// A run that a benchmark needed could not run.
     #[error("run {run}: {message}")]
     Run {

@@ -132,6 +132,36 @@ fn process_cpu_clock_advances_with_work_and_counts_the_run() {
         cpu > 0.0 && cpu <= us * cpus * 1.01 + 1.0,
         "cpu {cpu} us, wall {us} us per step: {row}"
     );
+
+    // The recording sizes: a row per level; "figures" keeps the fewest
+    // rows, "full" the most.
+    let size = |level: &str| -> f64 {
+        let row = text
+            .lines()
+            .find(|l| l.starts_with("paper_sim") && l.split_whitespace().nth(1) == Some(level))
+            .unwrap_or_else(|| panic!("no {level} size row: {text}"));
+        row.split_whitespace().nth(2).unwrap().parse().unwrap()
+    };
+    let (signals, figures, full) = (size("signals"), size("figures"), size("full"));
+    assert!(
+        figures > 0.0 && figures < signals && signals < full,
+        "{signals} {figures} {full}"
+    );
+}
+
+#[test]
+fn the_bench_recording_size_is_the_files_size_per_simulated_second() {
+    let scene = crate_path("scenes/grasp_lift.toml");
+    let sets = ["sim.duration_s=2".to_string()];
+    let bench = coteleop::bench::recording_bytes_per_s(&scene, &sets, "figures").unwrap();
+    let rrd = temp_dir("bench-size").join("g.rrd");
+    crate::common::record("scenes/grasp_lift.toml", "2", &rrd);
+    let file = std::fs::metadata(&rrd).unwrap().len() as f64 / 2.0;
+    // The same rows; row ids and the file's header differ by a few bytes.
+    assert!(
+        (bench / file - 1.0).abs() < 0.02,
+        "bench {bench} B/s, file {file} B/s"
+    );
 }
 
 #[test]

@@ -105,12 +105,12 @@ fn the_viewer_receives_exactly_what_the_file_holds() {
     // The run's own data: the joint series at every step and its summary.
     let q_rows: usize = live
         .iter()
-        .filter(|c| c.entity == "/signals/robots/slave1/q")
+        .filter(|c| c.entity == "/signals/robots/slave1/tau")
         .map(|c| c.rows)
         .sum();
     assert_eq!(
         q_rows, 601,
-        "a row of slave1's joints at the start and after every step"
+        "a row of slave1's torques at the start and after every step"
     );
     let summary = live
         .iter()

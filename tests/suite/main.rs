@@ -44,6 +44,7 @@ mod realtime;
 mod recording;
 mod ripple_metrics;
 mod scene_errors;
+mod signals;
 mod smooth_torques_in_paper_scenes;
 mod split_step;
 mod sponge_lattice;

@@ -23,6 +23,30 @@ fn scalar_rows(chunks: &[RrdChunk], entity: &str) -> Vec<Vec<f64>> {
         .collect()
 }
 
+/// `coteleop run SCENE --duration D --rrd RRD` with `sets`.
+fn record_with(scene: &str, duration: &str, rrd: &std::path::Path, sets: &[&str]) {
+    let mut cmd = coteleop();
+    cmd.arg("run")
+        .arg(crate_path(scene))
+        .args(["--duration", duration, "--rrd"])
+        .arg(rrd);
+    for s in sets {
+        cmd.args(["--set", s]);
+    }
+    let out = cmd.output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// Rows of a group logged every `every` steps over `steps` steps (the
+/// rows at steps 0, every, 2 every, ... below `steps`).
+fn rows_every(steps: usize, every: usize) -> usize {
+    steps.div_ceil(every)
+}
+
 #[test]
 fn normal_run_records_the_documented_entities() {
     let dir = temp_dir("rec-normal");
@@ -30,15 +54,19 @@ fn normal_run_records_the_documented_entities() {
     record("scenes/grasp_lift.toml", "1.5", &rrd);
     assert!(!dir.join("run.rrd.partial").exists());
     let chunks = read_rrd(&rrd).unwrap();
-    // Scalars at every step (1500), poses at 100 Hz (150 rows).
+    // The default level, "figures": the figures' signals at every step
+    // (1500), the others at 100 Hz (every 10 steps), poses, sponge nodes
+    // and arrows at 30 Hz (every 33 steps), springs at 10 Hz (every 99,
+    // three pose rows).
     assert_eq!(rows(&chunks, "/signals/robots/slave1/tau"), 1500);
-    assert_eq!(rows(&chunks, "/signals/robots/master/q"), 1500);
     assert_eq!(rows(&chunks, "/signals/grasp/slave2/force_n"), 1500);
-    assert_eq!(rows(&chunks, "/signals/robots/slave1/ee"), 1500);
+    assert_eq!(rows(&chunks, "/signals/sponge/compression_m"), 1500);
+    assert_eq!(rows(&chunks, "/signals/robots/master/q"), 150);
+    assert_eq!(rows(&chunks, "/signals/robots/slave1/ee"), 150);
+    assert_eq!(rows(&chunks, "/signals/sponge/centroid"), 150);
     // A value per joint or axis in every row.
     let q = scalar_rows(&chunks, "/signals/robots/master/q");
     let ee = scalar_rows(&chunks, "/signals/robots/slave1/ee");
-    assert_eq!(q.len(), 1500);
     assert!(q.iter().all(|r| r.len() == 2), "two joints per row");
     assert!(ee.iter().all(|r| r.len() == 3), "x, y, z per row");
     assert!(
@@ -46,10 +74,11 @@ fn normal_run_records_the_documented_entities() {
             .iter()
             .all(|r| r.len() == 1)
     );
-    assert_eq!(rows(&chunks, "/world/robots/slave1/link2"), 150);
-    assert_eq!(rows(&chunks, "/world/sponge/nodes"), 150);
-    assert_eq!(rows(&chunks, "/world/sponge/springs"), 150);
-    assert_eq!(rows(&chunks, "/world/contacts/slave1"), 150);
+    let poses = rows_every(1500, 33);
+    assert_eq!(rows(&chunks, "/world/robots/slave1/link2"), poses);
+    assert_eq!(rows(&chunks, "/world/sponge/nodes"), poses);
+    assert_eq!(rows(&chunks, "/world/contacts/slave1"), poses);
+    assert_eq!(rows(&chunks, "/world/sponge/springs"), rows_every(1500, 99));
     assert!(
         chunks
             .iter()
@@ -60,6 +89,127 @@ fn normal_run_records_the_documented_entities() {
         chunks.iter().any(|c| c.blueprint),
         "no blueprint in the file"
     );
+}
+
+#[test]
+fn the_levels_record_what_they_say() {
+    let dir = temp_dir("rec-levels");
+    // "full": every signal every step, the 3D scene at 100 Hz.
+    let full = dir.join("full.rrd");
+    record_with(
+        "scenes/grasp_lift.toml",
+        "1",
+        &full,
+        &["record.level=\"full\""],
+    );
+    let chunks = read_rrd(&full).unwrap();
+    for e in [
+        "/signals/robots/master/q",
+        "/signals/robots/slave1/tau",
+        "/signals/sponge/centroid",
+    ] {
+        assert_eq!(rows(&chunks, e), 1000, "{e}");
+    }
+    for e in [
+        "/world/robots/slave1/link2",
+        "/world/sponge/springs",
+        "/world/contacts/slave1",
+    ] {
+        assert_eq!(rows(&chunks, e), 100, "{e}");
+    }
+    // "signals": every signal every step, nothing moving in 3D (the static
+    // geometry still there).
+    let signals = dir.join("signals.rrd");
+    record_with(
+        "scenes/grasp_lift.toml",
+        "1",
+        &signals,
+        &["record.level=\"signals\""],
+    );
+    let chunks = read_rrd(&signals).unwrap();
+    assert_eq!(rows(&chunks, "/signals/robots/master/q"), 1000);
+    assert_eq!(rows(&chunks, "/world/robots/slave1/link2"), 0);
+    assert_eq!(rows(&chunks, "/world/sponge/nodes"), 0);
+    assert!(
+        chunks
+            .iter()
+            .any(|c| c.entity == "/world/robots/slave1/tip/shape_0" && c.is_static)
+    );
+    // Per-group rates at "figures".
+    let rates = dir.join("rates.rrd");
+    record_with(
+        "scenes/grasp_lift.toml",
+        "1",
+        &rates,
+        &[
+            "record.figure_rate_hz=250",
+            "record.signal_rate_hz=20",
+            "record.pose_rate_hz=50",
+            "record.spring_rate_hz=5",
+        ],
+    );
+    let chunks = read_rrd(&rates).unwrap();
+    assert_eq!(rows(&chunks, "/signals/robots/slave1/tau"), 250);
+    assert_eq!(rows(&chunks, "/signals/robots/master/q"), 20);
+    assert_eq!(rows(&chunks, "/world/robots/slave1/link2"), 50);
+    assert_eq!(rows(&chunks, "/world/sponge/springs"), 5);
+    // The same values at the rows both have: decimation, not filtering.
+    let every = scalar_rows(&read_rrd(&full).unwrap(), "/signals/robots/slave1/tau");
+    let some = scalar_rows(&chunks, "/signals/robots/slave1/tau");
+    for (k, row) in some.iter().enumerate() {
+        assert_eq!(row, &every[4 * k], "row {k}");
+    }
+}
+
+#[test]
+fn a_rate_the_level_does_not_record_or_the_physics_cannot_give_is_refused() {
+    for (sets, field, says) in [
+        (
+            vec!["record.level=\"full\"", "record.signal_rate_hz=10"],
+            "record.signal_rate_hz",
+            "every signal every step",
+        ),
+        (
+            vec!["record.level=\"signals\"", "record.pose_rate_hz=10"],
+            "record.pose_rate_hz",
+            "no motion in 3D",
+        ),
+        (
+            vec!["record.figure_rate_hz=2000"],
+            "record.figure_rate_hz",
+            "at most the physics rate, 1000 Hz",
+        ),
+        (
+            vec!["record.spring_rate_hz=0"],
+            "record.spring_rate_hz",
+            "above 0",
+        ),
+        (
+            vec!["record.pose_rate_hz=nan"],
+            "record.pose_rate_hz",
+            "above 0",
+        ),
+        (
+            vec!["record.level=\"everything\""],
+            "record.level",
+            "figures",
+        ),
+    ] {
+        let mut cmd = coteleop();
+        cmd.arg("run")
+            .arg(crate_path("scenes/grasp_lift.toml"))
+            .arg("--no-record");
+        for s in &sets {
+            cmd.args(["--set", s]);
+        }
+        let out = cmd.output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{sets:?}: {stderr}");
+        assert!(
+            stderr.contains(field) && stderr.contains(says),
+            "{sets:?}: {stderr}"
+        );
+    }
 }
 
 #[test]
@@ -148,7 +298,7 @@ fn a_panic_while_recording_still_finalizes_the_file() {
         let mut rec = coteleop::record::Recorder::create("coteleop-test", &path).unwrap();
         let id = rec.series("signals/test/value", &["value"]).unwrap();
         for step in 0..50u64 {
-            rec.begin_scalars(step, step as f64 * 0.001).unwrap();
+            rec.begin_scalars(step as f64 * 0.001).unwrap();
             rec.scalars(id, &[step as f64]);
         }
         panic!("boom while the recorder is open");
@@ -177,7 +327,12 @@ fn bad_scene_input_leaves_no_file() {
 #[test]
 fn teleoperation_run_records_the_papers_figures() {
     let rrd = temp_dir("rec-teleop").join("sim.rrd");
-    record("scenes/paper_sim.toml", "0.5", &rrd);
+    record_with(
+        "scenes/paper_sim.toml",
+        "0.5",
+        &rrd,
+        &["record.level=\"full\""],
+    );
     let chunks = read_rrd(&rrd).unwrap();
     // (entity, values per row: the task axes x, z, or one)
     for (entity, width) in [
@@ -221,6 +376,40 @@ fn teleoperation_run_records_the_papers_figures() {
             .all(|r| r[0].abs() < 1e-12 && (r[1] - 0.3).abs() < 1e-12),
         "{:?}",
         &x_s_d[..3]
+    );
+    // The default level keeps every signal a figure draws at every step,
+    // value for value.
+    let default = temp_dir("rec-teleop").join("default.rrd");
+    record("scenes/paper_sim.toml", "0.5", &default);
+    let small = read_rrd(&default).unwrap();
+    for entity in [
+        "/signals/operator/force_n",
+        "/signals/master/x_m",
+        "/signals/locked/x_l",
+        "/signals/locked/x_d",
+        "/signals/shape/x_s/slave1-slave2",
+        "/signals/shape/x_s_desired/slave1-slave2",
+        "/signals/errors/locked",
+        "/signals/errors/shape/slave1-slave2",
+        "/signals/channel/forward_delay_s",
+        "/signals/channel/backward_delay_s",
+        "/signals/robots/master/tau",
+        "/signals/robots/slave1/tau",
+        "/signals/robots/slave2/tau",
+        "/signals/grasp/slave1/force_n",
+        "/signals/grasp/slave2/force_n",
+        "/signals/sponge/compression_m",
+    ] {
+        assert_eq!(
+            scalar_rows(&small, entity),
+            scalar_rows(&chunks, entity),
+            "{entity}"
+        );
+    }
+    assert_eq!(
+        rows(&small, "/signals/errors/master"),
+        50,
+        "the others at 100 Hz"
     );
 }
 

@@ -215,7 +215,7 @@ fn bad_override_syntax() {
 
 #[test]
 fn an_empty_set_value_removes_the_key() {
-    // grasp_lift sets sim.seed = 0 and record.pose_rate_hz = 100 explicitly.
+    // grasp_lift sets sim.seed = 0 explicitly.
     let scene = crate_path("scenes/grasp_lift.toml");
     let set = |s: &[&str]| s.iter().map(|x| x.to_string()).collect::<Vec<_>>();
     let loaded = coteleop::scene::load(&scene, &set(&["sim.seed=7", "sim.seed="])).unwrap();
