@@ -134,6 +134,16 @@ enum Command {
     /// its outcome; 1 when some could not be; 2 on bad input; 128 + the
     /// signal when SIGINT, SIGTERM or SIGHUP stopped it.
     Sweep(SweepArgs),
+    /// Rebuild a finalized recording from a crashed or killed run's
+    /// `.rrd.partial`: every message written before the cut, with the footer
+    /// the viewer and `rerun rrd verify` want.
+    Recover {
+        /// The crashed run's file (`run.rrd.partial`).
+        partial: PathBuf,
+        /// The recording to write (default: the name without `.partial`).
+        #[arg(short, long)]
+        out: Option<PathBuf>,
+    },
 }
 
 #[derive(clap::Args)]
@@ -905,6 +915,36 @@ fn run_bench(
     Ok(())
 }
 
+fn run_recover(partial: PathBuf, out: Option<PathBuf>) -> std::result::Result<(), Failure> {
+    use coteleop::record::recover::{RecoverError, default_output, recover};
+    let out = out.unwrap_or_else(|| default_output(&partial));
+    let r = recover(&partial, &out).map_err(|e| Failure {
+        // Bad input 2 (not a recording, an output in the way); I/O 1.
+        code: match e {
+            RecoverError::Write(_) => 1,
+            _ => 2,
+        },
+        error: e.into(),
+    })?;
+    println!(
+        "recovered          {} messages ({} chunks), {} of {} bytes of {}",
+        r.messages,
+        r.chunks,
+        r.bytes_decoded,
+        r.bytes_in,
+        partial.display()
+    );
+    match r.sim_time_s {
+        Some(t) => println!("simulated time     up to {t:.3} s"),
+        None => println!("simulated time     none: the run was cut before its first signals"),
+    }
+    if let Some(cut) = &r.cut {
+        println!("cut                {cut}");
+    }
+    println!("recording          {}", r.out.display());
+    Ok(())
+}
+
 fn parse_list(s: &str, flag: &str) -> Result<Vec<f64>> {
     s.split(',')
         .map(|t| {
@@ -1023,6 +1063,7 @@ fn main() -> ExitCode {
             }
         }
         Command::Sweep(args) => run_sweep(args),
+        Command::Recover { partial, out } => run_recover(partial, out),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

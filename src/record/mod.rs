@@ -9,6 +9,7 @@
 
 pub mod layout;
 pub mod observer;
+pub mod recover;
 pub mod world;
 
 use rerun::{RecordingStream, TimeColumn};

@@ -42,6 +42,7 @@ mod plant_actuation;
 mod plant_colliders_and_limits;
 mod realtime;
 mod recording;
+mod recovery;
 mod ripple_metrics;
 mod scene_errors;
 mod signals;

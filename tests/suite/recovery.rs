@@ -1,0 +1,188 @@
+//! `coteleop recover` turns a killed run's `.rrd.partial` (no footer) into
+//! a finalized recording: every message before the cut, a footer with its
+//! manifests, the simulated time it holds said; bad input leaves no file.
+
+use crate::common::{RrdChunk, coteleop, crate_path, read_rrd, rrd_chunk, temp_dir};
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+/// Whether the file decodes whole and ends with a footer holding manifests.
+fn has_footer(path: &Path) -> bool {
+    use re_log_encoding::DecoderApp;
+    let file = std::fs::File::open(path).unwrap();
+    let mut decoder = DecoderApp::decode_lazy(std::io::BufReader::new(file));
+    for msg in decoder.by_ref() {
+        msg.unwrap();
+    }
+    decoder.rrd_manifests().is_ok_and(|m| !m.is_empty())
+}
+
+/// The chunks of every message that decodes, up to the first that does not.
+fn chunks_until_cut(path: &Path) -> Vec<RrdChunk> {
+    use re_log_encoding::DecoderApp;
+    let file = std::fs::File::open(path).unwrap();
+    DecoderApp::decode_lazy(std::io::BufReader::new(file))
+        .map_while(Result::ok)
+        .flat_map(|m| rrd_chunk(&m).unwrap())
+        .collect()
+}
+
+/// The latest `sim_time` of `entity`'s rows.
+fn last_time_s(path: &Path, entity: &str) -> f64 {
+    let data = coteleop::plot::recording::read(path).unwrap();
+    *data.series[entity]
+        .times_s
+        .last()
+        .expect("the entity has rows")
+}
+
+/// A paper_sim run killed with SIGKILL after `ms`: its `.partial`.
+fn killed_run(dir: &Path, ms: u64) -> std::path::PathBuf {
+    let rrd = dir.join("run.rrd");
+    let mut child = coteleop()
+        .arg("run")
+        .arg(crate_path("scenes/paper_sim.toml"))
+        .args(["--duration", "600", "--rrd"])
+        .arg(&rrd)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(ms));
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    let partial = dir.join("run.rrd.partial");
+    assert!(partial.exists() && !rrd.exists());
+    partial
+}
+
+fn recover(args: &[&Path]) -> (Option<i32>, String, String) {
+    let out = coteleop().arg("recover").args(args).output().unwrap();
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn a_killed_run_is_recovered_into_a_finalized_recording() {
+    let dir = temp_dir("recover-killed");
+    let partial = killed_run(&dir, 2000);
+    assert!(!has_footer(&partial), "a killed run's file has no footer");
+    let (code, stdout, stderr) = recover(&[&partial]);
+    assert_eq!(code, Some(0), "{stderr}");
+    let out = dir.join("run.rrd");
+    assert!(has_footer(&out), "the recovered file has its footer");
+    // Every message the partial held, none changed.
+    let (before, after) = (chunks_until_cut(&partial), read_rrd(&out).unwrap());
+    assert_eq!(before.len(), after.len());
+    for (a, b) in before.iter().zip(&after) {
+        assert_eq!(
+            (&a.entity, a.rows, &a.scalars),
+            (&b.entity, b.rows, &b.scalars)
+        );
+    }
+    // It says how much simulated time it holds: the last torque row's.
+    let t = last_time_s(&out, "/signals/robots/slave1/tau");
+    assert!(t > 1.0, "{t} s recovered");
+    assert!(stdout.contains(&format!("up to {t:.3} s")), "{stdout}");
+    // Rerun's own check, where its command line is installed.
+    match Command::new("rerun")
+        .args(["rrd", "verify"])
+        .arg(&out)
+        .output()
+    {
+        Ok(v) => {
+            assert!(v.status.success(), "{}", String::from_utf8_lossy(&v.stderr));
+            let on_partial = Command::new("rerun")
+                .args(["rrd", "verify"])
+                .arg(&partial)
+                .output()
+                .unwrap();
+            assert!(!on_partial.status.success(), "rerun rejects the partial");
+        }
+        Err(_) => eprintln!("rerun CLI not installed: checked with the decoder only"),
+    }
+    // A second recovery does not overwrite the first.
+    let (code, _, stderr) = recover(&[&partial]);
+    assert_eq!(code, Some(2));
+    assert!(
+        stderr.contains("exists") && stderr.contains("-o"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn a_file_cut_inside_a_message_keeps_every_whole_message_before_the_cut() {
+    let dir = temp_dir("recover-cut");
+    let partial = killed_run(&dir, 1200);
+    let bytes = std::fs::read(&partial).unwrap();
+    let whole = chunks_until_cut(&partial);
+    // Cut at two thirds, almost surely inside a message.
+    let cut = dir.join("cut.rrd.partial");
+    std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    let out = dir.join("cut-recovered.rrd");
+    let (code, stdout, stderr) = recover(&[&cut, Path::new("-o"), &out]);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(has_footer(&out));
+    let kept = read_rrd(&out).unwrap();
+    assert!(
+        kept.len() > 10 && kept.len() < whole.len(),
+        "{} of {}",
+        kept.len(),
+        whole.len()
+    );
+    for (a, b) in kept.iter().zip(&whole) {
+        assert_eq!(
+            (&a.entity, a.rows, &a.scalars),
+            (&b.entity, b.rows, &b.scalars)
+        );
+    }
+    assert!(stdout.contains("cut"), "{stdout}");
+}
+
+#[test]
+fn what_is_not_a_recording_is_refused_and_leaves_no_file() {
+    let dir = temp_dir("recover-bad");
+    let junk = dir.join("junk.rrd.partial");
+    std::fs::write(&junk, b"this is not a recording at all").unwrap();
+    let out = dir.join("junk.rrd");
+    let (code, _, stderr) = recover(&[&junk]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(
+        stderr.contains("junk.rrd.partial") && stderr.contains("not a Rerun recording"),
+        "{stderr}"
+    );
+    assert!(!out.exists());
+    let empty = dir.join("empty.rrd.partial");
+    std::fs::write(&empty, b"").unwrap();
+    let (code, _, stderr) = recover(&[&empty]);
+    assert_eq!(code, Some(2), "{stderr}");
+    let (code, _, stderr) = recover(&[&dir.join("missing.rrd.partial")]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains("missing.rrd.partial"), "{stderr}");
+    let left: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(left.len(), 2, "{left:?}");
+}
+
+#[test]
+fn the_default_output_drops_partial() {
+    use coteleop::record::recover::default_output;
+    assert_eq!(
+        default_output(Path::new("a/run.rrd.partial")),
+        Path::new("a/run.rrd")
+    );
+    assert_eq!(
+        default_output(Path::new("run.rrd")),
+        Path::new("run.recovered.rrd")
+    );
+    assert_eq!(
+        default_output(Path::new("x.bin")),
+        Path::new("x.bin.recovered.rrd")
+    );
+}
