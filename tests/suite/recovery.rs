@@ -13,7 +13,7 @@ fn has_footer(path: &Path) -> bool {
     let file = std::fs::File::open(path).unwrap();
     let mut decoder = DecoderApp::decode_lazy(std::io::BufReader::new(file));
     for msg in decoder.by_ref() {
-        msg.unwrap();
+        let _ = msg.unwrap();
     }
     decoder.rrd_manifests().is_ok_and(|m| !m.is_empty())
 }
