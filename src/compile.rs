@@ -187,6 +187,9 @@ fn iso(xyz: &[f64; 3], rpy: &[f64; 3]) -> Isometry3<f64> {
     )
 }
 
+/// The most physics steps a run may have: four months at 1 kHz.
+pub const MAX_STEPS: u64 = 10_000_000_000;
+
 /// What a recording keeps, in physics steps between rows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RecordModel {
@@ -291,6 +294,17 @@ fn compile_into(loaded: &LoadedScene, errors: &mut FieldErrors) -> Option<SimMod
         ground: sc.sim.ground,
     };
     let plant_ok = errors.take("", plant.check()).is_some();
+    if plant_ok && duration_ok && duration_s / plant.dt_s > MAX_STEPS as f64 {
+        errors.push(
+            "sim.duration_s",
+            format!(
+                "{duration_s} s at sim.dt_s = {} s is {:.3e} steps; at most {MAX_STEPS:e} (about {} days at 1 kHz); shorten the run",
+                plant.dt_s,
+                duration_s / plant.dt_s,
+                MAX_STEPS / 86_400_000
+            ),
+        );
+    }
     let record = record_model(&sc.record, plant.dt_s, errors);
     let mut warnings = Vec::new();
 

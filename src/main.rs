@@ -574,6 +574,10 @@ fn print_figures<'a>(
     );
 }
 
+/// The most runs per configuration of `bench` (the median of a thousand
+/// is as good as it gets on a noisy machine).
+const MAX_BENCH_REPEATS: usize = 1000;
+
 /// The signals that stop work gracefully: Ctrl-C, and what `timeout`,
 /// Slurm, Kubernetes and systemd send.
 const STOP_SIGNALS: [i32; 3] = [
@@ -1038,6 +1042,11 @@ fn main() -> ExitCode {
             set,
             update,
         } => run_check(scene, expect, set, update),
+        Command::Bench { repeats, .. } if !(1..=MAX_BENCH_REPEATS).contains(&repeats) => {
+            Err(Failure::from(anyhow::anyhow!(
+                "--repeats {repeats}: give 1 to {MAX_BENCH_REPEATS} runs per configuration"
+            )))
+        }
         Command::Bench {
             scenes,
             duration,

@@ -77,10 +77,13 @@ pub struct PlantConfig {
 impl PlantConfig {
     /// Whether the plant can run at these settings.
     pub fn check(&self) -> Result<(), FieldError> {
-        if !(self.dt_s.is_finite() && self.dt_s > 0.0 && self.dt_s <= 0.01) {
+        if !(self.dt_s.is_finite() && self.dt_s >= MIN_DT_S && self.dt_s <= MAX_DT_S) {
             return Err(FieldError::new(
                 "sim.dt_s",
-                format!("must be in (0, 0.01] s, got {}", self.dt_s),
+                format!(
+                    "must be in [{MIN_DT_S:e}, {MAX_DT_S}] s (1 MHz to 100 Hz), got {}",
+                    self.dt_s
+                ),
             ));
         }
         if self.substeps == 0 || self.substeps > 64 {
@@ -112,6 +115,14 @@ impl PlantConfig {
 
 /// The largest gravity a scene may set, m/s^2.
 pub const MAX_GRAVITY_M_S2: f64 = 1000.0;
+
+/// The shortest physics step, s: below a microsecond the run's step count
+/// (and every rate derived from it) leaves any meaningful range.
+pub const MIN_DT_S: f64 = 1e-6;
+
+/// The longest physics step, s: the contacts and the lattice need at least
+/// 100 Hz.
+pub const MAX_DT_S: f64 = 0.01;
 
 /// A free rigid box (test objects, props).
 #[derive(Debug, Clone)]

@@ -308,6 +308,34 @@ fn set_path(table: &mut toml::Table, key: &str, value: Option<toml::Value>) -> R
     Ok(())
 }
 
+/// Refuses every NaN and infinity under `value` (at `key`): no scene value
+/// means anything there, and one would reach the physics as garbage.
+fn refuse_non_finite(value: &toml::Value, key: &str, errors: &mut FieldErrors) {
+    match value {
+        toml::Value::Float(x) if !x.is_finite() => errors.push(
+            key,
+            format!("{x} is not a finite number; give a finite value"),
+        ),
+        toml::Value::Array(items) => {
+            for (i, item) in items.iter().enumerate() {
+                match item {
+                    toml::Value::Float(x) if !x.is_finite() => errors.push(
+                        key,
+                        format!("element {i} is {x}, not a finite number; give finite values"),
+                    ),
+                    _ => refuse_non_finite(item, key, errors),
+                }
+            }
+        }
+        toml::Value::Table(t) => {
+            for (k, v) in t {
+                refuse_non_finite(v, &format!("{key}.{k}"), errors);
+            }
+        }
+        _ => {}
+    }
+}
+
 /// Reads a scene file and applies `overrides` (`KEY=VALUE` strings).
 pub fn load(path: &Path, overrides: &[String]) -> Result<LoadedScene, SceneErrors> {
     let text = std::fs::read_to_string(path).map_err(|e| SceneError::Io {
@@ -365,6 +393,9 @@ pub fn load_str(text: &str, path: &Path, overrides: &[String]) -> Result<LoadedS
     }
     let spans = index_spans(&lines, doc.into_inner());
     let mut errors = FieldErrors::default();
+    for (key, value) in &table {
+        refuse_non_finite(value, key, &mut errors);
+    }
     let scene = Scene::from_table(table, &mut errors);
     let mut all = locate_all(&file, &keys, &spans, errors);
     all.0.extend(bad_overrides);

@@ -45,6 +45,7 @@ mod recording;
 mod recovery;
 mod ripple_metrics;
 mod scene_errors;
+mod scene_mutations;
 mod signals;
 mod smooth_torques_in_paper_scenes;
 mod split_step;

@@ -372,8 +372,17 @@ fn values_outside_physics_are_refused_at_once_and_their_neighbours_run() {
     // Each used to hang for minutes, panic or abort; each is now a clear
     // error before the run, and its sensible neighbour still runs.
     let scene = crate_path("scenes/paper_sim.toml");
-    let refused: [(&str, &str); 6] = [
+    let refused = [
         ("sim.gravity=[0.0, 0.0, -1e308]", "sim.gravity"),
+        ("sim.dt_s=1e-300", "sim.dt_s"),
+        ("sim.duration_s=1e300", "sim.duration_s"),
+        ("sponge.stiffness_n_per_m=nan", "sponge.stiffness_n_per_m"),
+        ("robots.slave1.q0=[0.5, inf]", "robots.slave1.q0"),
+        ("control.hosmc.k_l=[600.0, -inf]", "control.hosmc.k_l"),
+        (
+            "channel.forward.amplitude_s=nan",
+            "channel.forward.amplitude_s",
+        ),
         ("sim.gravity=[0.0, 0.0, -1001.0]", "sim.gravity"),
         ("sponge.size_m=[1e-300, 0.1, 0.11]", "sponge.size_m"),
         ("sponge.mass_kg=1e-12", "sponge.mass_kg"),
@@ -381,14 +390,20 @@ fn values_outside_physics_are_refused_at_once_and_their_neighbours_run() {
         ("channel.forward.offset_s=1e15", "channel.forward"),
     ];
     for (set, field) in refused {
-        // A run as long as its delay: the delay line would keep 1e15
-        // samples, refused by the cap rather than allocated.
+        // A run of 1e10 steps (the most a run may have) with a longer
+        // delay: its line would keep 1e10 samples, refused by the cap
+        // rather than allocated.
         let duration = if field == "channel.forward" {
-            "1e12"
+            "1e7"
         } else {
             "0.05"
         };
-        let (code, _, stderr) = run(&scene, &["--duration", duration, "--set", set]);
+        let duration: Vec<&str> = if set.starts_with("sim.duration_s") {
+            vec![]
+        } else {
+            vec!["--duration", duration]
+        };
+        let (code, _, stderr) = run(&scene, &[&duration[..], &["--set", set]].concat());
         assert_eq!(code, Some(2), "{set}: {stderr}");
         assert!(stderr.contains(field), "{set}: {stderr}");
     }
@@ -397,6 +412,7 @@ fn values_outside_physics_are_refused_at_once_and_their_neighbours_run() {
     for set in [
         "sim.gravity=[0.0, 0.0, -100.0]",
         "channel.forward.offset_s=1e15",
+        "sim.dt_s=2e-5",
     ] {
         let (code, _, stderr) = run(&scene, &["--duration", "0.05", "--set", set]);
         assert_eq!(code, Some(0), "{set}: {stderr}");
