@@ -63,6 +63,8 @@ pub struct SimRobotModel {
     pub q0: Vec<f64>,
     /// Initial task position (of the controller model at `q0`).
     pub x0: Vec<f64>,
+    /// The inverse-kinematics solution `q0` came from (`ee_start`).
+    pub ik: Option<crate::model::ik::IkSolution>,
     /// Extra box pad on the end effector: full size, pose in the link frame.
     pub extra_pad: Option<(Vector3<f64>, Isometry3<f64>)>,
     /// Friction coefficient of its colliders.
@@ -704,8 +706,37 @@ fn compile_robot(
     model.set_base_pose(iso(&spec.base_xyz, &spec.base_rpy));
     model.set_gravity(gravity);
     let n = model.dof();
-    let q0 = spec.q0.clone().unwrap_or_else(|| vec![0.0; n]);
     let mut q0_ok = true;
+    let ik = match (&spec.q0, &spec.ee_start) {
+        (Some(_), Some(_)) => {
+            errors.push(
+                field("ee_start"),
+                "give q0 or ee_start, not both (ee_start solves for q0)",
+            );
+            q0_ok = false;
+            None
+        }
+        (None, Some(es)) if pose_ok => match solve_ee_start(&model, es, spec.q_hint.as_deref()) {
+            Ok(s) => Some(s),
+            Err((key, message)) => {
+                errors.push(field(key), format!("robot '{name}': {message}"));
+                q0_ok = false;
+                None
+            }
+        },
+        _ => None,
+    };
+    if spec.q_hint.is_some() && spec.ee_start.is_none() {
+        errors.push(
+            field("q_hint"),
+            "is read only with ee_start; remove it or add ee_start",
+        );
+    }
+    let q0 = match (&ik, &spec.q0) {
+        (Some(s), _) => s.q.clone(),
+        (None, Some(q)) => q.clone(),
+        (None, None) => vec![0.0; n],
+    };
     if q0.len() != n {
         errors.push(
             field("q0"),
@@ -729,7 +760,7 @@ fn compile_robot(
                     field("q0"),
                     format!(
                         "q0[{k}] = {q}{} is outside the limits [{}, {}] of joint '{}' in '{}'; start inside them",
-                        if spec.q0.is_none() {
+                        if spec.q0.is_none() && ik.is_none() {
                             " (q0 defaults to zeros)"
                         } else {
                             ""
@@ -800,11 +831,59 @@ fn compile_robot(
         ctrl_model,
         q0,
         x0,
+        ik,
         extra_pad,
         friction: spec.friction,
         shapes,
         task,
     })
+}
+
+/// `ee_start` solved for q0 (the kinematics the controllers use are the
+/// URDF's: an uncertain mass changes no frame). Errors name the key.
+fn solve_ee_start(
+    model: &RobotModel,
+    es: &crate::scene::EeStartSpec,
+    q_hint: Option<&[f64]>,
+) -> Result<crate::model::ik::IkSolution, (&'static str, String)> {
+    use crate::model::ik::{IkOptions, IkTarget, solve};
+    let finite = |v: &[f64; 3]| v.iter().all(|x| x.is_finite());
+    if !finite(&es.xyz) {
+        return Err(("ee_start.xyz", "must be three finite numbers, m".into()));
+    }
+    let axis = crate::model::ik::axis_by_name(&es.approach_axis).ok_or((
+        "ee_start.approach_axis",
+        format!(
+            "'{}' is not an axis; give x, y, z, -x, -y or -z",
+            es.approach_axis
+        ),
+    ))?;
+    let direction = |key: &'static str, v: &Option<[f64; 3]>| match v {
+        Some(d) if !(finite(d) && Vector3::from(*d).norm() > 1e-9) => {
+            Err((key, "must be a finite, non-zero direction".to_string()))
+        }
+        Some(d) => Ok(Some(Vector3::from(*d))),
+        None => Ok(None),
+    };
+    let approach = direction("ee_start.approach", &es.approach)?;
+    let up = direction("ee_start.up", &es.up)?;
+    if up.is_some() && approach.is_none() {
+        return Err((
+            "ee_start.up",
+            "needs ee_start.approach (the roll is about it)".into(),
+        ));
+    }
+    let roll_axis = crate::model::ik::roll_axis(&axis);
+    let target = IkTarget {
+        position_m: Vector3::from(es.xyz),
+        approach: approach.map(|d| (axis, d)),
+        up: up.map(|u| (roll_axis, u)),
+    };
+    let opts = IkOptions {
+        q_hint: q_hint.map(<[f64]>::to_vec),
+        ..Default::default()
+    };
+    solve(model, &target, &opts).map_err(|e| ("ee_start", e.to_string()))
 }
 
 /// The model the controllers of robot `name` use: the URDF's, or with

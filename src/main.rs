@@ -51,6 +51,29 @@ enum Command {
         /// Print one JSON object instead of the table.
         #[arg(long)]
         json: bool,
+        /// Solve for the joint positions that put the end effector here
+        /// (world frame, m) and evaluate there: q, residual, condition.
+        #[arg(long, allow_hyphen_values = true, value_name = "X,Y,Z")]
+        ik: Option<String>,
+        /// With --ik: the world direction the end effector's
+        /// --approach-axis points along.
+        #[arg(long, allow_hyphen_values = true, value_name = "X,Y,Z")]
+        approach: Option<String>,
+        /// With --approach: the end-effector axis (x, y, z, -x, -y, -z).
+        #[arg(long, default_value = "z", allow_hyphen_values = true)]
+        approach_axis: String,
+        /// With --approach: the world direction the next axis turns to.
+        #[arg(long, allow_hyphen_values = true, value_name = "X,Y,Z")]
+        up: Option<String>,
+        /// With --ik: the posture a redundant arm stays close to.
+        #[arg(long, allow_hyphen_values = true, value_name = "A,B,...")]
+        q_hint: Option<String>,
+        /// The base's position in the world, m (default 0,0,0).
+        #[arg(long, allow_hyphen_values = true, value_name = "X,Y,Z")]
+        base_xyz: Option<String>,
+        /// The base's roll, pitch, yaw, rad (default 0,0,0).
+        #[arg(long, allow_hyphen_values = true, value_name = "R,P,Y")]
+        base_rpy: Option<String>,
     },
     /// Run a scene headless and record it to a Rerun .rrd file.
     Run(RunArgs),
@@ -420,6 +443,11 @@ fn run_scene(args: RunArgs) -> std::result::Result<(), Failure> {
     for w in &sim.model().warnings {
         eprintln!("warning: {w}");
     }
+    for r in &sim.model().robots {
+        if let Some(ik) = &r.ik {
+            println!("{}", ik_line(&r.name, ik));
+        }
+    }
     let stop = Stop::on_signals();
     let opts = RunOptions {
         rrd: rrd_path,
@@ -484,6 +512,18 @@ fn run_scene(args: RunArgs) -> std::result::Result<(), Failure> {
         return Err(stop.failure("the recording and summary cover the run so far".into()));
     }
     Ok(())
+}
+
+/// One line of an inverse-kinematics solution.
+fn ik_line(robot: &str, ik: &coteleop::model::ik::IkSolution) -> String {
+    let q: Vec<String> = ik.q.iter().map(|v| format!("{v:.4}")).collect();
+    format!(
+        "ee_start           robot '{robot}': q0 = [{}], residual {:.2e} mm, {:.2e} deg, Jacobian condition {:.1}",
+        q.join(", "),
+        ik.position_residual_m * 1e3,
+        ik.angle_residual_rad.to_degrees(),
+        ik.condition_number
+    )
 }
 
 fn run_plot(
@@ -984,41 +1024,147 @@ fn state(
     Ok(v)
 }
 
+/// `inspect`'s inverse-kinematics and base options.
+struct IkArgs {
+    ik: Option<String>,
+    approach: Option<String>,
+    approach_axis: String,
+    up: Option<String>,
+    q_hint: Option<String>,
+    base_xyz: Option<String>,
+    base_rpy: Option<String>,
+}
+
+/// Three finite numbers from a comma-separated flag.
+fn vec3(file: &Path, s: &str, flag: &str) -> Result<nalgebra::Vector3<f64>> {
+    let v = parse_list(s, flag).with_context(|| file.display().to_string())?;
+    let [x, y, z] = v[..] else {
+        bail!("{}: {flag} needs 3 values, got {}", file.display(), v.len());
+    };
+    Ok(nalgebra::Vector3::new(x, y, z))
+}
+
 fn run_inspect(
     urdf: PathBuf,
     ee: Option<String>,
-    q: Option<String>,
-    qd: Option<String>,
-    gravity: Option<String>,
+    [q, qd, gravity]: [Option<String>; 3],
     json: bool,
-) -> Result<()> {
+    ik: IkArgs,
+) -> std::result::Result<(), Failure> {
+    use coteleop::model::ik;
     let mut model = RobotModel::from_urdf_file(&urdf, ee.as_deref())?;
     for w in &model.warnings {
         eprintln!("warning: {}: {w}", urdf.display());
     }
     if let Some(g) = gravity {
-        let g = parse_list(&g, "--gravity").with_context(|| urdf.display().to_string())?;
-        let [x, y, z] = g[..] else {
-            bail!(
-                "{}: --gravity needs 3 values, got {}",
-                urdf.display(),
-                g.len()
-            );
-        };
-        model.set_gravity(nalgebra::Vector3::new(x, y, z));
+        model.set_gravity(vec3(&urdf, &g, "--gravity")?);
     }
-    let q = state(&urdf, &model, q.as_deref(), "--q")?;
+    if ik.base_xyz.is_some() || ik.base_rpy.is_some() {
+        let xyz = match &ik.base_xyz {
+            Some(s) => vec3(&urdf, s, "--base-xyz")?,
+            None => nalgebra::Vector3::zeros(),
+        };
+        let rpy = match &ik.base_rpy {
+            Some(s) => vec3(&urdf, s, "--base-rpy")?,
+            None => nalgebra::Vector3::zeros(),
+        };
+        model.set_base_pose(nalgebra::Isometry3::from_parts(
+            nalgebra::Translation3::from(xyz),
+            nalgebra::UnitQuaternion::from_euler_angles(rpy.x, rpy.y, rpy.z),
+        ));
+    }
+    let needs_ik = [&ik.approach, &ik.up, &ik.q_hint]
+        .iter()
+        .any(|o| o.is_some());
+    let solution = match &ik.ik {
+        None if needs_ik => {
+            return Err(anyhow::anyhow!("--approach, --up and --q-hint go with --ik X,Y,Z").into());
+        }
+        None => None,
+        Some(_) if q.is_some() => {
+            return Err(anyhow::anyhow!("--ik solves for q: leave out --q").into());
+        }
+        Some(target) => {
+            let axis = ik::axis_by_name(&ik.approach_axis).ok_or_else(|| {
+                anyhow::anyhow!(
+                    "--approach-axis '{}': give x, y, z, -x, -y or -z",
+                    ik.approach_axis
+                )
+            })?;
+            let approach = ik
+                .approach
+                .as_deref()
+                .map(|s| vec3(&urdf, s, "--approach"))
+                .transpose()?;
+            let up = ik
+                .up
+                .as_deref()
+                .map(|s| vec3(&urdf, s, "--up"))
+                .transpose()?;
+            let target = ik::IkTarget {
+                position_m: vec3(&urdf, target, "--ik")?,
+                approach: approach.map(|d| (axis, d)),
+                up: up.map(|u| (ik::roll_axis(&axis), u)),
+            };
+            let opts = ik::IkOptions {
+                q_hint: ik
+                    .q_hint
+                    .as_deref()
+                    .map(|h| state(&urdf, &model, Some(h), "--q-hint"))
+                    .transpose()?,
+                ..Default::default()
+            };
+            let s = ik::solve(&model, &target, &opts).map_err(|e| Failure {
+                code: 1,
+                error: anyhow::anyhow!("{}: --ik: {e}", urdf.display()),
+            })?;
+            Some(s)
+        }
+    };
+    let q = match &solution {
+        Some(s) => s.q.clone(),
+        None => state(&urdf, &model, q.as_deref(), "--q")?,
+    };
     let qd = state(&urdf, &model, qd.as_deref(), "--qd")?;
     let values = inspect::evaluate(&model, &q, &qd).with_context(|| urdf.display().to_string())?;
     if json {
-        println!("{}", serde_json::to_string(&values)?);
+        let mut v = serde_json::to_value(&values).map_err(anyhow::Error::from)?;
+        if let (Some(s), Some(obj)) = (&solution, v.as_object_mut()) {
+            obj.insert(
+                "ik".into(),
+                serde_json::to_value(s).map_err(anyhow::Error::from)?,
+            );
+        }
+        println!("{v}");
     } else {
+        if let Some(s) = &solution {
+            println!("inverse kinematics (chain order)");
+            let names = model.joint_names();
+            for (name, v) in names.iter().zip(&s.q) {
+                println!("  {name:<24} {v:>12.6}");
+            }
+            println!(
+                "  residual {:.3e} mm, {:.3e} deg; Jacobian condition number {:.2}; start {}, {} iterations",
+                s.position_residual_m * 1e3,
+                s.angle_residual_rad.to_degrees(),
+                s.condition_number,
+                s.start,
+                s.iterations
+            );
+            println!();
+        }
         print!("{}", inspect::render_table(&model, &values, ee.is_none()));
     }
     Ok(())
 }
 
 fn main() -> ExitCode {
+    // A closed pipe (`coteleop inspect ... | head`) ends the process quietly,
+    // as it does any Unix filter, instead of a panic in println!.
+    // SAFETY: resetting a signal's disposition before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Inspect {
@@ -1028,7 +1174,28 @@ fn main() -> ExitCode {
             qd,
             gravity,
             json,
-        } => run_inspect(urdf, ee, q, qd, gravity, json).map_err(Failure::from),
+            ik,
+            approach,
+            approach_axis,
+            up,
+            q_hint,
+            base_xyz,
+            base_rpy,
+        } => run_inspect(
+            urdf,
+            ee,
+            [q, qd, gravity],
+            json,
+            IkArgs {
+                ik,
+                approach,
+                approach_axis,
+                up,
+                q_hint,
+                base_xyz,
+                base_rpy,
+            },
+        ),
         Command::Run(args) => run_scene(args),
         Command::Plot {
             rrd,

@@ -889,6 +889,9 @@ impl Simulation {
                 r.name.clone(),
                 pr.clamp_counts.iter().copied().max().unwrap_or(0),
             );
+            if let Some(ik) = &r.ik {
+                s.ee_start.insert(r.name.clone(), ik.clone());
+            }
         }
         s
     }

@@ -14,6 +14,7 @@
 mod data;
 pub mod dynamics;
 mod error;
+pub mod ik;
 pub mod kinematics;
 mod perturb;
 pub mod spatial;

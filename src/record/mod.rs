@@ -90,7 +90,7 @@ pub enum ViewerLink {
 }
 
 /// Steps of scalars buffered before one `send_columns` call per series.
-pub const SCALAR_BATCH_STEPS: usize = 1000;
+pub const SCALAR_BATCH_STEPS: usize = 10_000;
 
 /// An open recording.
 pub struct Recorder {

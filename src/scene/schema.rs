@@ -231,6 +231,14 @@ pub struct RobotSpec {
     /// Initial joint positions (default zeros).
     #[serde(default)]
     pub q0: Option<Vec<f64>>,
+    /// Instead of `q0`: where the end effector starts, solved for `q0` by
+    /// inverse kinematics at compile time.
+    #[serde(default)]
+    pub ee_start: Option<EeStartSpec>,
+    /// The posture an `ee_start` solution stays close to (redundant arms;
+    /// default mid-range), rad or m per joint.
+    #[serde(default)]
+    pub q_hint: Option<Vec<f64>>,
     /// Task axes of the end effector, e.g. "xy", "xz", "xyz".
     pub task_axes: String,
     /// An extra box grasp pad on the end-effector link (for arms whose URDF
@@ -240,6 +248,29 @@ pub struct RobotSpec {
     /// Friction coefficient of the robot's colliders (default 0.8).
     #[serde(default = "default_friction")]
     pub friction: f64,
+}
+
+/// `robots.<name>.ee_start`: the end effector's starting place.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct EeStartSpec {
+    /// End-effector origin, world frame, m.
+    pub xyz: [f64; 3],
+    /// The world direction the end effector's `approach_axis` points along.
+    #[serde(default)]
+    pub approach: Option<[f64; 3]>,
+    /// The end-effector axis that approaches: `x`, `y`, `z` (default), or
+    /// one of them negated (`-z`).
+    #[serde(default = "default_approach_axis")]
+    pub approach_axis: String,
+    /// The world direction the next axis after the approach axis (z -> x,
+    /// x -> y, y -> z) turns towards: fixes the roll. Needs `approach`.
+    #[serde(default)]
+    pub up: Option<[f64; 3]>,
+}
+
+fn default_approach_axis() -> String {
+    "z".into()
 }
 
 /// `[robots.<name>.pad]`.

@@ -27,6 +27,7 @@ mod hosmc_runtime_form;
 mod implicit_differentiator;
 mod implicit_hosmc;
 mod inspect_cli;
+mod inverse_kinematics;
 mod levant_differentiator;
 mod live_viewer;
 mod mass_perturbation;
