@@ -189,7 +189,7 @@ fn device_scenes_that_cannot_run_say_what_to_change() {
         ),
         (
             &["device.max_force_n=nan"],
-            "device.max_force_n: must be above 0",
+            "device.max_force_n: NaN is not a finite number",
         ),
         (
             &["device.inertia_kg=[1.0, 2.0]"],

@@ -187,7 +187,7 @@ fn a_rate_the_level_does_not_record_or_the_physics_cannot_give_is_refused() {
         (
             vec!["record.pose_rate_hz=nan"],
             "record.pose_rate_hz",
-            "above 0",
+            "not a finite number",
         ),
         (
             vec!["record.level=\"everything\""],
