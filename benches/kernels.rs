@@ -10,8 +10,8 @@ fn robots() -> Vec<(&'static str, RobotModel, &'static str)> {
     [
         ("two_link", "robots/two_link.urdf", "xy"),
         ("rrpr", "robots/rrpr.urdf", "xyz"),
-        ("ur_like_6dof", "tests/fixtures/ur_like.urdf", "xyz"),
-        ("seven_dof", "tests/fixtures/seven_dof.urdf", "xyz"),
+        ("ur_like_6dof", "robots/ur_like.urdf", "xyz"),
+        ("seven_dof", "robots/seven_dof.urdf", "xyz"),
     ]
     .into_iter()
     .map(|(name, path, axes)| {

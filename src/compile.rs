@@ -750,7 +750,7 @@ fn compile_robot(
         q0_ok = false;
     } else if !errors.finite(&field("q0"), &q0) {
         q0_ok = false;
-    } else {
+    } else if q0_ok {
         // Starting beyond a limit, the plant's limit constraint throws the
         // arm within a few steps (seen on Kinova's URDF, whose limits
         // exclude the zero posture).
@@ -790,7 +790,38 @@ fn compile_robot(
             if !(ok && pose_ok) {
                 return None;
             }
-            Some((Vector3::from(p.size_m), iso(&p.xyz, &p.rpy)))
+            // The pad faces its given axis, else the approach's.
+            let approach = spec
+                .ee_start
+                .as_ref()
+                .filter(|e| e.approach.is_some())
+                .map(|e| e.approach_axis.clone());
+            let facing = match (&p.facing, approach) {
+                (Some(f), _) => Some((f.clone(), "pad.facing")),
+                (None, Some(a)) if p.rpy == [0.0; 3] => Some((a, "ee_start.approach_axis")),
+                _ => None,
+            };
+            let mut pose = iso(&p.xyz, &p.rpy);
+            if let Some((name, key)) = facing {
+                if p.facing.is_some() && p.rpy != [0.0; 3] {
+                    errors.push(field("pad.facing"), "give pad.facing or pad.rpy, not both");
+                    return None;
+                }
+                let Some(axis) = crate::model::ik::axis_by_name(&name) else {
+                    errors.push(
+                        field(key),
+                        format!("'{name}' is not an axis; give x, y, z, -x, -y or -z"),
+                    );
+                    return None;
+                };
+                // The box's x (its thickness) along the axis.
+                let rotation = UnitQuaternion::rotation_between(&Vector3::x(), &axis)
+                    .unwrap_or_else(|| {
+                        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI)
+                    });
+                pose = Isometry3::from_parts(pose.translation, rotation);
+            }
+            Some((Vector3::from(p.size_m), pose))
         }
         None => None,
     };
@@ -801,9 +832,27 @@ fn compile_robot(
     let (Some(task), Some(ctrl_model), true, true) = (task, ctrl_model, q0_ok, pose_ok) else {
         return None;
     };
+    let mut contact_links = Vec::new();
+    for l in spec.contact_links.iter().flatten() {
+        match model.link_index(l) {
+            Some(li) => contact_links.push(li),
+            None => {
+                let known: Vec<&str> = model.links.iter().map(|l| l.name.as_str()).collect();
+                errors.push(
+                    field("contact_links"),
+                    format!(
+                        "'{l}' is not a link of '{}' (links: {})",
+                        urdf.display(),
+                        known.join(", ")
+                    ),
+                );
+                return None;
+            }
+        }
+    }
     let shapes =
         match RobotShapes::load(&model, name, spec.role == Role::Slave, extra_pad, warnings) {
-            Ok(s) => s,
+            Ok(s) => s.with_contact_links(&contact_links),
             Err(e) => {
                 errors.push(
                     field("urdf"),

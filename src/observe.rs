@@ -30,6 +30,24 @@ pub struct MetricsObserver {
     pads: Vec<&'static crate::plant::PadContact>,
     ee: Vec<nalgebra::Vector3<f64>>,
     force: ForceTracking,
+    posture: PostureDrift,
+}
+
+/// How far each slave's end effector turns from its first orientation
+/// (a task of positions leaves the orientation to the null space).
+#[derive(Debug, Clone, Default)]
+struct PostureDrift {
+    /// Per slave: the first orientation and the largest angle from it, rad.
+    slaves: Vec<(String, Option<nalgebra::UnitQuaternion<f64>>, f64)>,
+}
+
+impl PostureDrift {
+    fn write(&self, s: &mut Summary) {
+        for (name, _, max) in &self.slaves {
+            s.ee_rotation_drift_max_deg
+                .insert(name.clone(), max.to_degrees());
+        }
+    }
 }
 
 /// Force tracking of a teleoperation run while the sponge touches an
@@ -87,6 +105,12 @@ impl MetricsObserver {
             pads: Vec::new(),
             ee: Vec::new(),
             force: ForceTracking::default(),
+            posture: PostureDrift {
+                slaves: model
+                    .robots_of(Role::Slave)
+                    .map(|r| (r.name.clone(), None, 0.0))
+                    .collect(),
+            },
         }
     }
 
@@ -95,6 +119,7 @@ impl MetricsObserver {
         self.grasp.write(s);
         self.ripple.write(s);
         self.force.write(s);
+        self.posture.write(s);
     }
 }
 
@@ -106,6 +131,13 @@ impl Observer for MetricsObserver {
             &data.commands,
             slaves().map(|r| plant.pad_contact(r.id.index()).sponge_force_n.norm()),
         );
+        for (r, (_, start, max)) in slaves().zip(&mut self.posture.slaves) {
+            let now = plant
+                .link_pose(r.id.index(), &r.model.links[r.model.ee_link])
+                .rotation;
+            let first = *start.get_or_insert(now);
+            *max = max.max(first.angle_to(&now));
+        }
         let (Some(shape), Some(sponge)) = (&data.sponge_shape, &plant.sponge) else {
             return Ok(());
         };

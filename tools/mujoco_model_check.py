@@ -5,7 +5,7 @@ Not part of the Rust build or the tests: it needs MuJoCo's Python package
 (`pip install mujoco`) and a built coteleop (`cargo build --release`). Run from
 the repository root:
 
-    python3 tools/mujoco_model_check.py robots/two_link.urdf tests/fixtures/ur_like.urdf ...
+    python3 tools/mujoco_model_check.py robots/two_link.urdf robots/ur_like.urdf ...
 
 For random states (q, qdot) it compares what `coteleop inspect --json` prints
 with MuJoCo's own computation for the same URDF: the mass matrix M(q)

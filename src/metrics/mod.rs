@@ -175,6 +175,9 @@ pub struct Summary {
     pub sponge_substeps: usize,
     /// Steps in which each robot had a joint command clamped, by robot.
     pub clamped_steps: std::collections::BTreeMap<String, u64>,
+    /// The largest angle each slave's end effector turned from its first
+    /// orientation over the run, deg.
+    pub ee_rotation_drift_max_deg: std::collections::BTreeMap<String, f64>,
     /// The inverse-kinematics solution of each robot placed by `ee_start`.
     #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
     pub ee_start: std::collections::BTreeMap<String, crate::model::ik::IkSolution>,

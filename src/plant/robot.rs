@@ -151,6 +151,10 @@ fn parry_shape(
 pub struct RobotShapes {
     /// Per URDF link (empty for a robot that touches nothing).
     pub links: Vec<Vec<(SharedShape, Isometry3<f64>)>>,
+    /// Per URDF link: whether its colliders are grasp pads (the grasp
+    /// metrics read their forces): the end-effector link, and any contact
+    /// links given (a gripper's fingers).
+    pub pad_links: Vec<bool>,
 }
 
 impl std::fmt::Debug for RobotShapes {
@@ -198,7 +202,24 @@ impl RobotShapes {
             }
             links.push(shapes);
         }
-        Ok(Self { links })
+        let pad_links = (0..links.len()).map(|li| li == model.ee_link).collect();
+        Ok(Self { links, pad_links })
+    }
+
+    /// Also counts the colliders of `links` (URDF link indices) as grasp
+    /// pads.
+    pub fn with_contact_links(mut self, links: &[usize]) -> Self {
+        for &li in links {
+            if let Some(p) = self.pad_links.get_mut(li) {
+                *p = true;
+            }
+        }
+        self
+    }
+
+    /// Whether link `li`'s colliders are grasp pads.
+    pub fn is_pad(&self, li: usize) -> bool {
+        self.pad_links.get(li).copied().unwrap_or(false)
     }
 }
 
@@ -317,7 +338,7 @@ impl PlantRobot {
         for (li, shapes) in b.shapes.links.iter().enumerate() {
             let link = &model.links[li];
             let body = link.body.map(|k| bodies[k]).unwrap_or(base);
-            let is_pad = li == model.ee_link;
+            let is_pad = b.shapes.is_pad(li);
             for (shape, link_from_shape) in shapes {
                 let collider = ColliderBuilder::new(shape.clone())
                     .position(iso_to_pose(&(link.body_from_link * link_from_shape)))

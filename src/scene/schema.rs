@@ -245,6 +245,10 @@ pub struct RobotSpec {
     /// has none).
     #[serde(default)]
     pub pad: Option<PadSpec>,
+    /// Links whose colliders also grasp (a gripper's fingers): the grasp
+    /// metrics read the forces on them too.
+    #[serde(default)]
+    pub contact_links: Option<Vec<String>>,
     /// Friction coefficient of the robot's colliders (default 0.8).
     #[serde(default = "default_friction")]
     pub friction: f64,
@@ -286,6 +290,12 @@ pub struct PadSpec {
     /// Orientation in the end-effector link frame, rad.
     #[serde(default)]
     pub rpy: [f64; 3],
+    /// The end-effector axis (`x`, `y`, `z`, `-x`, ...) the pad faces: its
+    /// first side, `size_m[0]`, is its thickness along that axis. Default:
+    /// the `ee_start` approach axis when an approach is given, else the
+    /// box as `rpy` turns it.
+    #[serde(default)]
+    pub facing: Option<String>,
 }
 
 /// `[sponge]`.

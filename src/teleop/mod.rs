@@ -87,6 +87,7 @@ pub struct TeleopModel {
     /// Fixed workspace offset, or measured at the first update.
     offset: WorkspaceOffset,
     null_space_rate: f64,
+    null_space_hold: tables::NullSpaceHold,
     settle_s: f64,
     dofs: Vec<usize>,
     control_dt_s: f64,
@@ -335,11 +336,16 @@ fn gains(v: &[f64], m: usize, positive: bool) -> Result<DVector<f64>, FieldError
 /// so the null-space torque produces no task acceleration). tau_0 carries
 /// the part of gravity the task force G_x = Jbar^T g leaves out and holds
 /// the posture q0 critically damped at rate r (1/s); scaling by M keeps it
-/// stable at the step on light and heavy joints alike.
+/// stable at the step on light and heavy joints alike. Holding the
+/// orientation instead, tau_0 adds J_w^T K e_R (K = (r/2)^2 times the
+/// tool's rotational inertia, e_R the rotation vector from the end
+/// effector's orientation to its first) and keeps a hundredth of the
+/// posture pull.
 pub fn task_to_joint(
     robot: &RobotState<'_>,
     u: &DVector<f64>,
     rate_per_s: f64,
+    hold: tables::NullSpaceHold,
     tau: &mut [f64],
     work: &mut NullSpaceWork,
 ) {
@@ -359,12 +365,41 @@ pub fn task_to_joint(
             w.inverse_t = DMatrix::zeros(m, n);
         }
         let k = 0.25 * rate_per_s * rate_per_s;
+        let orientation = hold == tables::NullSpaceHold::Orientation;
+        // Holding the orientation, a posture pull of any strength fights it
+        // on a 6-DOF arm (the heavy shoulder outweighs the tool): a
+        // hundredth keeps a 7th joint from wandering.
+        let k_posture = if orientation { 0.01 * k } else { k };
         for i in 0..n {
-            w.acc[i] = -k * (robot.q[i] - robot.q0[i]) - rate_per_s * robot.qd[i];
+            w.acc[i] = -k_posture * (robot.q[i] - robot.q0[i]) - rate_per_s * robot.qd[i];
         }
         // t0 = M acc + g.
         w.t0.gemv(1.0, &robot.data.mass_matrix, &w.acc, 0.0);
         w.t0 += &robot.data.gravity;
+        if orientation {
+            // A torque J_w^T K e_R, not an acceleration: projected, it turns
+            // the tool through J_w N M^-1 J_w^T, positive semi-definite (an
+            // M-scaled acceleration is not). K = k Lambda_w, the tool's
+            // rotational inertia (J_w D^-1 J_w^T)^-1 with D the diagonal of
+            // M, so the tool turns back at about k whatever the arm's size.
+            let now = robot.data.world_from_ee.rotation;
+            let first = *w.rotation0.get_or_insert(now);
+            let e = (first * now.inverse()).scaled_axis();
+            let jac = &robot.data.jacobian;
+            let column = |i: usize| nalgebra::Vector3::new(jac[(3, i)], jac[(4, i)], jac[(5, i)]);
+            let mut mobility = nalgebra::Matrix3::zeros();
+            for i in 0..n {
+                let c = column(i);
+                mobility += c * c.transpose() / robot.data.mass_matrix[(i, i)];
+            }
+            let eps = 1e-6 * mobility.trace().max(f64::MIN_POSITIVE);
+            if let Some(inertia) = (mobility + nalgebra::Matrix3::identity() * eps).try_inverse() {
+                let f = inertia * e * k;
+                for i in 0..n {
+                    w.t0[i] += column(i).dot(&f);
+                }
+            }
+        }
         // (I - J^T Jbar^T) tau_0, through the same products as the
         // transposes written out.
         robot.task.jacobian_inverse.transpose_to(&mut w.inverse_t);
@@ -377,9 +412,23 @@ pub fn task_to_joint(
     }
 }
 
+impl NullSpaceWork {
+    /// Buffers whose held orientation (`NullSpaceHold::Orientation`) is
+    /// `first` instead of the end effector's at the first call.
+    pub fn holding(first: nalgebra::UnitQuaternion<f64>) -> Self {
+        Self {
+            rotation0: Some(first),
+            ..Default::default()
+        }
+    }
+}
+
 /// Buffers of [`task_to_joint`], sized at the first call on a redundant arm.
 #[derive(Debug, Clone, Default)]
 pub struct NullSpaceWork {
+    /// The end effector's orientation at the first call (held by
+    /// `NullSpaceHold::Orientation`).
+    rotation0: Option<nalgebra::UnitQuaternion<f64>>,
     acc: DVector<f64>,
     t0: DVector<f64>,
     task: DVector<f64>,
@@ -974,6 +1023,7 @@ fn compile(
         master_law,
         offset,
         null_space_rate: coop.null_space_rate_per_s,
+        null_space_hold: coop.null_space_hold,
         settle_s: ctx.settle_s,
         dofs: ctx.robots.iter().map(|r| r.q0.len()).collect(),
         control_dt_s: ctx.control_dt_s,
@@ -1335,6 +1385,7 @@ impl Teleop {
                 &robots[i],
                 ui,
                 model.null_space_rate,
+                model.null_space_hold,
                 &mut taus[i],
                 &mut w.null_space[i],
             );
@@ -1385,6 +1436,7 @@ impl Teleop {
                 r,
                 &out.force,
                 model.null_space_rate,
+                model.null_space_hold,
                 &mut taus[i],
                 &mut w.null_space[i],
             );

@@ -40,6 +40,25 @@ pub struct CooperativeSpec {
     /// roll) and carries the gravity the task force leaves out.
     #[serde(default = "default_null_damping")]
     pub null_space_rate_per_s: f64,
+    /// What the self-motion of a redundant arm holds: `"posture"` (q0,
+    /// the default) or `"orientation"` (the end effector's first
+    /// orientation, at the same rate, with a hundredth of the posture pull
+    /// left for the joints the orientation does not fix): for a position
+    /// task on a 6- or 7-DOF arm, whose tool would otherwise turn as the
+    /// task moves it.
+    #[serde(default)]
+    pub null_space_hold: NullSpaceHold,
+}
+
+/// What the self-motion of a redundant arm holds.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum NullSpaceHold {
+    /// The initial joint positions q0.
+    #[default]
+    Posture,
+    /// The end effector's initial orientation (and weakly q0).
+    Orientation,
 }
 
 fn default_lambda_l() -> Vec<f64> {
@@ -62,6 +81,7 @@ impl Default for CooperativeSpec {
             workspace_offset_m: None,
             align_workspaces: false,
             null_space_rate_per_s: default_null_damping(),
+            null_space_hold: NullSpaceHold::default(),
         }
     }
 }

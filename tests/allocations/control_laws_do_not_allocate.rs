@@ -134,7 +134,7 @@ fn master_law_allocates_nothing() {
 fn task_to_joint_allocates_nothing_on_a_redundant_arm() {
     use coteleop::control::RobotState;
     use coteleop::model::{RobotModel, TaskAxes, TaskSpace, dynamics};
-    use coteleop::teleop::{NullSpaceWork, task_to_joint};
+    use coteleop::teleop::{NullSpaceHold, NullSpaceWork, task_to_joint};
     // The RRPR under an xyz task: one redundant joint, the null-space path.
     let model = RobotModel::from_urdf_file(
         crate::common::crate_path("robots/rrpr.urdf"),
@@ -164,7 +164,11 @@ fn task_to_joint_allocates_nothing_on_a_redundant_arm() {
         force: &[],
     };
     let mut tau = vec![0.0; n];
-    let mut work = NullSpaceWork::default();
-    let count = allocations_in(|| task_to_joint(&view, &u, 20.0, &mut tau, &mut work));
-    assert_eq!(count, 0, "{count} allocations");
+    for hold in [NullSpaceHold::Posture, NullSpaceHold::Orientation] {
+        let mut work = NullSpaceWork::default();
+        // Sized at the first call, then none.
+        task_to_joint(&view, &u, 20.0, hold, &mut tau, &mut work);
+        let count = allocations_in(|| task_to_joint(&view, &u, 20.0, hold, &mut tau, &mut work));
+        assert_eq!(count, 0, "{hold:?}: {count} allocations");
+    }
 }

@@ -20,8 +20,8 @@ pub fn shipped_robots() -> Vec<RobotModel> {
         "robots/two_link.urdf",
         "robots/rrpr.urdf",
         "robots/phantom_omni.urdf",
-        "tests/fixtures/ur_like.urdf",
-        "tests/fixtures/seven_dof.urdf",
+        "robots/ur_like.urdf",
+        "robots/seven_dof.urdf",
     ]
     .iter()
     .map(|p| RobotModel::from_urdf_file(crate_path(p), None).expect("shipped robot loads"))

@@ -28,7 +28,14 @@ fn text(o: &Output) -> String {
 
 #[test]
 fn every_shipped_scene_passes_its_golden_file() {
-    for name in ["paper_sim", "paper_experiment", "four_slaves", "grasp_lift"] {
+    for name in [
+        "paper_sim",
+        "paper_experiment",
+        "four_slaves",
+        "grasp_lift",
+        "swap_ur_like",
+        "swap_7dof",
+    ] {
         let golden = crate_path(&format!("tests/golden/{name}.json"));
         let out = check(&format!("scenes/{name}.toml"), &golden, &[]);
         assert_eq!(out.status.code(), Some(0), "{name}:\n{}", text(&out));

@@ -336,7 +336,7 @@ fn json_has_exactly_the_documented_fields() {
 fn table_names_the_picked_end_effector() {
     let out = bin()
         .arg("inspect")
-        .arg(crate_path("tests/fixtures/ur_like.urdf"))
+        .arg(crate_path("robots/ur_like.urdf"))
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(0));

@@ -44,8 +44,8 @@ fn within_limits(model: &RobotModel, q: &[f64]) -> bool {
 const ARMS: [&str; 4] = [
     "robots/two_link.urdf",
     "robots/rrpr.urdf",
-    "tests/fixtures/ur_like.urdf",
-    "tests/fixtures/seven_dof.urdf",
+    "robots/ur_like.urdf",
+    "robots/seven_dof.urdf",
 ];
 
 fn config() -> ProptestConfig {
@@ -104,7 +104,7 @@ proptest! {
 
 #[test]
 fn an_unreachable_target_says_by_how_much_it_is_missed() {
-    let model = robot("tests/fixtures/ur_like.urdf");
+    let model = robot("robots/ur_like.urdf");
     let target = IkTarget {
         position_m: Vector3::new(5.0, 0.0, 0.5),
         approach: None,
@@ -131,7 +131,7 @@ fn an_unreachable_target_says_by_how_much_it_is_missed() {
 
 #[test]
 fn the_solution_is_deterministic_and_follows_the_hint() {
-    let model = robot("tests/fixtures/seven_dof.urdf");
+    let model = robot("robots/seven_dof.urdf");
     let q_true = inside(&model, &[0.3, 0.6, 0.4, 0.5, 0.7, 0.2, 0.6]);
     let p = pose(&model, &q_true);
     let target = IkTarget {

@@ -52,6 +52,7 @@ mod smooth_torques_in_paper_scenes;
 mod split_step;
 mod sponge_lattice;
 mod studies;
+mod swap_scenes;
 mod task_space;
 mod teleop_contact_forces;
 mod teleop_paper_scenes;

@@ -33,7 +33,7 @@ fn robots() -> Vec<RobotModel> {
         "robots/two_link.urdf",
         "robots/rrpr.urdf",
         "robots/phantom_omni.urdf",
-        "tests/fixtures/ur_like.urdf",
+        "robots/ur_like.urdf",
     ]
     .iter()
     .map(|p| {

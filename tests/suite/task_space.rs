@@ -113,7 +113,7 @@ fn redundant_rrpr_is_skew_and_consistent() {
 #[test]
 fn spatial_ur_like_is_skew_and_consistent() {
     check_skew_and_consistency(
-        "tests/fixtures/ur_like.urdf",
+        "robots/ur_like.urdf",
         "xyz",
         &[0.2, -1.0, 1.3, -0.6, 1.1, 0.4],
         &[0.1, 0.05, -0.2],
@@ -160,7 +160,7 @@ fn condition_number_is_the_jacobians_singular_value_ratio() {
         ("robots/two_link.urdf", "x"),
         ("robots/two_link.urdf", "xy"),
         ("robots/rrpr.urdf", "xyz"),
-        ("tests/fixtures/ur_like.urdf", "x,y,z,rx,ry,rz"),
+        ("robots/ur_like.urdf", "x,y,z,rx,ry,rz"),
     ] {
         let model = load(path);
         let n = model.dof();

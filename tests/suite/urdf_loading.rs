@@ -132,14 +132,11 @@ fn off_chain_branch_and_fixed_links_count_as_rigid_mass() {
 
 #[test]
 fn default_end_effector_is_the_deepest_leaf() {
-    let m = RobotModel::from_urdf_file(crate_path("tests/fixtures/ur_like.urdf"), None).unwrap();
+    let m = RobotModel::from_urdf_file(crate_path("robots/ur_like.urdf"), None).unwrap();
     assert_eq!(m.ee_link_name(), "tool0");
     assert_eq!(m.dof(), 6);
-    let m = RobotModel::from_urdf_file(
-        crate_path("tests/fixtures/ur_like.urdf"),
-        Some("wrist_1_link"),
-    )
-    .unwrap();
+    let m = RobotModel::from_urdf_file(crate_path("robots/ur_like.urdf"), Some("wrist_1_link"))
+        .unwrap();
     assert_eq!(m.dof(), 4);
 }
 
