@@ -353,7 +353,7 @@ fn compile_into(loaded: &LoadedScene, errors: &mut FieldErrors) -> Option<SimMod
     // Sponge and objects.
     let mut sponge = None;
     if let Some(sp) = &sc.sponge {
-        let pose_ok = errors.finite("sponge.xyz", &sp.xyz) & errors.finite("sponge.rpy", &sp.rpy);
+        let pose_ok = errors.position("sponge.xyz", &sp.xyz) & errors.finite("sponge.rpy", &sp.rpy);
         let params = SpongeParams {
             size_m: Vector3::from(sp.size_m),
             resolution: sp.resolution,
@@ -380,10 +380,18 @@ fn compile_into(loaded: &LoadedScene, errors: &mut FieldErrors) -> Option<SimMod
     for (name, o) in &sc.objects {
         let field = format!("objects.{name}");
         let positive = |v: f64| v.is_finite() && v > 0.0;
-        let mut ok = errors.finite(&format!("{field}.xyz"), &o.xyz)
+        let mut ok = errors.position(&format!("{field}.xyz"), &o.xyz)
             & errors.finite(&format!("{field}.rpy"), &o.rpy);
-        if !o.size_m.iter().all(|s| positive(*s)) {
-            errors.push(format!("{field}.size_m"), "must be three lengths > 0 m");
+        use crate::plant::sponge::{MAX_SIZE_M, MIN_SIZE_M};
+        if !o
+            .size_m
+            .iter()
+            .all(|s| s.is_finite() && *s > MIN_SIZE_M && *s <= MAX_SIZE_M)
+        {
+            errors.push(
+                format!("{field}.size_m"),
+                format!("must be three lengths above {MIN_SIZE_M:e} m and at most {MAX_SIZE_M} m, got {:?}", o.size_m),
+            );
             ok = false;
         }
         if !positive(o.mass_kg) {
@@ -701,7 +709,7 @@ fn compile_robot(
             return None;
         }
     };
-    let pose_ok = errors.finite(&field("base_xyz"), &spec.base_xyz)
+    let pose_ok = errors.position(&field("base_xyz"), &spec.base_xyz)
         & errors.finite(&field("base_rpy"), &spec.base_rpy);
     model.set_base_pose(iso(&spec.base_xyz, &spec.base_rpy));
     model.set_gravity(gravity);
@@ -781,12 +789,19 @@ fn compile_robot(
     let task = errors.take("", task);
     let extra_pad = match &spec.pad {
         Some(p) => {
-            let ok = p.size_m.iter().all(|s| s.is_finite() && *s > 0.0);
+            use crate::plant::sponge::{MAX_SIZE_M, MIN_SIZE_M};
+            let ok = p
+                .size_m
+                .iter()
+                .all(|s| s.is_finite() && *s > MIN_SIZE_M && *s <= MAX_SIZE_M);
             if !ok {
-                errors.push(field("pad.size_m"), "must be three lengths > 0 m");
+                errors.push(
+                    field("pad.size_m"),
+                    format!("must be three lengths above {MIN_SIZE_M:e} m and at most {MAX_SIZE_M} m, got {:?}", p.size_m),
+                );
             }
-            let pose_ok =
-                errors.finite(&field("pad.xyz"), &p.xyz) & errors.finite(&field("pad.rpy"), &p.rpy);
+            let pose_ok = errors.position(&field("pad.xyz"), &p.xyz)
+                & errors.finite(&field("pad.rpy"), &p.rpy);
             if !(ok && pose_ok) {
                 return None;
             }
@@ -897,8 +912,14 @@ fn solve_ee_start(
 ) -> Result<crate::model::ik::IkSolution, (&'static str, String)> {
     use crate::model::ik::{IkOptions, IkTarget, solve};
     let finite = |v: &[f64; 3]| v.iter().all(|x| x.is_finite());
-    if !finite(&es.xyz) {
-        return Err(("ee_start.xyz", "must be three finite numbers, m".into()));
+    if !(finite(&es.xyz) && es.xyz.iter().all(|x| x.abs() <= crate::field::MAX_WORLD_M)) {
+        return Err((
+            "ee_start.xyz",
+            format!(
+                "must be three finite numbers within {} m of the origin",
+                crate::field::MAX_WORLD_M
+            ),
+        ));
     }
     let axis = crate::model::ik::axis_by_name(&es.approach_axis).ok_or((
         "ee_start.approach_axis",

@@ -43,6 +43,9 @@ impl FieldError {
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct FieldErrors(pub Vec<FieldError>);
 
+/// How far from the world's origin a scene may place anything, m.
+pub const MAX_WORLD_M: f64 = 1e4;
+
 impl FieldErrors {
     /// Records an error at `field`.
     pub fn push(&mut self, field: impl Into<String>, message: impl Into<String>) {
@@ -74,6 +77,28 @@ impl FieldErrors {
                 self.push(
                     format!("{field}[{i}]"),
                     format!("must be a finite number, got {}", v[i]),
+                );
+                false
+            }
+        }
+    }
+
+    /// Whether `v` is a place in the world: finite, every coordinate
+    /// within [`MAX_WORLD_M`] of the origin (a body at 1e308 m hangs the
+    /// broad phase), recording the first that is not as `field[i]`.
+    pub fn position(&mut self, field: &str, v: &[f64]) -> bool {
+        if !self.finite(field, v) {
+            return false;
+        }
+        match v.iter().position(|x| x.abs() > MAX_WORLD_M) {
+            None => true,
+            Some(i) => {
+                self.push(
+                    format!("{field}[{i}]"),
+                    format!(
+                        "{:e} m is beyond {MAX_WORLD_M} m from the origin; the scene's bodies must lie within it",
+                        v[i]
+                    ),
                 );
                 false
             }

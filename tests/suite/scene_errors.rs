@@ -383,6 +383,16 @@ fn values_outside_physics_are_refused_at_once_and_their_neighbours_run() {
             "channel.forward.amplitude_s=nan",
             "channel.forward.amplitude_s",
         ),
+        // A body at 1e308 m hung the broad phase; a 1e308 m box panicked.
+        ("sponge.xyz=[0.0, 0.0, 1e308]", "sponge.xyz[2]"),
+        (
+            "objects.box={ size_m = [0.1, 0.1, 1e308], mass_kg = 1.0, xyz = [0.0, 0.0, 2.0] }",
+            "objects.box.size_m",
+        ),
+        (
+            "robots.slave1.base_xyz=[-1e5, 0.0, 0.0]",
+            "robots.slave1.base_xyz[0]",
+        ),
         ("sim.gravity=[0.0, 0.0, -1001.0]", "sim.gravity"),
         ("sponge.size_m=[1e-300, 0.1, 0.11]", "sponge.size_m"),
         ("sponge.mass_kg=1e-12", "sponge.mass_kg"),

@@ -177,7 +177,10 @@ fn config() -> ProptestConfig {
         Err(_) => proptest::test_runner::RngSeed::Fixed(0x6d75_7461),
     };
     ProptestConfig {
-        cases: 40,
+        cases: std::env::var("MUTATION_CASES")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(40),
         rng_seed,
         failure_persistence: None,
         ..default
