@@ -208,6 +208,8 @@ pub struct RrdChunk {
     pub scalars: Vec<Vec<f64>>,
     /// The `TextDocument` texts of each row (empty without that component).
     pub texts: Vec<String>,
+    /// The latest `sim_time` of its rows, s (None without that timeline).
+    pub last_time_s: Option<f64>,
 }
 
 /// Every chunk of a recording, decoded with Rerun's own decoder.
@@ -242,6 +244,11 @@ pub fn rrd_chunk(msg: &re_log_types::LogMsg) -> Result<Option<RrdChunk>, String>
             .iter_slices::<String>(rerun::TextDocument::descriptor_text().component)
             .flat_map(|v| v.into_iter().map(|s| s.to_string()))
             .collect(),
+        last_time_s: chunk
+            .timelines()
+            .iter()
+            .find(|(n, _)| n.as_str() == "sim_time")
+            .and_then(|(_, t)| t.times_raw().iter().max().map(|&ns| ns as f64 * 1e-9)),
     }))
 }
 

@@ -168,8 +168,9 @@ fn a_crashed_runs_partial_recording_still_plots() {
         .unwrap();
     let partial = dir.join("crash.rrd.partial");
     let t0 = std::time::Instant::now();
-    // Enough written: a few flushed batches of scalars.
-    while std::fs::metadata(&partial).map_or(0, |m| m.len()) < 2_000_000 {
+    // Enough written: two whole batches of scalars (10 s of paper_sim is
+    // about 5 MB), so every figure's entity is on disk before the kill.
+    while std::fs::metadata(&partial).map_or(0, |m| m.len()) < 15_000_000 {
         assert!(t0.elapsed().as_secs() < 60, "the run wrote nothing");
         std::thread::sleep(std::time::Duration::from_millis(50));
     }

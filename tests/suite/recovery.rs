@@ -37,8 +37,18 @@ fn last_time_s(path: &Path, entity: &str) -> f64 {
         .expect("the entity has rows")
 }
 
-/// A paper_sim run killed with SIGKILL after `ms`: its `.partial`.
-fn killed_run(dir: &Path, ms: u64) -> std::path::PathBuf {
+/// The latest `sim_time` of any row (poses included, which are written in
+/// their own batches).
+fn latest_time_s(chunks: &[RrdChunk]) -> f64 {
+    chunks
+        .iter()
+        .filter_map(|c| c.last_time_s)
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// A paper_sim run killed with SIGKILL once its `.partial` holds `bytes`
+/// (10 s of paper_sim's signals are about 5 MB): the partial.
+fn killed_run(dir: &Path, bytes: u64) -> std::path::PathBuf {
     let rrd = dir.join("run.rrd");
     let mut child = coteleop()
         .arg("run")
@@ -49,10 +59,17 @@ fn killed_run(dir: &Path, ms: u64) -> std::path::PathBuf {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    std::thread::sleep(Duration::from_millis(ms));
+    let partial = dir.join("run.rrd.partial");
+    let t0 = std::time::Instant::now();
+    while std::fs::metadata(&partial).map_or(0, |m| m.len()) < bytes {
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "the run wrote nothing"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
     child.kill().unwrap(); // SIGKILL
     child.wait().unwrap();
-    let partial = dir.join("run.rrd.partial");
     assert!(partial.exists() && !rrd.exists());
     partial
 }
@@ -69,7 +86,7 @@ fn recover(args: &[&Path]) -> (Option<i32>, String, String) {
 #[test]
 fn a_killed_run_is_recovered_into_a_finalized_recording() {
     let dir = temp_dir("recover-killed");
-    let partial = killed_run(&dir, 2000);
+    let partial = killed_run(&dir, 15_000_000);
     assert!(!has_footer(&partial), "a killed run's file has no footer");
     let (code, stdout, stderr) = recover(&[&partial]);
     assert_eq!(code, Some(0), "{stderr}");
@@ -84,9 +101,9 @@ fn a_killed_run_is_recovered_into_a_finalized_recording() {
             (&b.entity, b.rows, &b.scalars)
         );
     }
-    // It says how much simulated time it holds: the last torque row's.
-    let t = last_time_s(&out, "/signals/robots/slave1/tau");
-    assert!(t > 1.0, "{t} s recovered");
+    // It says how much simulated time it holds: the latest row's.
+    let t = latest_time_s(&after);
+    assert!(last_time_s(&out, "/signals/robots/slave1/tau") > 1.0);
     assert!(stdout.contains(&format!("up to {t:.3} s")), "{stdout}");
     // Rerun's own check, where its command line is installed.
     match Command::new("rerun")
@@ -117,7 +134,7 @@ fn a_killed_run_is_recovered_into_a_finalized_recording() {
 #[test]
 fn a_file_cut_inside_a_message_keeps_every_whole_message_before_the_cut() {
     let dir = temp_dir("recover-cut");
-    let partial = killed_run(&dir, 1200);
+    let partial = killed_run(&dir, 8_000_000);
     let bytes = std::fs::read(&partial).unwrap();
     let whole = chunks_until_cut(&partial);
     // Cut at two thirds, almost surely inside a message.
