@@ -182,7 +182,9 @@ impl SimModel {
     }
 }
 
-fn iso(xyz: &[f64; 3], rpy: &[f64; 3]) -> Isometry3<f64> {
+/// A pose from a position (m) and roll, pitch, yaw (rad), as the scene
+/// gives bases, pads, objects and the sponge.
+pub fn pose_from_xyz_rpy(xyz: &[f64; 3], rpy: &[f64; 3]) -> Isometry3<f64> {
     Isometry3::from_parts(
         Translation3::new(xyz[0], xyz[1], xyz[2]),
         UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]),
@@ -364,7 +366,7 @@ fn compile_into(loaded: &LoadedScene, errors: &mut FieldErrors) -> Option<SimMod
             grasp_axis: sp.grasp_axis.index(),
             node_radius_m: sp.node_radius_m,
             contact_stiffness_n_per_m: sp.contact_stiffness_n_per_m,
-            world_from_sponge: iso(&sp.xyz, &sp.rpy),
+            world_from_sponge: pose_from_xyz_rpy(&sp.xyz, &sp.rpy),
         };
         if let Some(model) = errors.take("sponge", SpongeModel::new(params))
             && pose_ok
@@ -410,7 +412,7 @@ fn compile_into(loaded: &LoadedScene, errors: &mut FieldErrors) -> Option<SimMod
                 name: name.clone(),
                 size_m: Vector3::from(o.size_m),
                 mass_kg: o.mass_kg,
-                pose: iso(&o.xyz, &o.rpy),
+                pose: pose_from_xyz_rpy(&o.xyz, &o.rpy),
                 friction: o.friction,
                 fixed: o.fixed,
             });
@@ -711,7 +713,7 @@ fn compile_robot(
     };
     let pose_ok = errors.position(&field("base_xyz"), &spec.base_xyz)
         & errors.finite(&field("base_rpy"), &spec.base_rpy);
-    model.set_base_pose(iso(&spec.base_xyz, &spec.base_rpy));
+    model.set_base_pose(pose_from_xyz_rpy(&spec.base_xyz, &spec.base_rpy));
     model.set_gravity(gravity);
     let n = model.dof();
     let mut q0_ok = true;
@@ -816,7 +818,7 @@ fn compile_robot(
                 (None, Some(a)) if p.rpy == [0.0; 3] => Some((a, "ee_start.approach_axis")),
                 _ => None,
             };
-            let mut pose = iso(&p.xyz, &p.rpy);
+            let mut pose = pose_from_xyz_rpy(&p.xyz, &p.rpy);
             if let Some((name, key)) = facing {
                 if p.facing.is_some() && p.rpy != [0.0; 3] {
                     errors.push(field("pad.facing"), "give pad.facing or pad.rpy, not both");
@@ -911,44 +913,22 @@ fn solve_ee_start(
     q_hint: Option<&[f64]>,
 ) -> Result<crate::model::ik::IkSolution, (&'static str, String)> {
     use crate::model::ik::{IkOptions, IkTarget, solve};
-    let finite = |v: &[f64; 3]| v.iter().all(|x| x.is_finite());
-    if !(finite(&es.xyz) && es.xyz.iter().all(|x| x.abs() <= crate::field::MAX_WORLD_M)) {
+    if !es.xyz.iter().all(|x| x.abs() <= crate::field::MAX_WORLD_M) {
         return Err((
             "ee_start.xyz",
             format!(
-                "must be three finite numbers within {} m of the origin",
+                "must lie within {} m of the origin",
                 crate::field::MAX_WORLD_M
             ),
         ));
     }
-    let axis = crate::model::ik::axis_by_name(&es.approach_axis).ok_or((
-        "ee_start.approach_axis",
-        format!(
-            "'{}' is not an axis; give x, y, z, -x, -y or -z",
-            es.approach_axis
-        ),
-    ))?;
-    let direction = |key: &'static str, v: &Option<[f64; 3]>| match v {
-        Some(d) if !(finite(d) && Vector3::from(*d).norm() > 1e-9) => {
-            Err((key, "must be a finite, non-zero direction".to_string()))
-        }
-        Some(d) => Ok(Some(Vector3::from(*d))),
-        None => Ok(None),
-    };
-    let approach = direction("ee_start.approach", &es.approach)?;
-    let up = direction("ee_start.up", &es.up)?;
-    if up.is_some() && approach.is_none() {
-        return Err((
-            "ee_start.up",
-            "needs ee_start.approach (the roll is about it)".into(),
-        ));
-    }
-    let roll_axis = crate::model::ik::roll_axis(&axis);
-    let target = IkTarget {
-        position_m: Vector3::from(es.xyz),
-        approach: approach.map(|d| (axis, d)),
-        up: up.map(|u| (roll_axis, u)),
-    };
+    let target = IkTarget::toward(
+        Vector3::from(es.xyz),
+        es.approach.map(Vector3::from),
+        &es.approach_axis,
+        es.up.map(Vector3::from),
+    )
+    .map_err(|e| ("ee_start", e.to_string()))?;
     let opts = IkOptions {
         q_hint: q_hint.map(<[f64]>::to_vec),
         ..Default::default()

@@ -51,29 +51,8 @@ enum Command {
         /// Print one JSON object instead of the table.
         #[arg(long)]
         json: bool,
-        /// Solve for the joint positions that put the end effector here
-        /// (world frame, m) and evaluate there: q, residual, condition.
-        #[arg(long, allow_hyphen_values = true, value_name = "X,Y,Z")]
-        ik: Option<String>,
-        /// With --ik: the world direction the end effector's
-        /// --approach-axis points along.
-        #[arg(long, allow_hyphen_values = true, value_name = "X,Y,Z")]
-        approach: Option<String>,
-        /// With --approach: the end-effector axis (x, y, z, -x, -y, -z).
-        #[arg(long, default_value = "z", allow_hyphen_values = true)]
-        approach_axis: String,
-        /// With --approach: the world direction the next axis turns to.
-        #[arg(long, allow_hyphen_values = true, value_name = "X,Y,Z")]
-        up: Option<String>,
-        /// With --ik: the posture a redundant arm stays close to.
-        #[arg(long, allow_hyphen_values = true, value_name = "A,B,...")]
-        q_hint: Option<String>,
-        /// The base's position in the world, m (default 0,0,0).
-        #[arg(long, allow_hyphen_values = true, value_name = "X,Y,Z")]
-        base_xyz: Option<String>,
-        /// The base's roll, pitch, yaw, rad (default 0,0,0).
-        #[arg(long, allow_hyphen_values = true, value_name = "R,P,Y")]
-        base_rpy: Option<String>,
+        #[command(flatten)]
+        ik: IkArgs,
     },
     /// Run a scene headless and record it to a Rerun .rrd file.
     Run(RunArgs),
@@ -1025,13 +1004,30 @@ fn state(
 }
 
 /// `inspect`'s inverse-kinematics and base options.
+#[derive(clap::Args)]
 struct IkArgs {
+    /// Solve for the joint positions that put the end effector here
+    /// (world frame, m) and evaluate there: q, residual, condition.
+    #[arg(long, allow_hyphen_values = true, value_name = "X,Y,Z")]
     ik: Option<String>,
+    /// With --ik: the world direction the end effector's
+    /// --approach-axis points along.
+    #[arg(long, allow_hyphen_values = true, value_name = "X,Y,Z")]
     approach: Option<String>,
+    /// With --approach: the end-effector axis (x, y, z, -x, -y, -z).
+    #[arg(long, default_value = "z", allow_hyphen_values = true)]
     approach_axis: String,
+    /// With --approach: the world direction the next axis turns to.
+    #[arg(long, allow_hyphen_values = true, value_name = "X,Y,Z")]
     up: Option<String>,
+    /// With --ik: the posture a redundant arm stays close to.
+    #[arg(long, allow_hyphen_values = true, value_name = "A,B,...")]
     q_hint: Option<String>,
+    /// The base's position in the world, m (default 0,0,0).
+    #[arg(long, allow_hyphen_values = true, value_name = "X,Y,Z")]
     base_xyz: Option<String>,
+    /// The base's roll, pitch, yaw, rad (default 0,0,0).
+    #[arg(long, allow_hyphen_values = true, value_name = "R,P,Y")]
     base_rpy: Option<String>,
 }
 
@@ -1068,9 +1064,9 @@ fn run_inspect(
             Some(s) => vec3(&urdf, s, "--base-rpy")?,
             None => nalgebra::Vector3::zeros(),
         };
-        model.set_base_pose(nalgebra::Isometry3::from_parts(
-            nalgebra::Translation3::from(xyz),
-            nalgebra::UnitQuaternion::from_euler_angles(rpy.x, rpy.y, rpy.z),
+        model.set_base_pose(coteleop::compile::pose_from_xyz_rpy(
+            &xyz.into(),
+            &rpy.into(),
         ));
     }
     let needs_ik = [&ik.approach, &ik.up, &ik.q_hint]
@@ -1085,12 +1081,6 @@ fn run_inspect(
             return Err(anyhow::anyhow!("--ik solves for q: leave out --q").into());
         }
         Some(target) => {
-            let axis = ik::axis_by_name(&ik.approach_axis).ok_or_else(|| {
-                anyhow::anyhow!(
-                    "--approach-axis '{}': give x, y, z, -x, -y or -z",
-                    ik.approach_axis
-                )
-            })?;
             let approach = ik
                 .approach
                 .as_deref()
@@ -1101,11 +1091,13 @@ fn run_inspect(
                 .as_deref()
                 .map(|s| vec3(&urdf, s, "--up"))
                 .transpose()?;
-            let target = ik::IkTarget {
-                position_m: vec3(&urdf, target, "--ik")?,
-                approach: approach.map(|d| (axis, d)),
-                up: up.map(|u| (ik::roll_axis(&axis), u)),
-            };
+            let target = ik::IkTarget::toward(
+                vec3(&urdf, target, "--ik")?,
+                approach,
+                &ik.approach_axis,
+                up,
+            )
+            .map_err(|e| anyhow::anyhow!("{}: --approach-axis: {e}", urdf.display()))?;
             let opts = ik::IkOptions {
                 q_hint: ik
                     .q_hint
@@ -1175,27 +1167,7 @@ fn main() -> ExitCode {
             gravity,
             json,
             ik,
-            approach,
-            approach_axis,
-            up,
-            q_hint,
-            base_xyz,
-            base_rpy,
-        } => run_inspect(
-            urdf,
-            ee,
-            [q, qd, gravity],
-            json,
-            IkArgs {
-                ik,
-                approach,
-                approach_axis,
-                up,
-                q_hint,
-                base_xyz,
-                base_rpy,
-            },
-        ),
+        } => run_inspect(urdf, ee, [q, qd, gravity], json, ik),
         Command::Run(args) => run_scene(args),
         Command::Plot {
             rrd,

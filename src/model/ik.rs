@@ -28,6 +28,29 @@ pub struct IkTarget {
     pub up: Option<(Vector3<f64>, Vector3<f64>)>,
 }
 
+impl IkTarget {
+    /// A target at `position_m` whose end-effector axis `approach_axis`
+    /// (`x`, `y`, `z`, or negated) points along `approach`, and whose next
+    /// axis ([`roll_axis`]) turns towards `up`.
+    pub fn toward(
+        position_m: Vector3<f64>,
+        approach: Option<Vector3<f64>>,
+        approach_axis: &str,
+        up: Option<Vector3<f64>>,
+    ) -> Result<Self, IkError> {
+        let axis = axis_by_name(approach_axis).ok_or_else(|| {
+            IkError::Invalid(format!(
+                "approach_axis '{approach_axis}' is not an axis; give x, y, z, -x, -y or -z"
+            ))
+        })?;
+        Ok(Self {
+            position_m,
+            approach: approach.map(|d| (axis, d)),
+            up: up.map(|u| (roll_axis(&axis), u)),
+        })
+    }
+}
+
 /// How the solver searches.
 #[derive(Debug, Clone, PartialEq)]
 pub struct IkOptions {
