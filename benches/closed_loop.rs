@@ -4,7 +4,7 @@
 //! `coteleop bench --scaling`: medians of microseconds per step, the
 //! real-time factor, the time per phase, and the tracking errors.
 
-use coteleop::bench::{closed_loop_table, scaling_tables};
+use coteleop::app::bench::{closed_loop_table, scaling_tables};
 use std::path::Path;
 
 const REPEATS: usize = 3;
@@ -23,7 +23,7 @@ fn main() {
     closed_loop_table(&scenes, &sets, REPEATS).expect("scenes run");
     scaling_tables(
         &root.join("scenes"),
-        coteleop::bench::SCALING_DURATION_S,
+        coteleop::app::bench::SCALING_DURATION_S,
         REPEATS,
         &[],
     )

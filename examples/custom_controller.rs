@@ -1,103 +1,108 @@
 //! A controller of your own, written against coteleop's public API only:
-//! the decentralized PD of the passive-decomposition literature. Each slave
-//! tracks the master's position plus its share of the grasp shape X_S^d
-//! (the shares sum to zero, so the slaves' mean follows the master), with
-//! the model's gravity compensation, tau = J^T (kp (x_d - x) - kd xdot) +
-//! g(q); the master holds still by joint damping and gravity compensation.
-//! It runs paper_sim with this controller in place of the scene's and
-//! prints the summary.
+//! the decentralized PD of the passive-decomposition literature, on the
+//! delayed master.
+//!
+//! Each slave tracks X_m(t - T_f), the master's position as the scene's
+//! channel delivers it, plus the workspace offset and its share of the
+//! grasp shape X_S^d(t) (the shares sum to zero, so the slaves' mean
+//! follows the master), with the model's gravity compensation:
+//! tau = J^T (kp (x_d - x) - kd xdot) + g(q). The master feels the slaves'
+//! mean as it arrives over the backward channel, U_m = -k_m (X_m - X_L(t -
+//! T_b)) - b_m Xdot_m, with its gravity compensated. The controller
+//! publishes the loop's signals, so the run's summary carries the locked,
+//! shape and master errors and the recording the paper's figures.
 //!
 //! `cargo run --release --example custom_controller [SCENE]`
 
-use coteleop::control::{ControlError, ControlInput, ControlOutput, Controller, RobotState};
+use coteleop::control::task_to_joint;
+use coteleop::control::{
+    ControlError, ControlInput, ControlOutput, Controller, CooperativeTask, LoopSignals,
+    NullSpaceHold, NullSpaceWork, RobotState, WorkspaceOffset,
+};
 use coteleop::metrics::Summary;
-use coteleop::runner::{RunOptions, Simulation};
-use coteleop::scene::Role;
-use coteleop::teleop::CooperativeSpec;
+use coteleop::session::{RunOptions, run};
+use coteleop::sim::Simulation;
+use nalgebra::DVector;
 
 /// The controller and its state.
-pub struct DecentralizedPd {
-    /// Task stiffness, N/m.
+pub struct DelayedPd {
+    /// Slave task stiffness, N/m.
     pub kp: f64,
-    /// Task damping, N s/m.
+    /// Slave task damping, N s/m.
     pub kd: f64,
-    /// Joint damping of the master, N m s/rad.
-    pub master_damping: f64,
-    /// X_S^d: X_1 - X_2, X_2 - X_3, ... stacked, m.
-    pub shape: Vec<f64>,
-    /// Each slave's offset from the master, fixed at init.
-    offsets: Vec<Vec<f64>>,
+    /// Master coupling stiffness, N/m.
+    pub k_m: f64,
+    /// Master damping, N s/m.
+    pub b_m: f64,
+    /// The workspace offset, fixed at init.
+    offset: Vec<f64>,
+    /// The loop's signals of the last update.
+    signals: LoopSignals,
+    // Buffers, sized at init: no allocation in the loop.
+    shape_velocity: Vec<f64>,
+    force: DVector<f64>,
+    null_space: Vec<NullSpaceWork>,
 }
 
-impl DecentralizedPd {
-    /// With X_S^d = `shape` (m per task axis per adjacent slave pair).
-    pub fn new(kp: f64, kd: f64, shape: Vec<f64>) -> Self {
+impl DelayedPd {
+    /// With slave gains `kp`, `kd` and master gains `k_m`, `b_m`.
+    pub fn new(kp: f64, kd: f64, k_m: f64, b_m: f64) -> Self {
         Self {
             kp,
             kd,
-            master_damping: 1.0,
-            shape,
-            offsets: Vec::new(),
+            k_m,
+            b_m,
+            offset: Vec::new(),
+            signals: LoopSignals::default(),
+            shape_velocity: Vec::new(),
+            force: DVector::zeros(0),
+            null_space: Vec::new(),
         }
-    }
-
-    /// The slaves' offsets from the master: their centre's offset at the
-    /// start plus their shares p_i of the shape (p_i - p_(i+1) = X_S^d
-    /// pair i, sum p_i = 0).
-    fn offsets(&self, master: &RobotState<'_>, slaves: &[&RobotState<'_>]) -> Vec<Vec<f64>> {
-        let m = master.x.len();
-        let n = slaves.len() as f64;
-        let centre: Vec<f64> = (0..m)
-            .map(|a| slaves.iter().map(|r| r.x[a]).sum::<f64>() / n - master.x[a])
-            .collect();
-        // p_1 = (sum over i of the pair sums before i) / N, then down the chain.
-        let mut first = vec![0.0; m];
-        let mut running = vec![0.0; m];
-        for pair in 0..slaves.len() - 1 {
-            for a in 0..m {
-                running[a] += self.shape[pair * m + a];
-                first[a] += running[a] / n;
-            }
-        }
-        let mut share = first;
-        let mut out = Vec::new();
-        for (k, _) in slaves.iter().enumerate() {
-            out.push((0..m).map(|a| centre[a] + share[a]).collect());
-            if k + 1 < slaves.len() {
-                for (p, d) in share.iter_mut().zip(&self.shape[k * m..(k + 1) * m]) {
-                    *p -= d;
-                }
-            }
-        }
-        out
     }
 }
 
-/// The master and the slaves (scene order) of a control input.
-fn roles<'a>(
-    input: &'a ControlInput<'a>,
-) -> Result<(&'a RobotState<'a>, Vec<&'a RobotState<'a>>), ControlError> {
-    let master = input
-        .robots
-        .iter()
-        .find(|r| r.role == Role::Master)
-        .ok_or_else(|| ControlError::Failed("the scene has no master".into()))?;
-    let slaves = input
-        .robots
-        .iter()
-        .filter(|r| r.role == Role::Slave)
-        .collect();
-    Ok((master, slaves))
+/// Slave `k`'s share of the shape X_S^d: p_k with p_k - p_(k+1) = pair k
+/// and sum p_k = 0.
+fn share(shape: &[f64], slaves: usize, k: usize, axis: usize, m: usize) -> f64 {
+    // p_0 = (sum over i of the pair sums before i) / N, then down the chain.
+    let pair = |p: usize| shape[p * m + axis];
+    let mut running = 0.0;
+    let mut first = 0.0;
+    for p in 0..slaves - 1 {
+        running += pair(p);
+        first += running / slaves as f64;
+    }
+    first - (0..k).map(pair).sum::<f64>()
 }
 
-impl Controller for DecentralizedPd {
+/// The scene's task, or why this controller cannot run.
+fn task<'a>(input: &ControlInput<'a>) -> Result<&'a CooperativeTask, ControlError> {
+    input.task.ok_or_else(|| ControlError::MissingRobot {
+        what: "a master and two slaves".into(),
+    })
+}
+
+impl Controller for DelayedPd {
     fn name(&self) -> &str {
-        "decentralized_pd"
+        "delayed_pd"
     }
 
     fn init(&mut self, input: &ControlInput<'_>) -> Result<(), ControlError> {
-        let (master, slaves) = roles(input)?;
-        self.offsets = self.offsets(master, &slaves);
+        let task = task(input)?;
+        let (m, k) = (task.task_dim(), task.shape_dim());
+        let mean = mean_position(task, input.robots, m);
+        let master = master_x(task, input)?;
+        self.offset = match &task.workspace_offset {
+            WorkspaceOffset::Fixed(v) => v.clone(),
+            // The slaves' mean where the master is at the start.
+            WorkspaceOffset::Aligned => (0..m).map(|a| mean[a] - master[a]).collect(),
+        };
+        self.signals = LoopSignals::zeros(m, k);
+        self.shape_velocity = vec![0.0; k];
+        self.force = DVector::zeros(m);
+        self.null_space = (0..input.robots.len())
+            .map(|_| NullSpaceWork::default())
+            .collect();
         Ok(())
     }
 
@@ -106,58 +111,129 @@ impl Controller for DecentralizedPd {
         input: &ControlInput<'_>,
         output: &mut ControlOutput<'_>,
     ) -> Result<(), ControlError> {
-        let (master, slaves) = roles(input)?;
-        let x_m = master.x;
-        for (k, r) in slaves.iter().enumerate() {
-            // Task force, then tau = J^T F + g on the task Jacobian's rows.
-            let force: Vec<f64> = (0..r.x.len())
-                .map(|a| self.kp * (x_m[a] + self.offsets[k][a] - r.x[a]) - self.kd * r.xd[a])
-                .collect();
-            for (j, tau) in output.torques[r.id.index()].iter_mut().enumerate() {
-                *tau = r.data.gravity[j]
-                    + (0..force.len())
-                        .map(|a| r.task.jacobian[(a, j)] * force[a])
-                        .sum::<f64>();
+        let task = task(input)?;
+        let channel = input
+            .channel
+            .ok_or_else(|| ControlError::Custom("the scene's channel is not running".into()))?;
+        let (m, n) = (task.task_dim(), task.slaves.len());
+        let sig = &mut self.signals;
+        // X_S^d(t) and what each slave tracks: X_m(t - T_f) + offset + share.
+        task.shape_target
+            .sample(input.t_s, &mut sig.x_s_desired, &mut self.shape_velocity);
+        for (k, id) in task.slaves.iter().enumerate() {
+            let r = &input.robots[id.index()];
+            for a in 0..m {
+                let target =
+                    channel.master_x[a] + self.offset[a] + share(&sig.x_s_desired, n, k, a, m);
+                self.force[a] = self.kp * (target - r.x[a]) - self.kd * r.xd[a];
+            }
+            gravity_and_task(
+                r,
+                &mut self.force,
+                &mut output.torques[id.index()],
+                &mut self.null_space[id.index()],
+            );
+        }
+        // The master: the slaves' mean as it arrives, offset removed.
+        let x_m = master_x(task, input)?;
+        for a in 0..m {
+            sig.x_l_received[a] =
+                channel.slaves_x.iter().map(|x| x[a]).sum::<f64>() / n as f64 - self.offset[a];
+            sig.xd_l_received[a] = channel.slaves_xd.iter().map(|x| x[a]).sum::<f64>() / n as f64;
+            sig.e_m[a] = x_m[a] - sig.x_l_received[a];
+        }
+        if let coteleop::control::MasterEnd::Robot(id) = task.master {
+            let r = &input.robots[id.index()];
+            for a in 0..m {
+                self.force[a] = -self.k_m * sig.e_m[a] - self.b_m * r.xd[a];
+            }
+            gravity_and_task(
+                r,
+                &mut self.force,
+                &mut output.torques[id.index()],
+                &mut self.null_space[id.index()],
+            );
+        }
+        // The signal port: X_L is the slaves' plain mean here.
+        let mean = mean_position(task, input.robots, m);
+        for a in 0..m {
+            sig.x_m[a] = x_m[a];
+            sig.x_l[a] = mean[a];
+            sig.x_d[a] = channel.master_x[a] + self.offset[a];
+            sig.e_l[a] = sig.x_l[a] - sig.x_d[a];
+            sig.s_l[a] = sig.e_l[a];
+        }
+        for (p, w) in task.slaves.windows(2).enumerate() {
+            let (a_x, b_x) = (input.robots[w[0].index()].x, input.robots[w[1].index()].x);
+            for a in 0..m {
+                let i = p * m + a;
+                sig.x_s[i] = a_x[a] - b_x[a];
+                sig.e_s[i] = sig.x_s[i] - sig.x_s_desired[i];
+                sig.s_s[i] = sig.e_s[i];
             }
         }
-        for (j, tau) in output.torques[master.id.index()].iter_mut().enumerate() {
-            *tau = master.data.gravity[j] - self.master_damping * master.qd[j];
-        }
+        sig.delay_forward_s = channel.forward_delay_s;
+        sig.delay_backward_s = channel.backward_delay_s;
         Ok(())
+    }
+
+    fn signals(&self) -> Option<&LoopSignals> {
+        Some(&self.signals)
     }
 }
 
-/// Runs `scene` (with `overrides`) under the decentralized PD, headless.
-pub fn run(scene: &str, overrides: &[&str]) -> Result<Summary, Box<dyn std::error::Error>> {
-    let sets: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
-    let loaded = coteleop::scene::load(scene.as_ref(), &sets)?;
-    // The scene's own set point X_S^d, if its cooperative table gives one;
-    // else hold the start shape.
-    let given = match loaded.scene.control.tables.get("cooperative") {
-        Some(t) => t.clone().try_into::<CooperativeSpec>()?.x_s_desired,
-        None => None,
-    };
-    let mut sim = Simulation::from_loaded(&loaded)?;
-    let shape = given.unwrap_or_else(|| {
-        let x0: Vec<&[f64]> = sim
-            .model()
-            .robots_of(Role::Slave)
-            .map(|r| r.x0.as_slice())
-            .collect();
-        x0.windows(2)
-            .flat_map(|w| w[0].iter().zip(w[1]).map(|(a, b)| a - b))
-            .collect()
-    });
-    sim.set_controller(Box::new(DecentralizedPd::new(400.0, 40.0, shape)))?;
-    Ok(sim.run(&RunOptions::default())?)
+/// tau = J^T (F + G_x) (plus the null-space hold on a redundant arm,
+/// which carries the gravity G_x = Jbar^T g leaves out): the model's
+/// gravity compensated, whatever the arm.
+fn gravity_and_task(
+    r: &RobotState<'_>,
+    force: &mut DVector<f64>,
+    tau: &mut [f64],
+    work: &mut NullSpaceWork,
+) {
+    *force += &r.task.gravity;
+    task_to_joint(r, force, 20.0, NullSpaceHold::Posture, tau, work);
 }
 
-#[allow(dead_code)] // a test includes this file as a module and calls `run`
+/// The slaves' mean task position.
+fn mean_position(task: &CooperativeTask, robots: &[RobotState<'_>], m: usize) -> Vec<f64> {
+    let n = task.slaves.len() as f64;
+    (0..m)
+        .map(|a| {
+            task.slaves
+                .iter()
+                .map(|id| robots[id.index()].x[a])
+                .sum::<f64>()
+                / n
+        })
+        .collect()
+}
+
+/// The master's task position now (a simulated arm's or the device's).
+fn master_x<'a>(
+    task: &CooperativeTask,
+    input: &ControlInput<'a>,
+) -> Result<&'a [f64], ControlError> {
+    match (&task.master, input.device) {
+        (coteleop::control::MasterEnd::Robot(id), _) => Ok(input.robots[id.index()].x),
+        (_, Some(d)) => Ok(&d.x_m),
+        _ => Err(ControlError::DeviceInputMissing),
+    }
+}
+
+/// Runs `scene` (with `overrides`) under the delayed PD, headless.
+pub fn run_scene(scene: &str, overrides: &[&str]) -> Result<Summary, Box<dyn std::error::Error>> {
+    let mut sim = Simulation::from_scene_file(scene, overrides)?;
+    sim.set_controller(Box::new(DelayedPd::new(400.0, 40.0, 20.0, 2.0)))?;
+    Ok(run(&mut sim, &RunOptions::default())?.summary)
+}
+
+#[allow(dead_code)] // a test includes this file as a module and calls `run_scene`
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let scene = std::env::args()
         .nth(1)
         .unwrap_or_else(|| "scenes/paper_sim.toml".to_string());
-    let s = run(&scene, &[])?;
+    let s = run_scene(&scene, &[])?;
     println!("{}", serde_json::to_string_pretty(&s)?);
     Ok(())
 }

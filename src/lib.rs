@@ -38,25 +38,19 @@
 // like the equations they implement.
 #![allow(clippy::needless_range_loop)]
 
-pub mod bench;
+pub mod app;
 pub mod channel;
-pub mod check;
-pub mod compile;
 pub mod control;
 pub mod device;
 pub mod field;
 pub mod files;
-pub mod inspect;
 pub mod metrics;
 pub mod model;
-pub mod observe;
 pub mod operator;
 pub mod plant;
-pub mod plot;
 pub mod record;
-pub mod runner;
 pub mod scene;
 pub mod seed;
-pub mod study;
-pub mod teleop;
+pub mod session;
+pub mod sim;
 pub mod timing;

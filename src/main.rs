@@ -2,10 +2,11 @@
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
-use coteleop::inspect;
+use coteleop::app::inspect;
 use coteleop::metrics::Summary;
 use coteleop::model::RobotModel;
-use coteleop::runner::{RunError, RunOptions, Simulation};
+use coteleop::session::{RunError, RunOptions};
+use coteleop::sim::Simulation;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -70,7 +71,7 @@ enum Command {
         out: Option<PathBuf>,
         /// File formats.
         #[arg(long, value_enum, default_value = "png")]
-        format: coteleop::plot::Format,
+        format: coteleop::app::plot::Format,
         /// Figure size in pixels.
         #[arg(long, default_value = "1600x900", value_name = "WxH")]
         size: String,
@@ -424,7 +425,7 @@ fn run_scene(args: RunArgs) -> std::result::Result<(), Failure> {
     }
     for r in &sim.model().robots {
         if let Some(ik) = &r.ik {
-            println!("{}", ik_line(&r.name, ik));
+            println!("{}", ik_line(r.name(), ik));
         }
     }
     let stop = Stop::on_signals();
@@ -437,9 +438,13 @@ fn run_scene(args: RunArgs) -> std::result::Result<(), Failure> {
         viewer: connect,
         live_device: true,
     };
-    let result = sim.run(&opts);
+    let result = coteleop::session::run(&mut sim, &opts);
+    let mut interrupted = false;
     let (summary_value, failure) = match result {
-        Ok(s) => (s, None),
+        Ok(out) => {
+            interrupted = out.interrupted;
+            (out.summary, None)
+        }
         Err(RunError::Diverged {
             source,
             summary: s,
@@ -478,7 +483,7 @@ fn run_scene(args: RunArgs) -> std::result::Result<(), Failure> {
         && let Err(f) = plot_into(
             Path::new(rrd),
             dir,
-            coteleop::plot::Format::Png,
+            coteleop::app::plot::Format::Png,
             (1600, 900),
         )
     {
@@ -487,7 +492,7 @@ fn run_scene(args: RunArgs) -> std::result::Result<(), Failure> {
     if let Some(f) = failure {
         return Err(f);
     }
-    if sim.interrupted {
+    if interrupted {
         return Err(stop.failure("the recording and summary cover the run so far".into()));
     }
     Ok(())
@@ -508,7 +513,7 @@ fn ik_line(robot: &str, ik: &coteleop::model::ik::IkSolution) -> String {
 fn run_plot(
     rrd: PathBuf,
     out: Option<PathBuf>,
-    format: coteleop::plot::Format,
+    format: coteleop::app::plot::Format,
     size: String,
 ) -> std::result::Result<(), Failure> {
     let size = size
@@ -519,9 +524,9 @@ fn run_plot(
         // A study's folder.
         let out = out.unwrap_or_else(|| rrd.join("_figures"));
         let t0 = std::time::Instant::now();
-        let report = coteleop::plot::study::plot_study(
+        let report = coteleop::app::plot::study::plot_study(
             &rrd,
-            &coteleop::plot::PlotOptions {
+            &coteleop::app::plot::PlotOptions {
                 out: out.clone(),
                 format,
                 size,
@@ -548,13 +553,13 @@ fn run_plot(
 fn plot_into(
     rrd: &Path,
     out: &Path,
-    format: coteleop::plot::Format,
+    format: coteleop::app::plot::Format,
     size: (u32, u32),
 ) -> std::result::Result<(), Failure> {
     let t0 = std::time::Instant::now();
-    let report = coteleop::plot::plot_recording(
+    let report = coteleop::app::plot::plot_recording(
         rrd,
-        &coteleop::plot::PlotOptions {
+        &coteleop::app::plot::PlotOptions {
             out: out.to_path_buf(),
             format,
             size,
@@ -647,8 +652,8 @@ impl Stop {
 }
 
 fn run_sweep(args: SweepArgs) -> std::result::Result<(), Failure> {
-    use coteleop::study::StudyError;
-    use coteleop::study::{Prepared, Shard, Study, SweepOptions};
+    use coteleop::app::study::StudyError;
+    use coteleop::app::study::{Prepared, Shard, Study, SweepOptions};
     // Bad input exits 2; work left undone (an incomplete folder, I/O) 1.
     let code_of = |e: &StudyError| match e {
         StudyError::Invalid { .. } | StudyError::Points(_) => 2,
@@ -673,7 +678,7 @@ fn run_sweep(args: SweepArgs) -> std::result::Result<(), Failure> {
                     dir.with_file_name(format!("{name}.parquet"))
                 }
             };
-            let report = coteleop::study::merge(&dir, &out, csv.as_deref()).map_err(fail)?;
+            let report = coteleop::app::study::merge(&dir, &out, csv.as_deref()).map_err(fail)?;
             println!(
                 "merged {} runs from {} shards ({} not ok) into {}",
                 report.runs,
@@ -687,12 +692,12 @@ fn run_sweep(args: SweepArgs) -> std::result::Result<(), Failure> {
             return Ok(());
         }
         Some(SweepCommand::Compare { a, b }) => {
-            use coteleop::study::table::Table;
+            use coteleop::app::study::table::Table;
             let (ta, tb) = (
                 Table::read_parquet(&a).map_err(fail)?,
                 Table::read_parquet(&b).map_err(fail)?,
             );
-            let differences = coteleop::study::compare(&ta, &tb, 20);
+            let differences = coteleop::app::study::compare(&ta, &tb, 20);
             if differences.is_empty() {
                 println!(
                     "same: {} runs, {} columns (wall_time_s not compared)",
@@ -714,7 +719,7 @@ fn run_sweep(args: SweepArgs) -> std::result::Result<(), Failure> {
     let Some(study_path) = args.study else {
         return Err(anyhow::anyhow!("give a study file, or `sweep merge DIR`").into());
     };
-    let max_jobs = coteleop::study::exec::MAX_JOBS;
+    let max_jobs = coteleop::app::study::exec::MAX_JOBS;
     let jobs = match args.jobs {
         Some(n) if !(1..=max_jobs).contains(&n) => {
             return Err(anyhow::anyhow!("--jobs {n}: give 1 to {max_jobs} runs at once").into());
@@ -760,9 +765,9 @@ fn run_sweep(args: SweepArgs) -> std::result::Result<(), Failure> {
             shard,
             resume: args.resume,
             progress: if std::io::stderr().is_terminal() {
-                coteleop::study::ProgressMode::Bar
+                coteleop::app::study::ProgressMode::Bar
             } else {
-                coteleop::study::ProgressMode::Lines
+                coteleop::app::study::ProgressMode::Lines
             },
             interrupt: stop.flag.clone(),
         })
@@ -805,16 +810,19 @@ fn run_check(
     set: Vec<String>,
     update: bool,
 ) -> std::result::Result<(), Failure> {
-    use coteleop::check::{Golden, render};
+    use coteleop::app::check::{Golden, render};
     let golden = Golden::read(&expect)?;
     let loaded = coteleop::scene::load(&scene, &set)?;
     let mut sim = Simulation::from_loaded(&loaded)?;
     let stop = Stop::on_signals();
-    let result = sim.run(&RunOptions {
-        interrupt: Some(stop.flag.clone()),
-        ..Default::default()
-    });
-    if sim.interrupted {
+    let result = coteleop::session::run(
+        &mut sim,
+        &RunOptions {
+            interrupt: Some(stop.flag.clone()),
+            ..Default::default()
+        },
+    );
+    if matches!(&result, Ok(out) if out.interrupted) {
         // A part of the run says nothing about the golden values.
         return Err(stop.failure(format!(
             "the run stopped at {:.3} s of {:.3} s: nothing was compared{}",
@@ -828,7 +836,7 @@ fn run_check(
         )));
     }
     let (summary, failure) = match result {
-        Ok(s) => (s, None),
+        Ok(out) => (out.summary, None),
         Err(RunError::Diverged {
             source, summary, ..
         }) => (*summary, Some(source.to_string())),
@@ -893,7 +901,7 @@ fn run_comparison(
     println!(
         "teleoperation kinds compared: rms errors after metrics.settle_s, in mm; E_max: the most energy the channel had generated, mJ (passive: <= 0); chatter: torque total variation per second over RMS, 1/s; while the sponge touches a fixed object: F rms, the rms of |F_h + F_L|, N, and F ratio, the mean |F_L| / |F_h| (1: the operator feels the wall at scale)"
     );
-    coteleop::bench::comparison_table(&scenes, &sets)?;
+    coteleop::app::bench::comparison_table(&scenes, &sets)?;
     Ok(())
 }
 
@@ -922,18 +930,18 @@ fn run_bench(
     println!(
         "closed loop, {span}, median of {repeats}; us/step wall time, cpu us all threads of the process (the cost on one core); phases in us per step; errors in mm; ripple: the worst slave joint's torque ripple, % of its RMS; grasp: the worst grasp-force ripple, mN"
     );
-    coteleop::bench::closed_loop_table(&scenes, &sets, repeats)?;
+    coteleop::app::bench::closed_loop_table(&scenes, &sets, repeats)?;
     println!();
-    coteleop::bench::recording_size_table(&scenes, &sets)?;
+    coteleop::app::bench::recording_size_table(&scenes, &sets)?;
     if scaling {
-        let d = duration.unwrap_or(coteleop::bench::SCALING_DURATION_S);
-        coteleop::bench::scaling_tables(Path::new("scenes"), d, repeats, &set)?;
+        let d = duration.unwrap_or(coteleop::app::bench::SCALING_DURATION_S);
+        coteleop::app::bench::scaling_tables(Path::new("scenes"), d, repeats, &set)?;
     }
     if ripple {
         println!();
         let mut sets = set.clone();
         sets.extend(duration.map(|d| format!("sim.duration_s={d}")));
-        coteleop::bench::ripple_table(Path::new("scenes"), &sets, repeats)?;
+        coteleop::app::bench::ripple_table(Path::new("scenes"), &sets, repeats)?;
     }
     Ok(())
 }
@@ -1064,10 +1072,7 @@ fn run_inspect(
             Some(s) => vec3(&urdf, s, "--base-rpy")?,
             None => nalgebra::Vector3::zeros(),
         };
-        model.set_base_pose(coteleop::compile::pose_from_xyz_rpy(
-            &xyz.into(),
-            &rpy.into(),
-        ));
+        model.set_base_pose(coteleop::model::pose_from_xyz_rpy(&xyz.into(), &rpy.into()));
     }
     let needs_ik = [&ik.approach, &ik.up, &ik.q_hint]
         .iter()
@@ -1197,9 +1202,9 @@ fn main() -> ExitCode {
             study,
         } => {
             let stop = Stop::on_signals();
-            coteleop::bench::stop_on(stop.flag.clone());
+            coteleop::app::bench::stop_on(stop.flag.clone());
             let result = match study {
-                Some(study) => coteleop::bench::study_table(&study, &[1, 2], 10)
+                Some(study) => coteleop::app::bench::study_table(&study, &[1, 2], 10)
                     .map_err(|e| Failure::from(anyhow::Error::from(e))),
                 None if classics => run_comparison(scenes, duration, set),
                 None => run_bench(scenes, duration, repeats, set, scaling, ripple),

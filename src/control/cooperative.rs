@@ -56,8 +56,9 @@ impl<'a> SlaveState<'a> {
 /// Settings of the slaves' controller.
 #[derive(Debug, Clone)]
 pub struct CooperativeParams {
-    /// Law of the locked system.
-    pub locked: SubsystemLaw,
+    /// Law of the locked system; None when a coupling drives it
+    /// ([`Cooperative::set_network_force`]: wave variables, TDPA).
+    pub locked: Option<SubsystemLaw>,
     /// Law of the shape system.
     pub shape: SubsystemLaw,
     /// X_S^d(t).
@@ -104,7 +105,9 @@ pub struct CooperativeSignals {
 #[derive(Debug, Clone)]
 pub struct Cooperative {
     params: CooperativeParams,
-    locked: SubsystemController,
+    locked: Option<SubsystemController>,
+    /// The locked "surface" when a coupling drives it: e_L.
+    locked_error: DVector<f64>,
     shape: SubsystemController,
     /// Built by [`Cooperative::init`].
     decomposition: Option<Decomposition>,
@@ -157,7 +160,8 @@ impl Cooperative {
         };
         let how = params.discretization;
         Ok(Self {
-            locked: SubsystemController::new(params.locked.clone()),
+            locked: params.locked.clone().map(SubsystemController::new),
+            locked_error: DVector::zeros(0),
             shape: SubsystemController::new(params.shape.clone()),
             desired: diff(2, params.desired_lipschitz, how, m)?,
             locked_acc: diff(1, params.slave_lipschitz, how, m)?,
@@ -314,16 +318,8 @@ impl Cooperative {
             w.e_s_dot[a] = dec.xd_s[a] - w.xs_v[a];
         }
 
-        let t_l = if let Some(f) = &self.network_force {
-            // No sliding variable: the surface shows e_L.
-            ensure_len(&mut self.locked.surface, m);
-            self.locked.surface.copy_from(&sig.e_l);
-            ensure_len(&mut w.t_l_network, m);
-            w.t_l_network.copy_from(&dec.g_l);
-            w.t_l_network += f;
-            &w.t_l_network
-        } else {
-            self.locked.force(
+        let t_l = if let (None, Some(locked)) = (&self.network_force, self.locked.as_mut()) {
+            locked.force(
                 &SubsystemInput {
                     inertia: &dec.m_l,
                     coriolis: &dec.c_l,
@@ -338,6 +334,17 @@ impl Cooperative {
                 },
                 dt_s,
             )
+        } else {
+            // Driven by the coupling (T_L = G_L until it gives a force): no
+            // sliding variable, the surface shows e_L.
+            ensure_len(&mut self.locked_error, m);
+            self.locked_error.copy_from(&sig.e_l);
+            ensure_len(&mut w.t_l_network, m);
+            w.t_l_network.copy_from(&dec.g_l);
+            if let Some(f) = &self.network_force {
+                w.t_l_network += f;
+            }
+            &w.t_l_network
         };
         let t_s_force = self.shape.force(
             &SubsystemInput {
@@ -372,6 +379,10 @@ impl Cooperative {
     /// The sliding variables (or PD errors) of the locked and shape laws
     /// at the last step.
     pub fn surfaces(&self) -> (&DVector<f64>, &DVector<f64>) {
-        (&self.locked.surface, &self.shape.surface)
+        let locked = match (&self.network_force, &self.locked) {
+            (None, Some(l)) => &l.surface,
+            _ => &self.locked_error,
+        };
+        (locked, &self.shape.surface)
     }
 }

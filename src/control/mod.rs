@@ -1,21 +1,37 @@
-//! Controllers: joint PD and task PD with gravity compensation driven by
-//! waypoint targets; the paper's framework: the passive decomposition of the
-//! slaves' dynamics, the laws of the locked and shape systems (HOSMC and the
-//! SMC and PD baselines), the master's synchronization control, and the
-//! differentiators they need.
+//! Controllers. [`api`] is what every controller sees and returns, the
+//! built-in kinds' and a researcher's alike; [`task`] the scene's
+//! cooperative task they read; [`signals`] the port a teleoperation
+//! controller publishes; [`joint`] the task-to-joint map they share. The
+//! laws: joint PD and task PD with gravity compensation on waypoint
+//! targets ([`pd`]); the paper's framework: the passive decomposition of
+//! the slaves' dynamics ([`decomposition`]), the laws of the locked and
+//! shape systems (HOSMC and the SMC and PD baselines, [`subsystem`],
+//! [`hosmc`]), the slaves' side of the loop ([`cooperative`]), the
+//! master's synchronization control ([`master`]), the differentiators they
+//! need ([`differentiator`]) and the whole loop with its couplings
+//! ([`teleop`]).
 
 pub mod api;
 pub mod cooperative;
 pub mod decomposition;
 pub mod differentiator;
 pub mod hosmc;
+pub mod joint;
 pub mod master;
 pub mod pd;
-pub mod registry;
+pub mod signals;
 pub mod subsystem;
+pub mod task;
+pub mod teleop;
 pub mod trajectory;
 
-pub use api::{ControlError, ControlInput, ControlOutput, Controller, RobotState};
+pub use api::{
+    ChannelSamples, ControlContext, ControlError, ControlInput, ControlOutput, Controller,
+    ControllerModel, RobotId, RobotInfo, RobotState, Role,
+};
+pub use joint::{NullSpaceHold, NullSpaceWork, task_to_joint};
+pub use signals::LoopSignals;
+pub use task::{CooperativeTask, GraspGeometry, MasterEnd, WorkspaceOffset};
 
 use nalgebra::DVector;
 

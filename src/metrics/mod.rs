@@ -19,8 +19,12 @@
 //!   slave's pad: its content above `metrics.ripple_cutoff_hz` after
 //!   `metrics.settle_s` (see [`ripple`]).
 
+mod force_tracking;
+mod posture;
 pub mod ripple;
 
+pub use force_tracking::ForceTracking;
+pub use posture::PostureDrift;
 pub use ripple::{RippleMeter, RippleMeters, RippleSpec, RippleStats};
 
 use crate::plant::PadContact;
@@ -246,6 +250,9 @@ pub struct Summary {
     pub rrd: Option<String>,
     /// Non-fatal findings (missing meshes, ...).
     pub warnings: Vec<String>,
+    /// Measures a library user's observers or controller add, by name.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub extra: BTreeMap<String, f64>,
 }
 
 /// Running tracking, chattering and effort metrics of a teleoperation run.
@@ -324,6 +331,12 @@ impl TeleopMetrics {
             channel_energy_max_j: 0.0,
             channel_energy_final_j: 0.0,
         }
+    }
+
+    /// Whether no step was measured (the run's controller published no
+    /// loop signals).
+    pub fn is_empty(&self) -> bool {
+        self.effort_steps == 0
     }
 
     /// After the controllers ran at time `t_s`: the errors and every

@@ -24,7 +24,7 @@ mod urdf;
 pub use data::RobotData;
 pub use error::{KernelError, ModelError};
 pub use perturb::MassPerturbation;
-pub use spatial::SpatialInertia;
+pub use spatial::{SpatialInertia, pose_from_xyz_rpy};
 pub use task_space::{TaskAxes, TaskSpace};
 pub use urdf::{MeshPath, Shape, ShapeKind, resolve_mesh_path};
 

@@ -5,7 +5,7 @@
 //! spatial velocity `v = (w, nu)` gives the velocity of the material point at
 //! position `p` as `nu + w x p`.
 
-use nalgebra::{Isometry3, Matrix3, Matrix6, Vector3, Vector6};
+use nalgebra::{Isometry3, Matrix3, Matrix6, Translation3, UnitQuaternion, Vector3, Vector6};
 
 /// A spatial motion or force vector `[angular; linear]`.
 pub type SpatialVec = Vector6<f64>;
@@ -234,6 +234,15 @@ impl std::ops::AddAssign for InertiaMatrix {
         self.first_moment += o.first_moment;
         self.rot += o.rot;
     }
+}
+
+/// A pose from a position (m) and roll, pitch, yaw (rad), as the scene
+/// gives bases, pads, objects and the sponge.
+pub fn pose_from_xyz_rpy(xyz: &[f64; 3], rpy: &[f64; 3]) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::new(xyz[0], xyz[1], xyz[2]),
+        UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]),
+    )
 }
 
 #[cfg(test)]

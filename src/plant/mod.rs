@@ -28,6 +28,25 @@ pub fn in_rapier() -> bool {
     IN_RAPIER.try_with(std::cell::Cell::get).unwrap_or(false)
 }
 
+/// A robot of the plant, and of the simulation around it: its position
+/// among the robots in the order they were added (a scene's name order),
+/// `input.robots[id.index()]`, `output.torques[id.index()]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct RobotId(pub(crate) usize);
+
+impl RobotId {
+    /// The robot at position `index` in scene (name) order (for a
+    /// controller's view built outside a simulation, in tests).
+    pub fn from_index(index: usize) -> Self {
+        Self(index)
+    }
+
+    /// The position in scene (name) order.
+    pub fn index(self) -> usize {
+        self.0
+    }
+}
+
 /// Coulomb friction coefficient of robots, objects, the sponge and the
 /// ground when a scene does not give one.
 pub const DEFAULT_FRICTION: f64 = 0.8;
@@ -261,8 +280,8 @@ impl Plant {
         })
     }
 
-    /// Adds a robot; returns its index.
-    pub fn add_robot(&mut self, build: robot::RobotBuild<'_>) -> Result<usize, PlantError> {
+    /// Adds a robot; returns its handle.
+    pub fn add_robot(&mut self, build: robot::RobotBuild<'_>) -> Result<RobotId, PlantError> {
         let touches = !build.shapes.links.is_empty();
         let robot = PlantRobot::build(&mut self.world, build)?;
         let index = self.robots.len();
@@ -285,7 +304,7 @@ impl Plant {
         self.obstacle_of.push(obstacle_of);
         self.pads.push(PadContact::default());
         self.external.push(None);
-        Ok(index)
+        Ok(RobotId(index))
     }
 
     /// Most lattice substeps per step before a sponge counts as too stiff.
@@ -389,36 +408,37 @@ impl Plant {
         (w.force_n, w.contacts)
     }
 
-    /// An external force (N, world) on robot `i`'s link `link` (index into
+    /// An external force (N, world) on robot `id`'s link `link` (index into
     /// its model's links) at its point `link_point` (link frame), applied
     /// during every following step until changed or cleared with `None`:
     /// the operator's hand on the master's end effector.
     pub fn set_external_force(
         &mut self,
-        i: usize,
+        id: RobotId,
         link: &crate::model::Link,
         link_point: Vector3<f64>,
         force_n: Option<Vector3<f64>>,
     ) {
+        let i = id.index();
         let Some(f) = force_n else {
             self.external[i] = None;
             return;
         };
         let body = self.robots[i].body_of(link);
         let world_point = self
-            .link_pose(i, link)
+            .link_pose(id, link)
             .transform_point(&nalgebra::Point3::from(link_point));
         self.external[i] = Some((body, f, world_point.coords));
     }
 
-    /// Sets the joint velocities of robot `i` (initial conditions, tests).
-    pub fn set_joint_velocities(&mut self, i: usize, qd: &[f64]) {
-        self.robots[i].set_velocities(&mut self.world, qd);
+    /// Sets the joint velocities of robot `id` (initial conditions, tests).
+    pub fn set_joint_velocities(&mut self, id: RobotId, qd: &[f64]) {
+        self.robots[id.index()].set_velocities(&mut self.world, qd);
     }
 
-    /// Joint positions and velocities of robot `i`.
-    pub fn read_state(&self, i: usize, q: &mut [f64], qd: &mut [f64]) {
-        self.robots[i].read_state(&self.world, q, qd);
+    /// Joint positions and velocities of robot `id`.
+    pub fn read_state(&self, id: RobotId, q: &mut [f64], qd: &mut [f64]) {
+        self.robots[id.index()].read_state(&self.world, q, qd);
     }
 
     /// One step: `tau[i]` (clamped in place to the effort limits) acts on
@@ -575,14 +595,14 @@ impl Plant {
         }
     }
 
-    /// Pad contact of robot `i` during the last step.
-    pub fn pad_contact(&self, i: usize) -> &PadContact {
-        &self.pads[i]
+    /// Pad contact of robot `id` during the last step.
+    pub fn pad_contact(&self, id: RobotId) -> &PadContact {
+        &self.pads[id.index()]
     }
 
-    /// World pose of robot `i`'s URDF link `link` now.
-    pub fn link_pose(&self, i: usize, link: &crate::model::Link) -> Isometry3<f64> {
-        self.body_pose(self.robots[i].body_of(link)) * link.body_from_link
+    /// World pose of robot `id`'s URDF link `link` now.
+    pub fn link_pose(&self, id: RobotId, link: &crate::model::Link) -> Isometry3<f64> {
+        self.body_pose(self.robots[id.index()].body_of(link)) * link.body_from_link
     }
 
     /// World pose of a rapier body.

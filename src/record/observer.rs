@@ -7,10 +7,8 @@ use super::{
     BatchId, BatchKind, PoseId, RecordError, RecordTarget, Recorder, SeriesId, ViewerLink, layout,
     world,
 };
-use crate::compile::SimModel;
-use crate::observe::{ObserveError, Observer};
-use crate::runner::SimData;
-use crate::scene::Role;
+use crate::control::{MasterEnd, Role};
+use crate::sim::{ObserveError, Observer, SimData, SimModel};
 use nalgebra::Vector3;
 use std::path::PathBuf;
 
@@ -133,12 +131,12 @@ fn log_run_info(rec: &Recorder, model: &SimModel, data: &SimData) -> Result<(), 
         .robots
         .iter()
         .map(|r| {
-            let role = match r.role {
+            let role = match r.role() {
                 Role::Master => "master",
                 Role::Slave => "slave",
                 Role::Device => "device",
             };
-            serde_json::json!({ "name": r.name, "role": role })
+            serde_json::json!({ "name": r.name(), "role": role })
         })
         .collect();
     if let Some(crate::device::DeviceRole::Master { name, .. }) =
@@ -170,7 +168,13 @@ fn start_recording(
 ) -> Result<Recorder, RecordError> {
     let rec = Recorder::open("coteleop", target)?;
     for r in &model.robots {
-        world::log_robot_geometry(&rec, &r.name, &r.model, r.role == Role::Master, r.extra_pad)?;
+        world::log_robot_geometry(
+            &rec,
+            r.name(),
+            &r.model,
+            r.role() == Role::Master,
+            r.extra_pad,
+        )?;
     }
     for o in &data.plant.objects {
         world::log_object_shape(&rec, &o.name, &o.size_m)?;
@@ -182,23 +186,23 @@ fn start_recording(
         world::log_sponge_style(&rec, sim.model.node_radius_m)?;
     }
     for r in model.robots_of(Role::Slave) {
-        world::log_arrow_style(&rec, &r.name)?;
+        world::log_arrow_style(&rec, r.name())?;
     }
-    let figures = match data.teleop() {
-        Some(tp) => {
-            let slaves: Vec<String> = tp
-                .slaves()
+    let figures = match (&model.task, data.signals()) {
+        (Some(task), Some(_)) => {
+            let slaves: Vec<String> = task
+                .slaves
                 .iter()
-                .map(|&i| model.robot(i).name.clone())
+                .map(|&i| model.robot(i).name().to_string())
                 .collect();
             world::figure_views(
-                tp.master_name(),
-                tp.master().is_none(),
+                &task.master_name,
+                matches!(task.master, MasterEnd::Device { .. }),
                 model.device.is_some(),
                 &slaves,
             )
         }
-        None => Vec::new(),
+        _ => Vec::new(),
     };
     world::send_blueprint(&rec, figures)?;
     Ok(rec)
@@ -217,16 +221,16 @@ fn register_series(
                 .model
                 .links
                 .iter()
-                .map(|l| rec.pose_series(layout::link(&r.name, &l.name)))
+                .map(|l| rec.pose_series(layout::link(r.name(), &l.name)))
                 .collect(),
-            q: rec.series(layout::joint_q(&r.name), &joints)?,
-            tau: rec.series(layout::joint_tau(&r.name), &joints)?,
-            ee: rec.series(layout::ee_position(&r.name), &["x", "y", "z"])?,
-            grasp: (r.role == Role::Slave && data.plant.sponge.is_some())
-                .then(|| rec.series(layout::grasp_force(&r.name), &["force_n"]))
+            q: rec.series(layout::joint_q(r.name()), &joints)?,
+            tau: rec.series(layout::joint_tau(r.name()), &joints)?,
+            ee: rec.series(layout::ee_position(r.name()), &["x", "y", "z"])?,
+            grasp: (r.role() == Role::Slave && data.plant.sponge.is_some())
+                .then(|| rec.series(layout::grasp_force(r.name()), &["force_n"]))
                 .transpose()?,
-            arrows: (r.role == Role::Slave)
-                .then(|| rec.batch_series(layout::contact_arrows(&r.name), BatchKind::Arrows)),
+            arrows: (r.role() == Role::Slave)
+                .then(|| rec.batch_series(layout::contact_arrows(r.name()), BatchKind::Arrows)),
         });
     }
     let sponge = data
@@ -254,18 +258,10 @@ fn register_series(
             sim.model.spring_paths(),
         )
     });
-    let teleop = match data.teleop() {
-        None => None,
-        Some(tp) => {
-            // The master's axes are the slaves' (a device master has no
-            // robot model).
-            let axes: Vec<&str> = model
-                .robot(tp.slaves()[0])
-                .axes()
-                .rows()
-                .iter()
-                .map(|&r| AXIS_NAMES[r])
-                .collect();
+    let teleop = match (&model.task, data.signals()) {
+        (Some(task), Some(_)) => {
+            // The loop's axes (a device master has no robot model).
+            let axes: Vec<&str> = task.axes.rows().iter().map(|&r| AXIS_NAMES[r]).collect();
             let mut per_axis =
                 |group: &str, name: &str| rec.series(layout::teleop(group, name), &axes);
             let (f_h, x_m, x_l, x_d) = (
@@ -281,11 +277,8 @@ fn register_series(
                 per_axis("errors", "master")?,
                 per_axis("control", "s_locked")?,
             );
-            let pairs: Vec<String> = tp
-                .slaves()
-                .windows(2)
-                .map(|w| format!("{}-{}", model.robot(w[0]).name, model.robot(w[1]).name))
-                .collect();
+            let names: Vec<&str> = model.robots.iter().map(|r| r.name()).collect();
+            let pairs = task.pair_names(&names);
             let mut per_pair = |group: &str, name: &str| -> Result<Vec<SeriesId>, RecordError> {
                 pairs
                     .iter()
@@ -313,6 +306,7 @@ fn register_series(
                 f_env,
             })
         }
+        _ => None,
     };
     let device = match &model.device {
         Some(d) => {
@@ -358,13 +352,20 @@ fn record_step(
     rows: Rows,
 ) -> Result<(), RecordError> {
     rec.begin_scalars(t)?;
-    // The figures' signals are those `crate::plot::figures` draws.
+    // The figures' signals are those `crate::app::plot::figures` draws.
     let (figures, others) = (rows.figure_signals, rows.other_signals);
     for (i, (r, s)) in data.robots.iter().zip(&ids.robots).enumerate() {
         if figures {
             rec.scalars(s.tau, &data.commands[i]);
             if let Some(g) = s.grasp {
-                rec.scalars(g, &[data.plant.pad_contact(i).sponge_force_n.norm()]);
+                rec.scalars(
+                    g,
+                    &[data
+                        .plant
+                        .pad_contact(crate::control::RobotId::from_index(i))
+                        .sponge_force_n
+                        .norm()],
+                );
             }
         }
         if others {
@@ -376,9 +377,7 @@ fn record_step(
         rec.scalars(force, &data.device_force_n);
         rec.scalars(safe, &[f64::from(u8::from(input.safe))]);
     }
-    if let (Some(tp), Some(ts)) = (data.teleop(), &ids.teleop) {
-        let c = &tp.cooperative.signals;
-        let sig = &tp.signals;
+    if let (Some(sig), Some(ts)) = (data.signals(), &ids.teleop) {
         // Pair signals: the pairs' axes one after the other.
         let m = sig.x_m.len();
         let per_pair = |rec: &mut Recorder, ids: &[SeriesId], values: &[f64]| {
@@ -389,23 +388,22 @@ fn record_step(
         if figures {
             rec.scalars(ts.f_h, &data.operator_force_n);
             rec.scalars(ts.x_m, &sig.x_m);
-            rec.scalars(ts.x_l, c.x_l.as_slice());
-            rec.scalars(ts.x_d, c.x_d.as_slice());
-            rec.scalars(ts.e_l, c.e_l.as_slice());
+            rec.scalars(ts.x_l, &sig.x_l);
+            rec.scalars(ts.x_d, &sig.x_d);
+            rec.scalars(ts.e_l, &sig.e_l);
             rec.scalars(ts.delays[0], &[sig.delay_forward_s]);
             rec.scalars(ts.delays[1], &[sig.delay_backward_s]);
-            per_pair(rec, &ts.x_s, c.x_s.as_slice());
-            per_pair(rec, &ts.x_s_desired, c.x_s_desired.as_slice());
-            per_pair(rec, &ts.e_s, c.e_s.as_slice());
+            per_pair(rec, &ts.x_s, &sig.x_s);
+            per_pair(rec, &ts.x_s_desired, &sig.x_s_desired);
+            per_pair(rec, &ts.e_s, &sig.e_s);
         }
         if others {
-            let (s_l, s_s) = tp.cooperative.surfaces();
-            per_pair(rec, &ts.s_s, s_s.as_slice());
+            per_pair(rec, &ts.s_s, &sig.s_s);
             rec.scalars(ts.x_l_received, &sig.x_l_received);
             rec.scalars(ts.e_m, &sig.e_m);
-            rec.scalars(ts.s_l, s_l.as_slice());
+            rec.scalars(ts.s_l, &sig.s_l);
             rec.scalars(ts.channel_energy, &[sig.channel_energy_j]);
-            rec.scalars(ts.f_env, c.f_l.as_slice());
+            rec.scalars(ts.f_env, &sig.f_l);
         }
     }
     // The sponge's shape after this step, computed once by the metrics.
@@ -423,12 +421,12 @@ fn record_step(
     }
     rec.set_time(step, t);
     rec.begin_poses(step, t)?;
-    for (i, (r, s)) in model.robots.iter().zip(&ids.robots).enumerate() {
+    for (r, s) in model.robots.iter().zip(&ids.robots) {
         for (link, &id) in r.model.links.iter().zip(&s.links) {
-            rec.pose(id, &data.plant.link_pose(i, link));
+            rec.pose(id, &data.plant.link_pose(r.id(), link));
         }
         if let Some(id) = s.arrows {
-            let pad = data.plant.pad_contact(i);
+            let pad = data.plant.pad_contact(r.id());
             let f = pad.force_n * world::ARROW_M_PER_N;
             match pad.point.filter(|_| f.norm() > 0.0) {
                 Some(p) => rec.batch(

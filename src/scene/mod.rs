@@ -1,13 +1,67 @@
 //! Scenes: a TOML file (schema in [`schema`]), `--set KEY=VALUE` overrides,
-//! and errors that name the file, line, column and field.
+//! and errors that name the file, line, column and field; the compile
+//! stage ([`compile()`]) that turns a loaded scene into the simulation's
+//! constant model, and the controller kinds a scene can name ([`kinds`]).
 
+pub mod compile;
+pub mod kinds;
 pub mod schema;
 
+pub use compile::compile;
 pub use schema::*;
 
 use crate::field::{FieldError, FieldErrors};
+use crate::sim::{SimError, Simulation};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+
+/// Why a scene file did not become a simulation.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum BuildError {
+    /// The scene is invalid: every error found, each at its place.
+    #[error(transparent)]
+    Scene(#[from] SceneErrors),
+    /// Its simulation could not be built (the plant, the controller's start).
+    #[error(transparent)]
+    Sim(#[from] SimError),
+}
+
+impl Simulation {
+    /// Loads the scene file at `path` with `--set`-style overrides
+    /// (`KEY=VALUE`, TOML values), compiles it and builds the simulation.
+    ///
+    /// ```
+    /// use coteleop::sim::Simulation;
+    ///
+    /// let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/paper_sim.toml");
+    /// let mut sim = Simulation::from_scene_file(scene, &["sim.duration_s=0.2"]).unwrap();
+    /// let slave1 = sim.model().robot_id("slave1").unwrap();
+    /// // Step by hand: observe and control, read or replace the commands,
+    /// // then apply and integrate.
+    /// while !sim.is_finished() {
+    ///     sim.step_control().unwrap();
+    ///     let shoulder_n_m = sim.commands()[slave1.index()][0];
+    ///     assert!(shoulder_n_m.is_finite());
+    ///     sim.step_apply().unwrap();
+    /// }
+    /// // The loop's errors, from its signal port.
+    /// let summary = sim.summary(0.0, None);
+    /// assert_eq!(summary.steps, 200);
+    /// assert!(summary.locked_error_rms_m.is_none()); // settles after 2 s
+    /// let e_l = &sim.data().signals().unwrap().e_l;
+    /// assert!(e_l.iter().all(|e| e.abs() < 0.05));
+    /// ```
+    pub fn from_scene_file(path: impl AsRef<Path>, overrides: &[&str]) -> Result<Self, BuildError> {
+        let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+        Self::from_loaded(&load(path.as_ref(), &overrides)?)
+    }
+
+    /// Compiles a loaded scene and builds the simulation.
+    pub fn from_loaded(loaded: &LoadedScene) -> Result<Self, BuildError> {
+        Ok(Self::new(compile(loaded)?)?)
+    }
+}
 
 /// One thing wrong with a scene, located where its reader can fix it.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

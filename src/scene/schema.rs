@@ -1,7 +1,9 @@
 //! The scene file schema (TOML). Every table denies unknown keys; units are
 //! in the names (`_s`, `_m`, `_kg`, `_n_per_m`...) where they are not obvious.
 
+use crate::control::Role;
 use crate::field::{FieldError, FieldErrors};
+use crate::sim::RecordLevel;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -194,19 +196,6 @@ pub struct Sim {
     /// Ground plane at z = 0 (default true).
     #[serde(default = "yes")]
     pub ground: bool,
-}
-
-/// A robot's role.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Role {
-    /// Driven by the operator; its colliders touch nothing.
-    Master,
-    /// Grasps the sponge.
-    Slave,
-    /// The master is an external device over UDP (`[device]`): no
-    /// simulated arm, no URDF.
-    Device,
 }
 
 /// `[robots.<name>]`.
@@ -421,21 +410,6 @@ pub struct RecordSpec {
     /// `"figures"`, the pose rate at `"full"`).
     #[serde(default)]
     pub spring_rate_hz: Option<f64>,
-}
-
-/// How much of a run the recording keeps.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum RecordLevel {
-    /// Every signal every step, the static 3D geometry, no motion in 3D.
-    Signals,
-    /// The figures' signals every step, the other signals at
-    /// `signal_rate_hz`, the 3D scene at `pose_rate_hz` (springs at
-    /// `spring_rate_hz`): sized for long runs.
-    #[default]
-    Figures,
-    /// Every signal every step and the whole 3D scene at `pose_rate_hz`.
-    Full,
 }
 
 /// `[metrics]`.

@@ -133,8 +133,8 @@ fn master_law_allocates_nothing() {
 #[test]
 fn task_to_joint_allocates_nothing_on_a_redundant_arm() {
     use coteleop::control::RobotState;
+    use coteleop::control::{NullSpaceHold, NullSpaceWork, task_to_joint};
     use coteleop::model::{RobotModel, TaskAxes, TaskSpace, dynamics};
-    use coteleop::teleop::{NullSpaceHold, NullSpaceWork, task_to_joint};
     // The RRPR under an xyz task: one redundant joint, the null-space path.
     let model = RobotModel::from_urdf_file(
         crate::common::crate_path("robots/rrpr.urdf"),
@@ -149,10 +149,10 @@ fn task_to_joint_allocates_nothing_on_a_redundant_arm() {
     task.compute(&data).unwrap();
     let u = DVector::from_element(3, 1.0);
     let view = RobotState {
-        id: coteleop::compile::RobotId::from_index(0),
+        id: coteleop::control::RobotId::from_index(0),
         name: "rrpr",
         observed: true,
-        role: coteleop::scene::Role::Slave,
+        role: coteleop::control::Role::Slave,
         model: &model,
         data: &data,
         task: &task,
@@ -161,6 +161,7 @@ fn task_to_joint_allocates_nothing_on_a_redundant_arm() {
         qd: &qd,
         q: &q,
         q0: &q0,
+        x0: &[],
         force: &[],
     };
     let mut tau = vec![0.0; n];

@@ -7,7 +7,7 @@
 
 use crate::allocations_on_this_thread;
 use crate::common::crate_path;
-use coteleop::runner::Simulation;
+use coteleop::sim::Simulation;
 
 /// Steps after the first that allocated, with how many allocations their
 /// control half and their apply half made, for `scene` with `sets`.

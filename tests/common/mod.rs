@@ -318,8 +318,10 @@ pub fn run_scene(scene: &str, sets: &[&str]) -> coteleop::metrics::Summary {
 pub fn run_scene_uncached(scene: &str, sets: &[&str]) -> coteleop::metrics::Summary {
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
     let loaded = coteleop::scene::load(&crate_path(scene), &sets).unwrap();
-    let mut sim = coteleop::runner::Simulation::from_loaded(&loaded).unwrap();
-    sim.run(&coteleop::runner::RunOptions::default()).unwrap()
+    let mut sim = coteleop::sim::Simulation::from_loaded(&loaded).unwrap();
+    coteleop::session::run(&mut sim, &coteleop::session::RunOptions::default())
+        .unwrap()
+        .summary
 }
 
 /// The coteleop binary, as a command to give arguments.

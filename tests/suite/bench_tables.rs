@@ -6,7 +6,8 @@
 //! plant_actuation.rs.
 
 use crate::common::{crate_path, temp_dir};
-use coteleop::runner::{RunOptions, Simulation};
+use coteleop::session::RunOptions;
+use coteleop::sim::Simulation;
 
 #[test]
 fn profiled_phases_are_parts_of_the_wall_time() {
@@ -14,14 +15,16 @@ fn profiled_phases_are_parts_of_the_wall_time() {
     let loaded = coteleop::scene::load(&crate_path("scenes/paper_sim.toml"), &sets).unwrap();
     let mut sim = Simulation::from_loaded(&loaded).unwrap();
     let rrd = temp_dir("bench-phases").join("p.rrd");
-    let s = sim
-        .run(&RunOptions {
+    let out = coteleop::session::run(
+        &mut sim,
+        &RunOptions {
             rrd: Some(rrd),
             profile: true,
             ..Default::default()
-        })
-        .unwrap();
-    let profile = sim.profile.clone().unwrap();
+        },
+    )
+    .unwrap();
+    let (s, profile) = (out.summary, out.profile.unwrap());
     let t = profile.phases;
     assert_eq!(t.steps, 500);
     // Every step was timed, and its percentiles are ordered within the run.
@@ -58,7 +61,7 @@ fn profiled_phases_are_parts_of_the_wall_time() {
 fn ring_scenes_build_and_run_for_every_slave_count() {
     let dir = temp_dir("bench-rings");
     for n in [2usize, 3, 8] {
-        let text = coteleop::bench::ring_scene(n, &crate_path("robots"), &dir.join("r.rrd"));
+        let text = coteleop::app::bench::ring_scene(n, &crate_path("robots"), &dir.join("r.rrd"));
         let file = dir.join(format!("ring{n}.toml"));
         std::fs::write(&file, text).unwrap();
         let loaded = coteleop::scene::load(&file, &["sim.duration_s=0.3".to_string()]).unwrap();
@@ -66,13 +69,12 @@ fn ring_scenes_build_and_run_for_every_slave_count() {
         while !sim.is_finished() {
             sim.step().unwrap();
         }
-        let tp = sim.teleop().unwrap();
-        assert_eq!(tp.slaves().len(), n);
-        assert_eq!(tp.cooperative.signals.x_s.len(), 3 * (n - 1));
+        assert_eq!(sim.model().task.as_ref().unwrap().slaves.len(), n);
+        assert_eq!(sim.data().signals().unwrap().x_s.len(), 3 * (n - 1));
     }
     // The shipped four-slave scene is the n = 4 ring.
     let shipped = std::fs::read_to_string(crate_path("scenes/four_slaves.toml")).unwrap();
-    let generated = coteleop::bench::ring_scene(
+    let generated = coteleop::app::bench::ring_scene(
         4,
         std::path::Path::new("../robots"),
         std::path::Path::new("../out/four_slaves.rrd"),
@@ -153,7 +155,7 @@ fn process_cpu_clock_advances_with_work_and_counts_the_run() {
 fn the_bench_recording_size_is_the_files_size_per_simulated_second() {
     let scene = crate_path("scenes/grasp_lift.toml");
     let sets = ["sim.duration_s=2".to_string()];
-    let bench = coteleop::bench::recording_bytes_per_s(&scene, &sets, "figures").unwrap();
+    let bench = coteleop::app::bench::recording_bytes_per_s(&scene, &sets, "figures").unwrap();
     let rrd = temp_dir("bench-size").join("g.rrd");
     crate::common::record("scenes/grasp_lift.toml", "2", &rrd);
     let file = std::fs::metadata(&rrd).unwrap().len() as f64 / 2.0;
@@ -178,8 +180,8 @@ fn the_classics_comparison_covers_every_kind_channel_and_scene() {
         String::from_utf8_lossy(&out.stderr)
     );
     for scene in ["paper_sim", "paper_experiment", "contact_wall"] {
-        for (channel, _) in coteleop::bench::COMPARISON_CHANNELS {
-            for kind in coteleop::bench::TELEOP_KINDS {
+        for (channel, _) in coteleop::app::bench::COMPARISON_CHANNELS {
+            for kind in coteleop::app::bench::TELEOP_KINDS {
                 let rows = text
                     .lines()
                     .filter(|l| {

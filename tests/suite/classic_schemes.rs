@@ -8,7 +8,8 @@
 //! a coupling passive that diverges without its passivity controller.
 
 use crate::common::crate_path;
-use coteleop::runner::{RunError, RunOptions, Simulation};
+use coteleop::session::{RunError, RunOptions};
+use coteleop::sim::Simulation;
 
 /// paper_sim under control kind `kind` with `sets`; the summary, whether
 /// the run ended or diverged.
@@ -17,8 +18,8 @@ fn run_kind(kind: &str, sets: &[&str]) -> coteleop::metrics::Summary {
     let mut all = vec![chosen.as_str()];
     all.extend_from_slice(sets);
     let mut sim = Simulation::from_scene_file(crate_path("scenes/paper_sim.toml"), &all).unwrap();
-    match sim.run(&RunOptions::default()) {
-        Ok(s) => s,
+    match coteleop::session::run(&mut sim, &RunOptions::default()) {
+        Ok(out) => out.summary,
         Err(RunError::Diverged { summary, .. }) => *summary,
         Err(e) => panic!("{e}"),
     }
@@ -96,11 +97,11 @@ fn p_plus_d_refuses_gains_the_delays_break() {
         "{err}"
     );
     assert_eq!(
-        coteleop::teleop::p_plus_d_damping_shortfall(400.0, 40.0, 400.0, 0.5, 0.5),
+        coteleop::scene::kinds::p_plus_d_damping_shortfall(400.0, 40.0, 400.0, 0.5, 0.5),
         Some(20000.0)
     );
     assert_eq!(
-        coteleop::teleop::p_plus_d_damping_shortfall(400.0, 40.0, 400.0, 0.3, 0.25),
+        coteleop::scene::kinds::p_plus_d_damping_shortfall(400.0, 40.0, 400.0, 0.3, 0.25),
         None
     );
 }
@@ -232,7 +233,9 @@ fn the_wall_is_felt_through_the_passive_schemes_and_only_counted_where_it_is() {
     let run = |scene: &str, kind: &str| {
         let set = format!("control.kind=\"{kind}\"");
         let mut sim = Simulation::from_scene_file(crate_path(scene), &[set.as_str()]).unwrap();
-        sim.run(&RunOptions::default()).unwrap()
+        coteleop::session::run(&mut sim, &RunOptions::default())
+            .unwrap()
+            .summary
     };
     // contact_wall: the sponge pressed on the fixed wall for seconds; under
     // TDPA the environment's force on the locked system balances the hand's

@@ -5,7 +5,7 @@
 //! holds its grasp with smooth torques.
 
 use crate::common::{crate_path, run_scene};
-use coteleop::runner::Simulation;
+use coteleop::sim::Simulation;
 
 fn torques_per_step(sets: &[&str], steps: u64) -> Vec<Vec<f64>> {
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();

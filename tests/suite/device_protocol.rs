@@ -165,7 +165,7 @@ fn device_scene(name: &str, edit: impl Fn(String) -> String) -> std::path::PathB
 }
 
 fn scene_error(path: &std::path::Path, set: &[&str]) -> String {
-    match coteleop::runner::Simulation::from_scene_file(path, set) {
+    match coteleop::sim::Simulation::from_scene_file(path, set) {
         Ok(_) => panic!("{} was accepted", path.display()),
         Err(e) => e.to_string(),
     }
@@ -258,13 +258,12 @@ fn device_scenes_that_cannot_run_say_what_to_change() {
 
 #[test]
 fn unattended_runs_refuse_a_device_scene() {
-    let mut sim = coteleop::runner::Simulation::from_scene_file(
+    let mut sim = coteleop::sim::Simulation::from_scene_file(
         crate_path("scenes/device_master.toml"),
         &["sim.duration_s=0.1"],
     )
     .unwrap();
-    let e = sim
-        .run(&coteleop::runner::RunOptions::default())
+    let e = coteleop::session::run(&mut sim, &coteleop::session::RunOptions::default())
         .expect_err("refused")
         .to_string();
     assert!(

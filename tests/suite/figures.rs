@@ -257,7 +257,7 @@ fn red_pixels(path: &Path, x0: f64, x1: f64) -> usize {
 
 #[test]
 fn a_study_folder_gives_heatmaps_bands_and_box_plots() {
-    use coteleop::study::{Prepared, ProgressMode, Shard, Study, SweepOptions};
+    use coteleop::app::study::{Prepared, ProgressMode, Shard, Study, SweepOptions};
     let dir = temp_dir("figures-study");
     let study = dir.join("s.toml");
     std::fs::write(
@@ -310,11 +310,11 @@ fn a_study_folder_gives_heatmaps_bands_and_box_plots() {
     }
     // Mark two runs of one cell as dropped: the heatmaps mark that cell.
     let part = out.join("shard=0000-of-0001/part.parquet");
-    let mut t = coteleop::study::table::Table::read_parquet(&part).unwrap();
+    let mut t = coteleop::app::study::table::Table::read_parquet(&part).unwrap();
     let dropped = t.column("sponge_dropped").unwrap();
     for r in [10, 11] {
         // Run 10 and 11: amplitude 0.4 (the right column), fraction 0.5.
-        t.rows[r][dropped] = coteleop::study::table::Cell::Bool(true);
+        t.rows[r][dropped] = coteleop::app::study::table::Cell::Bool(true);
     }
     t.write_parquet(&part).unwrap();
     let marked = dir.join("marked");

@@ -3,7 +3,8 @@
 //! while lifted; opening the grasp mid-air is reported as a drop.
 
 use crate::common::crate_path;
-use coteleop::runner::{RunOptions, Simulation};
+use coteleop::session::RunOptions;
+use coteleop::sim::Simulation;
 
 fn sim(overrides: &[&str]) -> Simulation {
     let set: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
@@ -54,7 +55,9 @@ fn opening_the_grasp_mid_air_is_a_drop() {
         "control.targets.slave1.waypoints=[[0.0,-0.10,0.05],[1.0,-0.06,0.05],[1.5,-0.06,0.05],[3.0,-0.06,0.15],[3.5,-0.06,0.15],[3.7,-0.14,0.15]]",
         "control.targets.slave2.waypoints=[[0.0,0.10,0.05],[1.0,0.06,0.05],[1.5,0.06,0.05],[3.0,0.06,0.15],[3.5,0.06,0.15],[3.7,0.14,0.15]]",
     ]);
-    let summary = s.run(&RunOptions::default()).unwrap();
+    let summary = coteleop::session::run(&mut s, &RunOptions::default())
+        .unwrap()
+        .summary;
     assert!(summary.sponge_dropped, "{summary:?}");
     let t = summary.sponge_dropped_at_s.unwrap();
     assert!((3.5..3.9).contains(&t), "drop detected at {t} s");

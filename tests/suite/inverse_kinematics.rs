@@ -165,9 +165,12 @@ fn the_solution_is_deterministic_and_follows_the_hint() {
 /// paper_sim's slave1 end effector at its shipped q0, world frame.
 fn paper_sim_slave1() -> (Vec<f64>, Vector3<f64>) {
     let loaded = coteleop::scene::load(&crate_path("scenes/paper_sim.toml"), &[]).unwrap();
-    let model = coteleop::compile::compile(&loaded).unwrap();
-    let r = model.robots.iter().find(|r| r.name == "slave1").unwrap();
-    (r.q0.clone(), pose(&r.ctrl_model, &r.q0).translation.vector)
+    let model = coteleop::scene::compile(&loaded).unwrap();
+    let r = model.robots.iter().find(|r| r.name() == "slave1").unwrap();
+    (
+        r.info.q0.clone(),
+        pose(&r.info.model, &r.info.q0).translation.vector,
+    )
 }
 
 #[test]
@@ -221,10 +224,17 @@ fn a_scene_robot_placed_by_its_end_effector_starts_where_asked() {
         ],
     )
     .unwrap();
-    let compiled = coteleop::compile::compile(&loaded).unwrap();
-    let r = compiled.robots.iter().find(|r| r.name == "slave1").unwrap();
-    assert_eq!(r.q0, q, "the summary reports the q0 the run started from");
-    assert!((pose(&r.ctrl_model, &q).translation.vector - p).norm() < 1e-6);
+    let compiled = coteleop::scene::compile(&loaded).unwrap();
+    let r = compiled
+        .robots
+        .iter()
+        .find(|r| r.name() == "slave1")
+        .unwrap();
+    assert_eq!(
+        r.info.q0, q,
+        "the summary reports the q0 the run started from"
+    );
+    assert!((pose(&r.info.model, &q).translation.vector - p).norm() < 1e-6);
     let same_branch = q.iter().zip(&q0).all(|(a, b)| (a - b).abs() < 1e-6);
     let mirrored = (q[1] + q0[1]).abs() < 1e-6;
     assert!(same_branch || mirrored, "{q:?} vs {q0:?}");
@@ -257,7 +267,7 @@ fn scene_ee_start_mistakes_name_the_robot_and_the_fix() {
         ),
     ] {
         let err = match coteleop::scene::load(&crate_path("scenes/paper_sim.toml"), &sets) {
-            Ok(l) => coteleop::compile::compile(&l).err().map(|e| e.to_string()),
+            Ok(l) => coteleop::scene::compile(&l).err().map(|e| e.to_string()),
             Err(e) => Some(e.to_string()),
         }
         .unwrap_or_else(|| panic!("{sets:?} was accepted"));

@@ -6,8 +6,8 @@
 
 use crate::common::{crate_path, pseudo_random, random_dvector};
 use coteleop::control::RobotState;
+use coteleop::control::{NullSpaceHold, NullSpaceWork, task_to_joint};
 use coteleop::model::{RobotModel, TaskAxes, TaskSpace, dynamics};
-use coteleop::teleop::{NullSpaceHold, NullSpaceWork, task_to_joint};
 
 #[test]
 fn null_space_torque_does_not_accelerate_the_task() {
@@ -35,10 +35,10 @@ fn null_space_torque_does_not_accelerate_the_task() {
             let u = random_dvector(k, seed + 200, 1.0);
             let q0 = pseudo_random(n, seed + 300, 0.5);
             let view = RobotState {
-                id: coteleop::compile::RobotId::from_index(0),
+                id: coteleop::control::RobotId::from_index(0),
                 name: "arm",
                 observed: true,
-                role: coteleop::scene::Role::Slave,
+                role: coteleop::control::Role::Slave,
                 model: &model,
                 data: &data,
                 task: &task,
@@ -47,6 +47,7 @@ fn null_space_torque_does_not_accelerate_the_task() {
                 qd: &qd,
                 q: &q,
                 q0: &q0,
+                x0: &[],
                 force: &[],
             };
             let mut tau = vec![0.0; n];
@@ -65,6 +66,7 @@ fn null_space_torque_does_not_accelerate_the_task() {
                 &RobotState {
                     qd: &zeros,
                     q0: &q,
+                    x0: &[],
                     ..view
                 },
                 &task.gravity,
@@ -117,10 +119,10 @@ fn holding_the_orientation_turns_the_tool_back_without_moving_the_task() {
                 continue;
             }
             let view = RobotState {
-                id: coteleop::compile::RobotId::from_index(0),
+                id: coteleop::control::RobotId::from_index(0),
                 name: "arm",
                 observed: true,
-                role: coteleop::scene::Role::Slave,
+                role: coteleop::control::Role::Slave,
                 model: &model,
                 data: &data,
                 task: &task,
@@ -129,6 +131,7 @@ fn holding_the_orientation_turns_the_tool_back_without_moving_the_task() {
                 qd: &zeros,
                 q: &q,
                 q0: &q,
+                x0: &[],
                 force: &[],
             };
             let axis = nalgebra::Unit::new_normalize(nalgebra::Vector3::from_column_slice(

@@ -4,7 +4,7 @@
 //! opposite forces, matching the sponge stiffness times its compression.
 
 use crate::common::crate_path;
-use coteleop::runner::Simulation;
+use coteleop::sim::Simulation;
 
 #[test]
 fn box_on_pad_weighs_m_g() {
@@ -14,7 +14,12 @@ fn box_on_pad_weighs_m_g() {
     for step in 0..s.model().total_steps {
         s.step().unwrap();
         if step >= s.model().total_steps - 500 {
-            samples.push(s.data().plant.pad_contact(0).force_n);
+            samples.push(
+                s.data()
+                    .plant
+                    .pad_contact(coteleop::control::RobotId::from_index(0))
+                    .force_n,
+            );
         }
     }
     let b = s
@@ -54,8 +59,16 @@ fn squeeze_force_matches_stiffness_times_compression() {
     }
     let (_, shape) = s.grasp_geometry();
     let shape = shape.unwrap();
-    let f1 = s.data().plant.pad_contact(1).sponge_force_n;
-    let f2 = s.data().plant.pad_contact(2).sponge_force_n;
+    let f1 = s
+        .data()
+        .plant
+        .pad_contact(coteleop::control::RobotId::from_index(1))
+        .sponge_force_n;
+    let f2 = s
+        .data()
+        .plant
+        .pad_contact(coteleop::control::RobotId::from_index(2))
+        .sponge_force_n;
     // Sign: the sponge pushes slave1 (at -x) towards -x and slave2 towards +x.
     assert!(f1.x < -0.5 && f2.x > 0.5, "{f1} {f2}");
     assert!(

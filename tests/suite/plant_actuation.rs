@@ -74,11 +74,11 @@ fn one_step_acceleration_matches_the_model() {
                 .map(|(r, j)| r * 0.3 * j.limits.effort.unwrap_or(1.0).min(5.0))
                 .collect();
             let mut plant = plant_with(&model, &q, dt, 1);
-            plant.set_joint_velocities(0, &qd);
+            plant.set_joint_velocities(coteleop::control::RobotId::from_index(0), &qd);
             let mut taus = vec![tau.clone()];
             plant.step(&mut taus).unwrap();
             let (mut q1, mut qd1) = (vec![0.0; model.dof()], vec![0.0; model.dof()]);
-            plant.read_state(0, &mut q1, &mut qd1);
+            plant.read_state(coteleop::control::RobotId::from_index(0), &mut q1, &mut qd1);
             let a_plant: DVector<f64> =
                 DVector::from_iterator(model.dof(), qd1.iter().zip(&qd).map(|(a, b)| (a - b) / dt));
             let a_model = forward_dynamics(&model, &q, &qd, &tau);
@@ -111,7 +111,7 @@ fn free_motion_under_gravity_follows_rk4() {
         (2.5e-4, 4),
         (1e-3, 2),
     ] {
-        let e = coteleop::bench::free_motion_error(&robots, dt, sub).unwrap();
+        let e = coteleop::app::bench::free_motion_error(&robots, dt, sub).unwrap();
         table.push_str(&format!(
             "dt {dt:.1e} s, substeps {sub}: max |q - q_rk4| = {e:.3e} rad\n"
         ));
@@ -139,11 +139,16 @@ fn end_effector_force_acts_as_jacobian_transpose() {
         let f = Vector3::new(0.7, -0.4, 0.9);
         let mut plant = plant_with(&model, &q, dt, 1);
         let ee = &model.links[model.ee_link];
-        plant.set_external_force(0, ee, Vector3::zeros(), Some(f));
+        plant.set_external_force(
+            coteleop::control::RobotId::from_index(0),
+            ee,
+            Vector3::zeros(),
+            Some(f),
+        );
         let mut taus = vec![vec![0.0; model.dof()]];
         plant.step(&mut taus).unwrap();
         let (mut q1, mut qd1) = (vec![0.0; model.dof()], vec![0.0; model.dof()]);
-        plant.read_state(0, &mut q1, &mut qd1);
+        plant.read_state(coteleop::control::RobotId::from_index(0), &mut q1, &mut qd1);
         let a_plant = DVector::from_iterator(model.dof(), qd1.iter().map(|v| v / dt));
         let mut d = model.make_data();
         coteleop::model::kinematics::jacobian(&model, &mut d, &q).unwrap();

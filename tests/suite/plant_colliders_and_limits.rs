@@ -80,7 +80,7 @@ fn box_rest_height(model: &RobotModel) -> f64 {
     let mut tau = vec![vec![0.0]];
     for _ in 0..1500 {
         let (mut q, mut qd) = ([0.0], [0.0]);
-        plant.read_state(0, &mut q, &mut qd);
+        plant.read_state(coteleop::control::RobotId::from_index(0), &mut q, &mut qd);
         tau[0][0] = -200.0 * q[0] - 20.0 * qd[0];
         plant.step(&mut tau).unwrap();
     }
@@ -217,12 +217,12 @@ fn joint_pd_with_gravity_compensation_holds_its_pose() {
         ],
     )
     .unwrap();
-    let mut sim = coteleop::runner::Simulation::from_loaded(&loaded).unwrap();
+    let mut sim = coteleop::sim::Simulation::from_loaded(&loaded).unwrap();
     let q0: Vec<Vec<f64>> = sim.data().robots.iter().map(|r| r.q.clone()).collect();
     while !sim.is_finished() {
         sim.step().unwrap();
     }
-    let names = sim.model().robots.iter().map(|r| &r.name);
+    let names = sim.model().robots.iter().map(|r| r.name());
     for ((r, name), q0) in sim.data().robots.iter().zip(names).zip(&q0) {
         for (q, q0) in r.q.iter().zip(q0) {
             assert!(

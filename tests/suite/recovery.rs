@@ -30,7 +30,7 @@ fn chunks_until_cut(path: &Path) -> Vec<RrdChunk> {
 
 /// The latest `sim_time` of `entity`'s rows.
 fn last_time_s(path: &Path, entity: &str) -> f64 {
-    let data = coteleop::plot::recording::read(path).unwrap();
+    let data = coteleop::app::plot::recording::read(path).unwrap();
     *data.series[entity]
         .times_s
         .last()

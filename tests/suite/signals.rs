@@ -156,7 +156,7 @@ fn a_stopped_sweep_exits_with_the_signal_and_keeps_its_finished_runs() {
             "{stderr}"
         );
         assert!(stderr.contains("--resume"), "{stderr}");
-        let part = coteleop::study::table::Table::read_parquet(
+        let part = coteleop::app::study::table::Table::read_parquet(
             &out.join("shard=0000-of-0001/part.parquet"),
         )
         .unwrap();

@@ -10,9 +10,9 @@
 //! rate is the 31 Hz limit cycle the implicit one removes.
 
 use crate::common::{crate_path, run_scene};
+use coteleop::control::Role;
 use coteleop::metrics::Summary;
-use coteleop::runner::Simulation;
-use coteleop::scene::Role;
+use coteleop::sim::Simulation;
 
 /// Max ripple ratio over the slave joints that carry torque.
 fn worst_ratio(s: &Summary) -> f64 {
@@ -88,7 +88,7 @@ fn an_independent_high_pass_agrees() {
     let slaves: Vec<usize> = sim
         .model()
         .robots_of(Role::Slave)
-        .map(|r| r.id.index())
+        .map(|r| r.id().index())
         .collect();
     let mut series: Vec<Vec<f64>> = Vec::new();
     while !sim.is_finished() {

@@ -3,7 +3,7 @@
 //! (clamped to the effort limits) and change the run.
 
 use crate::common::crate_path;
-use coteleop::runner::Simulation;
+use coteleop::sim::Simulation;
 
 fn build() -> Simulation {
     let loaded = coteleop::scene::load(

@@ -302,7 +302,7 @@ fn bad_parameters_name_the_field() {
         &crate::common::crate_path("scenes/grasp_lift.toml"),
         &["sponge.mass_kg=0".to_string()],
     )
-    .and_then(|l| coteleop::compile::compile(&l).map(|_| ()))
+    .and_then(|l| coteleop::scene::compile(&l).map(|_| ()))
     .unwrap_err()
     .to_string();
     assert!(

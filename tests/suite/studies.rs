@@ -6,9 +6,9 @@
 //! batch engines' variables map to shards.
 
 use crate::common::{crate_path, temp_dir};
-use coteleop::study::plan::{Plan, Shard};
-use coteleop::study::table::{Cell, Table};
-use coteleop::study::{Prepared, ProgressMode, Study, SweepOptions};
+use coteleop::app::study::plan::{Plan, Shard};
+use coteleop::app::study::table::{Cell, Table};
+use coteleop::app::study::{Prepared, ProgressMode, Study, SweepOptions};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::Arc;
@@ -56,7 +56,7 @@ fn run_study(
     jobs: usize,
     shard: Shard,
     resume: bool,
-) -> coteleop::study::ShardOutcome {
+) -> coteleop::app::study::ShardOutcome {
     let prepared = Prepared::new(Study::load(study).unwrap(), jobs).unwrap();
     prepared
         .run_shard(&options(out, jobs, shard, resume))
@@ -66,14 +66,14 @@ fn run_study(
 /// The merged table of a study folder, read back with the parquet crate.
 fn merged(dir: &Path) -> Table {
     let file = dir.with_extension("parquet");
-    coteleop::study::merge(dir, &file, None).unwrap();
+    coteleop::app::study::merge(dir, &file, None).unwrap();
     Table::read_parquet(&file).unwrap()
 }
 
 /// Equal bit for bit in every column but the wall time.
 fn assert_same_runs(a: &Table, b: &Table) {
     assert!(!a.rows.is_empty(), "an empty table proves nothing");
-    let differences = coteleop::study::compare(a, b, 10);
+    let differences = coteleop::app::study::compare(a, b, 10);
     assert!(differences.is_empty(), "{differences:#?}");
 }
 
@@ -209,7 +209,9 @@ fn a_killed_study_resumes_to_the_same_table() {
             let state =
                 std::fs::read_to_string(out.join("shard=0000-of-0001/_state.json")).unwrap();
             assert!(state.contains("\"complete\": false"), "{state}");
-            assert!(coteleop::study::merge(&out, &dir.join("incomplete.parquet"), None).is_err());
+            assert!(
+                coteleop::app::study::merge(&out, &dir.join("incomplete.parquet"), None).is_err()
+            );
         }
         let resumed = run_study(&study, &out, 2, Shard::ALL, true);
         assert!(resumed.runs_resumed >= 3, "{resumed:?}");
@@ -502,11 +504,11 @@ fn summary_columns_have_the_types_of_a_real_summary() {
     // Every column the summary offers is a number or null (Float) or a
     // boolean (Bool) in a run's summary: a new text key would be caught.
     let s = serde_json::to_value(crate::common::run_scene("scenes/paper_sim.toml", &[])).unwrap();
-    for (key, kind) in coteleop::study::exec::summary_columns() {
+    for (key, kind) in coteleop::app::study::exec::summary_columns() {
         let v = &s[&key];
         let fits = match kind {
-            coteleop::study::table::ColumnKind::Float => v.is_number() || v.is_null(),
-            coteleop::study::table::ColumnKind::Bool => v.is_boolean(),
+            coteleop::app::study::table::ColumnKind::Float => v.is_number() || v.is_null(),
+            coteleop::app::study::table::ColumnKind::Bool => v.is_boolean(),
             _ => false,
         };
         assert!(fits, "{key}: {v} is not a {kind:?}");

@@ -49,16 +49,17 @@ fn each_swap_scene_grasps_holds_and_keeps_its_tools_orientation() {
 #[test]
 fn a_pad_faces_the_approach_axis_and_contact_links_count_as_pads() {
     let loaded = coteleop::scene::load(&crate_path("scenes/swap_ur_like.toml"), &[]).unwrap();
-    let model = coteleop::compile::compile(&loaded).unwrap();
-    let slave = model.robots.iter().find(|r| r.name == "slave1").unwrap();
+    let model = coteleop::scene::compile(&loaded).unwrap();
+    let slave = model.robots.iter().find(|r| r.name() == "slave1").unwrap();
     // The pad's thickness (its box x) along tool0's z, the approach axis.
     let (size, pose) = slave.extra_pad.unwrap();
     assert_eq!(size, Vector3::new(0.02, 0.08, 0.08));
     assert!((pose.rotation * Vector3::x() - Vector3::z()).norm() < 1e-12);
     // At the start the pad's face is square to the sponge's: its normal in
     // the world is the approach direction -u.
-    let mut d = slave.ctrl_model.make_data();
-    coteleop::model::kinematics::forward_kinematics(&slave.ctrl_model, &mut d, &slave.q0).unwrap();
+    let mut d = slave.info.model.make_data();
+    coteleop::model::kinematics::forward_kinematics(&slave.info.model, &mut d, &slave.info.q0)
+        .unwrap();
     let normal = d.world_from_ee.rotation * (pose.rotation * Vector3::x());
     let u = Vector3::new(0.894427, 0.447214, 0.0);
     assert!((normal + u).norm() < 1e-5, "{normal:?}");
@@ -71,8 +72,8 @@ fn a_pad_faces_the_approach_axis_and_contact_links_count_as_pads() {
         ],
     )
     .unwrap();
-    let model = coteleop::compile::compile(&loaded).unwrap();
-    let slave = model.robots.iter().find(|r| r.name == "slave1").unwrap();
+    let model = coteleop::scene::compile(&loaded).unwrap();
+    let slave = model.robots.iter().find(|r| r.name() == "slave1").unwrap();
     let (_, pose) = slave.extra_pad.unwrap();
     assert!((pose.rotation * Vector3::x() + Vector3::y()).norm() < 1e-12);
     let wrist = slave.model.link_index("wrist_3_link").unwrap();
@@ -97,7 +98,7 @@ fn a_pad_faces_the_approach_axis_and_contact_links_count_as_pads() {
             coteleop::scene::load(&crate_path("scenes/swap_ur_like.toml"), &[set.to_string()])
                 .map_err(|e| e.to_string())
                 .and_then(|l| {
-                    coteleop::compile::compile(&l)
+                    coteleop::scene::compile(&l)
                         .map(|_| ())
                         .map_err(|e| e.to_string())
                 })

@@ -5,7 +5,7 @@
 //! measured compression (15 %: contact compliance and lattice nonlinearity).
 
 use crate::common::crate_path;
-use coteleop::runner::Simulation;
+use coteleop::sim::Simulation;
 use nalgebra::Vector3;
 
 #[test]
@@ -17,8 +17,8 @@ fn held_sponge_forces_balance_its_weight_and_match_its_stiffness() {
     let stiffness = loaded.scene.sponge.as_ref().unwrap().stiffness_n_per_m;
     let mass = loaded.scene.sponge.as_ref().unwrap().mass_kg;
     let mut sim = Simulation::from_loaded(&loaded).unwrap();
-    let upper = sim.model().robot_id("slave1").unwrap().index();
-    let lower = sim.model().robot_id("slave2").unwrap().index();
+    let upper = sim.model().robot_id("slave1").unwrap();
+    let lower = sim.model().robot_id("slave2").unwrap();
     let (mut f_up, mut f_low, mut compression, mut n) =
         (Vector3::zeros(), Vector3::zeros(), 0.0, 0);
     for step in 0..sim.model().total_steps {

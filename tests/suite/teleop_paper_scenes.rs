@@ -6,7 +6,7 @@
 //! controller_comparison.rs).
 
 use crate::common::{crate_path, run_scene};
-use coteleop::runner::Simulation;
+use coteleop::sim::Simulation;
 
 #[test]
 fn paper_sim_meets_the_targets() {
@@ -51,7 +51,7 @@ fn paper_experiment_holds_and_tracks_in_x_y_z() {
     let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
     while !sim.is_finished() {
         sim.step().unwrap();
-        let x_l = &sim.teleop().unwrap().cooperative.signals.x_l;
+        let x_l = &sim.data().signals().unwrap().x_l;
         for a in 0..3 {
             lo[a] = lo[a].min(x_l[a]);
             hi[a] = hi[a].max(x_l[a]);

@@ -4,7 +4,8 @@
 //! factor and the time per phase; and the tracking errors of the same run,
 //! so a setting changed for speed shows what it costs in accuracy.
 
-use crate::runner::{RunError, RunOptions, Simulation};
+use crate::session::{RunError, RunOptions, RunOutcome};
+use crate::sim::Simulation;
 use crate::timing::PhaseTimes;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
@@ -26,19 +27,19 @@ fn stop_flag() -> Option<Arc<AtomicBool>> {
 
 /// Runs `sim` watching the stop flag: a stopped run is an error, a
 /// benchmark's row being the whole run or nothing.
-fn run_whole(sim: &mut Simulation, opts: RunOptions) -> Result<crate::metrics::Summary, RunError> {
+fn run_whole(sim: &mut Simulation, opts: RunOptions) -> Result<RunOutcome, RunError> {
     let opts = RunOptions {
         interrupt: stop_flag(),
         ..opts
     };
-    let s = sim.run(&opts);
-    if sim.interrupted {
+    let out = crate::session::run(sim, &opts)?;
+    if out.interrupted {
         if let Some(rrd) = &opts.rrd {
             let _ = std::fs::remove_file(rrd);
         }
         return Err(RunError::Interrupted);
     }
-    s
+    Ok(out)
 }
 
 /// Simulated seconds per run of the scaling tables (they run many
@@ -125,7 +126,8 @@ fn bench_loaded(
         };
         let cpu0 = crate::timing::process_cpu_time_s();
         let t0 = std::time::Instant::now();
-        let s = run_whole(&mut sim, opts)?;
+        let out = run_whole(&mut sim, opts)?;
+        let s = out.summary;
         let wall = t0.elapsed().as_secs_f64();
         let cpu = crate::timing::process_cpu_time_s()
             .zip(cpu0)
@@ -134,7 +136,7 @@ fn bench_loaded(
         let steps = s.steps.max(1) as f64;
         walls.push(wall / steps * 1e6);
         cpus.extend(cpu.map(|c| c / steps * 1e6));
-        let profile = sim.profile.take().expect("a profiled run has a profile");
+        let profile = out.profile.expect("a profiled run has a profile");
         p99s.extend(profile.step_us.quantile_us(0.99));
         let t = profile.phases;
         let per = |x: f64| x / steps * 1e6;
@@ -274,7 +276,7 @@ pub fn recording_bytes_per_s(scene: &Path, sets: &[String], level: &str) -> Resu
         rrd: Some(rrd.clone()),
         ..Default::default()
     };
-    let summary = run_whole(&mut sim, opts)?;
+    let summary = run_whole(&mut sim, opts)?.summary;
     let bytes = std::fs::metadata(&rrd).map(|m| m.len()).unwrap_or(0);
     let _ = std::fs::remove_file(&rrd);
     Ok(bytes as f64 / summary.sim_time_s.max(f64::MIN_POSITIVE))
@@ -599,9 +601,11 @@ pub fn free_motion_error(robots_dir: &Path, dt_s: f64, substeps: usize) -> Resul
     let gravity = Vector3::new(0.0, -9.81, 0.0);
     model.set_gravity(gravity);
     let q0 = [-1.0, 0.6];
-    let plant_err = |source| RunError::Plant {
-        file: file.clone(),
-        source,
+    let plant_err = |source| {
+        RunError::Sim(crate::sim::SimError::Plant {
+            file: file.clone(),
+            source,
+        })
     };
     let mut plant = Plant::new(PlantConfig {
         dt_s,
@@ -624,7 +628,7 @@ pub fn free_motion_error(robots_dir: &Path, dt_s: f64, substeps: usize) -> Resul
         plant.step(&mut taus).map_err(plant_err)?;
     }
     let (mut q, mut qd) = ([0.0; 2], [0.0; 2]);
-    plant.read_state(0, &mut q, &mut qd);
+    plant.read_state(crate::control::RobotId::from_index(0), &mut q, &mut qd);
     // RK4 of qdd = M^-1 (-bias) at 0.1 ms.
     let mut data = model.make_data();
     let mut accel = |x: &[f64; 4]| -> Result<[f64; 4], RunError> {
@@ -701,7 +705,7 @@ pub fn comparison_table(scenes: &[PathBuf], base: &[String]) -> Result<(), RunEr
                 all.extend(sets.iter().map(|s| s.to_string()));
                 let all: Vec<&str> = all.iter().map(String::as_str).collect();
                 let row = match Simulation::from_scene_file(scene, &all) {
-                    Err(RunError::Scene(e)) => {
+                    Err(crate::scene::BuildError::Scene(e)) => {
                         let first = e.to_string();
                         let why = first.lines().next().unwrap_or("").to_string();
                         let short = if why.contains("P+d needs") {
@@ -715,9 +719,9 @@ pub fn comparison_table(scenes: &[PathBuf], base: &[String]) -> Result<(), RunEr
                         );
                         continue;
                     }
-                    Err(e) => return Err(e),
+                    Err(e) => return Err(e.into()),
                     Ok(mut sim) => match run_whole(&mut sim, RunOptions::default()) {
-                        Ok(s) => (s, None),
+                        Ok(out) => (out.summary, None),
                         Err(RunError::Diverged {
                             summary, source, ..
                         }) => (*summary, Some(source.to_string())),
@@ -801,8 +805,8 @@ pub fn study_table(
     study: &Path,
     jobs: &[usize],
     probes: usize,
-) -> Result<(), crate::study::StudyError> {
-    use crate::study::{Prepared, ProgressMode, Shard, Study, SweepOptions};
+) -> Result<(), crate::app::study::StudyError> {
+    use crate::app::study::{Prepared, ProgressMode, Shard, Study, SweepOptions};
     let prepared = Prepared::new(Study::load(study)?, jobs.iter().copied().max().unwrap_or(1))?;
     let runs = prepared.plan.runs();
     println!("machine: {}", crate::timing::machine_description());
@@ -813,7 +817,7 @@ pub fn study_table(
         let run = k * runs / probes;
         let (setup, wall) = prepared
             .time_run(run)
-            .map_err(|message| crate::study::StudyError::Run { run, message })?;
+            .map_err(|message| crate::app::study::StudyError::Run { run, message })?;
         setups.push(setup);
         walls.push(wall);
     }
@@ -845,7 +849,7 @@ pub fn study_table(
         let wall = t0.elapsed().as_secs_f64();
         let _ = std::fs::remove_dir_all(&out);
         if outcome?.interrupted {
-            return Err(crate::study::StudyError::Interrupted);
+            return Err(crate::app::study::StudyError::Interrupted);
         }
         let rate = runs as f64 / wall;
         let speedup = rate / *base.get_or_insert(rate);

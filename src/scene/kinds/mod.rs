@@ -1,30 +1,42 @@
 //! The controller kinds a scene can name in `control.kind`: each one's
 //! tables under `[control]` and the constructor the compile stage calls.
 //!
-//! A kind lives in its own file: its tables (serde structs with their
-//! defaults), a compile function from a [`ControlContext`] to a
-//! [`ControllerModel`], and a `const` [`ControllerKind`]. Adding one is that
-//! file plus a line in [`KINDS`]; the scene schema does not change.
+//! A kind is its tables (serde structs with their defaults, in this
+//! folder), a compile function from a [`KindContext`] to a
+//! [`ControllerModel`], and a `const` [`ControllerKind`]. Adding one is a
+//! file here plus a line in [`KINDS`]; the scene schema does not change.
 
-use super::Controller;
-use crate::channel::ChannelModel;
-use crate::compile::SimRobotModel;
+mod simple;
+mod teleop;
+
+pub use simple::{JointPdSpec, TargetSpace, TargetSpec, TaskPdSpec};
+pub use teleop::{
+    CoopPdSpec, CooperativeSpec, DifferentiatorDiscretizationSpec, DifferentiatorSpec,
+    HosmcDiscretizationSpec, HosmcSpec, MasterSpec, PPlusDSpec, SmcSpec, TdpaSpec, WaveSpec,
+    p_plus_d_damping_shortfall,
+};
+
+use crate::control::{ControlContext, ControllerModel};
 use crate::field::{FieldError, FieldErrors};
 use serde::de::DeserializeOwned;
 use std::collections::BTreeMap;
 
 /// Every kind a scene can name.
 pub const KINDS: &[ControllerKind] = &[
-    super::pd::NONE,
-    super::pd::JOINT_PD,
-    super::pd::TASK_PD,
-    crate::teleop::HOSMC,
-    crate::teleop::SMC,
-    crate::teleop::PD,
-    crate::teleop::P_PLUS_D,
-    crate::teleop::WAVE,
-    crate::teleop::TDPA,
+    simple::NONE,
+    simple::JOINT_PD,
+    simple::TASK_PD,
+    teleop::HOSMC,
+    teleop::SMC,
+    teleop::PD,
+    teleop::P_PLUS_D,
+    teleop::WAVE,
+    teleop::TDPA,
 ];
+
+/// The teleoperation kinds (one master, two or more slaves), the paper's
+/// first.
+pub const TELEOP_KINDS: [&str; 6] = ["hosmc", "smc", "pd", "p_plus_d", "wave", "tdpa"];
 
 /// The kind named `name`.
 pub fn find(name: &str) -> Option<&'static ControllerKind> {
@@ -48,7 +60,7 @@ pub struct ControllerKind {
     /// Builds the kind's constant model from its tables and the compiled
     /// robots, reporting every field error it finds (fields relative to
     /// `[control]` are given from the scene's root: `control.hosmc.k_l`).
-    pub compile: fn(&ControlContext<'_>) -> Result<Box<dyn ControllerModel>, FieldErrors>,
+    pub compile: fn(&KindContext<'_>) -> Result<Box<dyn ControllerModel>, FieldErrors>,
 }
 
 /// A table under `[control]` and the check of its schema (so a table of a
@@ -75,34 +87,18 @@ fn check_as<T: DeserializeOwned>(field: &str, value: toml::Value, errors: &mut F
     let _ = crate::scene::deserialize_at::<T>(field, value, errors);
 }
 
-/// The constant part of a controller, made once by the compile stage:
-/// its gains, targets and models. Every run (and every run of a study)
-/// instantiates a fresh controller from it.
-pub trait ControllerModel: Send + Sync {
-    /// The controller in its initial state.
-    fn instantiate(&self) -> Box<dyn Controller>;
-}
-
-/// What the compile stage gives a kind's constructor.
-pub struct ControlContext<'a> {
+/// What the compile stage gives a kind's constructor: the scene's
+/// `[control]` tables beside what any controller may read.
+pub struct KindContext<'a> {
     /// The kind being compiled.
     pub kind: &'static ControllerKind,
     /// The `[control]` tables by name.
     pub tables: &'a BTreeMap<String, toml::Value>,
-    /// The compiled robots, scene (name) order.
-    pub robots: &'a [SimRobotModel],
-    /// Control period, s (`control.rate_hz`, default the physics step).
-    pub control_dt_s: f64,
-    /// Errors are measured after this time, s (`metrics.settle_s`).
-    pub settle_s: f64,
-    /// The compiled channel (both directions).
-    pub channel: &'a ChannelModel,
-    /// The external device's link, if the scene has one (a device master
-    /// is not among `robots`).
-    pub device: Option<&'a crate::device::DeviceModel>,
+    /// The robots, the channel, the task, the rates.
+    pub control: ControlContext<'a>,
 }
 
-impl ControlContext<'_> {
+impl KindContext<'_> {
     /// Table `name` as a `T` (its default when the scene has none); an
     /// error names `control.<name>.<field>`.
     pub fn table<T: DeserializeOwned + Default>(&self, name: &str) -> Result<T, FieldErrors> {

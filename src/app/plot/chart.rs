@@ -64,7 +64,7 @@ pub const FONT: &str = "sans-serif";
 
 /// Makes the shipped font the one plotters draws with; once per process.
 fn register_font() -> Result<(), String> {
-    static FONT_BYTES: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+    static FONT_BYTES: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf");
     static DONE: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
     DONE.get_or_init(|| {
         plotters::style::register_font(FONT, FontStyle::Normal, FONT_BYTES)

@@ -5,211 +5,33 @@
 //! here, once, and every error found is reported, each at its place in the
 //! scene. Nothing after this stage reads the scene.
 
+use super::kinds::{self as registry, CooperativeSpec, KindContext};
 use crate::channel::{ChannelModel, DelayModel};
-use crate::control::registry::{self, ControlContext, ControllerModel};
+use crate::control::trajectory::Waypoints;
+use crate::control::{
+    ControlContext, CooperativeTask, GraspGeometry, MasterEnd, RobotId, RobotInfo, Role,
+    WorkspaceOffset,
+};
 use crate::device::{DeviceModel, DeviceRole};
 use crate::field::{FieldError, FieldErrors};
 use crate::metrics::RippleSpec;
 use crate::metrics::ripple::{DEFAULT_CUTOFF_HZ, DEFAULT_WINDOW_S};
-use crate::model::{MassPerturbation, RobotModel, TaskAxes, TaskSpace, dynamics};
+use crate::model::{
+    MassPerturbation, RobotModel, TaskAxes, TaskSpace, dynamics, pose_from_xyz_rpy,
+};
 use crate::operator::{ForceProfile, Operator, read_force_trace};
 use crate::plant::robot::RobotShapes;
 use crate::plant::sponge::{SpongeModel, SpongeParams};
 use crate::plant::{Plant, PlantConfig};
 use crate::scene::{
-    LoadedScene, OperatorKind, RecordLevel, RecordSpec, RobotSpec, Role, SceneErrors,
-    UncertaintyKind,
+    LoadedScene, OperatorKind, RecordSpec, RobotSpec, SceneErrors, UncertaintyKind,
 };
 use crate::seed::Direction;
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
-use std::path::PathBuf;
-
-/// A robot of a simulation: an index into [`SimModel::robots`] and
-/// [`crate::runner::SimData`]'s robots (scene name order).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub struct RobotId(pub(crate) usize);
-
-impl RobotId {
-    /// The robot at position `index` in scene (name) order (for a
-    /// controller's view built outside a simulation, in tests).
-    pub fn from_index(index: usize) -> Self {
-        Self(index)
-    }
-
-    /// The position in scene (name) order.
-    pub fn index(self) -> usize {
-        self.0
-    }
-}
-
-/// One robot, compiled.
-#[derive(Clone)]
-pub struct SimRobotModel {
-    /// Its handle.
-    pub id: RobotId,
-    /// Scene name.
-    pub name: String,
-    /// Master or slave.
-    pub role: Role,
-    /// The URDF it was loaded from.
-    pub urdf: PathBuf,
-    /// The model from the URDF, base pose and gravity set (the plant is
-    /// built from it).
-    pub model: RobotModel,
-    /// The model the controllers use (its masses may be deliberately wrong,
-    /// `[uncertainty]`).
-    pub ctrl_model: RobotModel,
-    /// Initial joint positions.
-    pub q0: Vec<f64>,
-    /// Initial task position (of the controller model at `q0`).
-    pub x0: Vec<f64>,
-    /// The inverse-kinematics solution `q0` came from (`ee_start`).
-    pub ik: Option<crate::model::ik::IkSolution>,
-    /// Extra box pad on the end effector: full size, pose in the link frame.
-    pub extra_pad: Option<(Vector3<f64>, Isometry3<f64>)>,
-    /// Friction coefficient of its colliders.
-    pub friction: f64,
-    /// Its collision shapes (none for a robot that touches nothing).
-    pub shapes: RobotShapes,
-    /// Task-space work space of `ctrl_model` on its axes (each run clones it).
-    pub(crate) task: TaskSpace,
-}
-
-impl SimRobotModel {
-    /// Task axes of the end effector.
-    pub fn axes(&self) -> &TaskAxes {
-        &self.task.axes
-    }
-}
-
-/// A free rigid box, compiled.
-#[derive(Debug, Clone)]
-pub struct ObjectModel {
-    /// Scene name.
-    pub name: String,
-    /// Full size, m.
-    pub size_m: Vector3<f64>,
-    /// Mass, kg.
-    pub mass_kg: f64,
-    /// Initial pose.
-    pub pose: Isometry3<f64>,
-    /// Friction coefficient.
-    pub friction: f64,
-    /// Fixed in the world.
-    pub fixed: bool,
-}
-
-/// The operator's hand: a plant input on one robot's end effector.
-#[derive(Debug, Clone)]
-pub struct OperatorModel {
-    /// The robot it pushes (the master).
-    pub robot: RobotId,
-    /// F_h = F_h* - Z_h (Xdot_m, X_m - X_m(0)) on its task axes.
-    pub hand: Operator,
-    /// F_h is the external device's measurement instead (`hand` unused).
-    pub from_device: bool,
-}
-
-/// What the metrics measure and when.
-#[derive(Debug, Clone)]
-pub struct MetricsModel {
-    /// Errors are measured after this time, s.
-    pub settle_s: f64,
-    /// Grasp forces are measured this long after the grasp closes, s.
-    pub grasp_settle_s: f64,
-    /// Ripple settings (none when the defaults do not fit a coarse step).
-    pub ripple: Option<RippleSpec>,
-    /// The sponge's weight, N (0 without a sponge).
-    pub sponge_weight_n: f64,
-}
-
-/// The constant part of a simulation.
-pub struct SimModel {
-    /// The scene file it was compiled from.
-    pub scene: PathBuf,
-    /// Physics settings.
-    pub plant: PlantConfig,
-    /// Steps of a run.
-    pub total_steps: u64,
-    /// Physics steps per control update (`control.rate_hz`).
-    pub control_every: u64,
-    /// What the recording keeps (`[record]`).
-    pub record: RecordModel,
-    /// Robots, scene (name) order: `robots[id.index()]`.
-    pub robots: Vec<SimRobotModel>,
-    /// The sponge's lattice.
-    pub sponge: Option<SpongeModel>,
-    /// Free rigid boxes.
-    pub objects: Vec<ObjectModel>,
-    /// Delay models of both directions.
-    pub channel: ChannelModel,
-    /// The operator's hand, if the scene has one.
-    pub operator: Option<OperatorModel>,
-    /// The UDP link to an external device, if the scene has one.
-    pub device: Option<DeviceModel>,
-    /// Its compiled model (gains, targets).
-    pub controller: Box<dyn ControllerModel>,
-    /// Metric settings.
-    pub metrics: MetricsModel,
-    /// Findings that do not stop a run (a missing mesh...).
-    pub warnings: Vec<String>,
-}
-
-impl SimModel {
-    /// The robot named `name`.
-    pub fn robot_id(&self, name: &str) -> Option<RobotId> {
-        self.robots.iter().find(|r| r.name == name).map(|r| r.id)
-    }
-
-    /// The robot of `id`.
-    pub fn robot(&self, id: RobotId) -> &SimRobotModel {
-        &self.robots[id.0]
-    }
-
-    /// The robots of `role`, in scene order.
-    pub fn robots_of(&self, role: Role) -> impl Iterator<Item = &SimRobotModel> {
-        self.robots.iter().filter(move |r| r.role == role)
-    }
-
-    /// The physics step, s.
-    pub fn dt_s(&self) -> f64 {
-        self.plant.dt_s
-    }
-
-    /// The control period, s.
-    pub fn control_dt_s(&self) -> f64 {
-        self.control_every as f64 * self.plant.dt_s
-    }
-}
-
-/// A pose from a position (m) and roll, pitch, yaw (rad), as the scene
-/// gives bases, pads, objects and the sponge.
-pub fn pose_from_xyz_rpy(xyz: &[f64; 3], rpy: &[f64; 3]) -> Isometry3<f64> {
-    Isometry3::from_parts(
-        Translation3::new(xyz[0], xyz[1], xyz[2]),
-        UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]),
-    )
-}
-
-/// The most physics steps a run may have: four months at 1 kHz.
-pub const MAX_STEPS: u64 = 10_000_000_000;
-
-/// What a recording keeps, in physics steps between rows.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct RecordModel {
-    /// The scene's `record.level`.
-    pub level: RecordLevel,
-    /// Steps between rows of the signals the figures draw (1: every step).
-    pub figure_every: u64,
-    /// Steps between rows of the signals no figure draws (1: every step).
-    pub signal_every: u64,
-    /// Steps between rows of link poses, sponge nodes and contact arrows;
-    /// None: no motion in 3D.
-    pub pose_every: Option<u64>,
-    /// Steps between rows of the spring polylines (a multiple of
-    /// `pose_every`: they are drawn at pose rows).
-    pub spring_every: Option<u64>,
-}
+use crate::sim::{
+    MAX_STEPS, MetricsModel, ObjectModel, OperatorModel, RecordLevel, RecordModel, SimModel,
+    SimRobotModel,
+};
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 
 /// `[record]`'s rates checked against the level and the physics rate.
 fn record_model(spec: &RecordSpec, dt_s: f64, errors: &mut FieldErrors) -> Option<RecordModel> {
@@ -433,7 +255,7 @@ fn compile_into(loaded: &LoadedScene, errors: &mut FieldErrors) -> Option<SimMod
 
     // Channel, device and operator.
     let channel = compile_channel(loaded, errors);
-    let masters: Vec<&SimRobotModel> = robots.iter().filter(|r| r.role == Role::Master).collect();
+    let masters: Vec<&SimRobotModel> = robots.iter().filter(|r| r.role() == Role::Master).collect();
     let device = compile_device(sc, &device_masters, &masters, errors);
     let operator = match &sc.operator {
         None => None,
@@ -512,15 +334,26 @@ fn compile_into(loaded: &LoadedScene, errors: &mut FieldErrors) -> Option<SimMod
         );
         return None;
     }
+    let infos: Vec<&RobotInfo> = robots.iter().map(|r| &r.info).collect();
+    let task = compile_task(
+        &sc.control.tables,
+        &infos,
+        device.as_ref(),
+        sponge.as_ref(),
+        errors,
+    );
     let fallback_channel = ChannelModel::default();
-    let ctx = ControlContext {
+    let ctx = KindContext {
         kind,
         tables: &sc.control.tables,
-        robots: &robots,
-        control_dt_s: control_every.unwrap_or(1) as f64 * plant.dt_s,
-        settle_s: sc.metrics.settle_s,
-        channel: channel.as_ref().unwrap_or(&fallback_channel),
-        device: device.as_ref(),
+        control: ControlContext {
+            robots: &infos,
+            control_dt_s: control_every.unwrap_or(1) as f64 * plant.dt_s,
+            settle_s: sc.metrics.settle_s,
+            channel: channel.as_ref().unwrap_or(&fallback_channel),
+            task: task.as_ref(),
+            device: device.as_ref(),
+        },
     };
     let controller = match (kind.compile)(&ctx) {
         Ok(c) => c,
@@ -547,6 +380,7 @@ fn compile_into(loaded: &LoadedScene, errors: &mut FieldErrors) -> Option<SimMod
         channel,
         operator,
         device,
+        task,
         controller,
         metrics: MetricsModel {
             settle_s: sc.metrics.settle_s,
@@ -555,6 +389,188 @@ fn compile_into(loaded: &LoadedScene, errors: &mut FieldErrors) -> Option<SimMod
             sponge_weight_n,
         },
         warnings,
+    })
+}
+
+/// Why a scene's robots make no cooperative loop.
+pub(crate) enum LoopEndsError {
+    /// Not exactly one master (a robot or the device) and two slaves.
+    Count {
+        /// Masters, simulated or a device.
+        masters: usize,
+        /// Slaves.
+        slaves: usize,
+    },
+    /// A slave's task axes differ from the master's in number.
+    Axes(FieldError),
+}
+
+/// The ends of a cooperative loop among the compiled robots.
+pub(crate) struct LoopEnds<'a> {
+    pub(crate) master: MasterEnd,
+    pub(crate) master_name: String,
+    pub(crate) slaves: Vec<&'a RobotInfo>,
+}
+
+/// One master (a simulated robot or the device) and at least two slaves
+/// on as many task axes as the master, or why not.
+pub(crate) fn loop_ends<'a>(
+    robots: &[&'a RobotInfo],
+    device: Option<&DeviceModel>,
+) -> Result<LoopEnds<'a>, LoopEndsError> {
+    let masters: Vec<&RobotInfo> = robots
+        .iter()
+        .copied()
+        .filter(|r| r.role == Role::Master)
+        .collect();
+    let slaves: Vec<&RobotInfo> = robots
+        .iter()
+        .copied()
+        .filter(|r| r.role == Role::Slave)
+        .collect();
+    // A device master is not a simulated robot: it comes with the link.
+    let device_master = device.and_then(|d| match &d.role {
+        DeviceRole::Master { name, inertia_kg } => Some((name.as_str(), inertia_kg.as_slice())),
+        DeviceRole::Force => None,
+    });
+    let count = masters.len() + usize::from(device_master.is_some());
+    if count != 1 || slaves.len() < 2 {
+        return Err(LoopEndsError::Count {
+            masters: count,
+            slaves: slaves.len(),
+        });
+    }
+    let (master, master_name, m) = match (masters.as_slice(), device_master) {
+        ([master], None) => (
+            MasterEnd::Robot(master.id),
+            master.name.clone(),
+            master.axes.len(),
+        ),
+        (_, Some((name, inertia))) => (
+            MasterEnd::Device {
+                inertia_kg: inertia.to_vec(),
+            },
+            name.to_string(),
+            inertia.len(),
+        ),
+        _ => unreachable!("counted above"),
+    };
+    if let Some(r) = slaves.iter().find(|r| r.axes.len() != m) {
+        return Err(LoopEndsError::Axes(FieldError::new(
+            format!("robots.{}.task_axes", r.name),
+            format!(
+                "has {} axes but the master '{master_name}' has {m}; master and slaves must share the task axes",
+                r.axes.len(),
+            ),
+        )));
+    }
+    Ok(LoopEnds {
+        master,
+        master_name,
+        slaves,
+    })
+}
+
+/// The scene's cooperative task: its ends, X_S^d(t) and the workspace
+/// offset from `[control.cooperative]`, the sponge's geometry. None when
+/// the robots make no loop (no error: a scene of other controllers), or
+/// when the table's values are wrong (errors named).
+fn compile_task(
+    tables: &std::collections::BTreeMap<String, toml::Value>,
+    robots: &[&RobotInfo],
+    device: Option<&DeviceModel>,
+    sponge: Option<&SpongeModel>,
+    errors: &mut FieldErrors,
+) -> Option<CooperativeTask> {
+    let ends = loop_ends(robots, device).ok()?;
+    let coop: CooperativeSpec = match tables.get("cooperative") {
+        // Its schema errors are the table check's.
+        Some(v) => v.clone().try_into().ok()?,
+        None => CooperativeSpec::default(),
+    };
+    let axes = ends.slaves[0].axes.clone();
+    let m = axes.len();
+    let k = m * (ends.slaves.len() - 1);
+    let field = |f: &str| format!("control.cooperative.{f}");
+    let initial_shape: Vec<f64> = ends
+        .slaves
+        .windows(2)
+        .flat_map(|w| (0..m).map(move |a| w[0].x0[a] - w[1].x0[a]))
+        .collect();
+    let shape_target = match (&coop.x_s_desired, &coop.x_s_waypoints) {
+        (Some(_), Some(_)) => {
+            errors.push(
+                field("x_s_waypoints"),
+                "give x_s_desired or x_s_waypoints, not both",
+            );
+            None
+        }
+        (Some(v), None) if v.len() != k || v.iter().any(|x| !x.is_finite()) => {
+            errors.push(
+                field("x_s_desired"),
+                format!(
+                    "needs {k} finite values (X_1 - X_2, ... stacked, {m} per pair of slaves), got {}",
+                    v.len()
+                ),
+            );
+            None
+        }
+        (Some(v), None) => Some(Waypoints::hold(v)),
+        (None, Some(rows)) => match Waypoints::new(rows, k) {
+            Ok(w) => Some(w),
+            Err(e) => {
+                errors.push(field("x_s_waypoints"), e);
+                None
+            }
+        },
+        (None, None) => Some(Waypoints::hold(&initial_shape)),
+    };
+    let offset = match (&coop.workspace_offset_m, coop.align_workspaces) {
+        (Some(_), true) => {
+            errors.push(
+                field("align_workspaces"),
+                "give workspace_offset_m or align_workspaces = true, not both",
+            );
+            None
+        }
+        (None, true) => Some(WorkspaceOffset::Aligned),
+        (None, false) => Some(WorkspaceOffset::Fixed(vec![0.0; m])),
+        (Some(v), false) if v.len() == m && v.iter().all(|x| x.is_finite()) => {
+            Some(WorkspaceOffset::Fixed(v.clone()))
+        }
+        (Some(v), false) => {
+            errors.push(
+                field("workspace_offset_m"),
+                format!(
+                    "needs {m} finite values (one per task axis), got {}",
+                    v.len()
+                ),
+            );
+            None
+        }
+    };
+    let grasp = sponge.map(|s| {
+        let p = &s.params;
+        let axis = p.world_from_sponge.rotation * Vector3::ith(p.grasp_axis, 1.0);
+        let c = p.world_from_sponge.translation.vector;
+        GraspGeometry {
+            size_m: [p.size_m.x, p.size_m.y, p.size_m.z],
+            grasp_axis: [axis.x, axis.y, axis.z],
+            grasp_width_m: p.size_m[p.grasp_axis],
+            centre_m: [c.x, c.y, c.z],
+            mass_kg: p.mass_kg,
+            stiffness_n_per_m: p.stiffness_n_per_m,
+        }
+    });
+    Some(CooperativeTask {
+        master: ends.master,
+        master_name: ends.master_name,
+        slaves: ends.slaves.iter().map(|r| r.id).collect(),
+        axes,
+        shape_target: shape_target?,
+        initial_shape,
+        workspace_offset: offset?,
+        grasp,
     })
 }
 
@@ -889,14 +905,17 @@ fn compile_robot(
     let mut x0 = vec![0.0; task.axes.len()];
     task.axes.position(&data.world_from_ee, &mut x0);
     Some(SimRobotModel {
-        id,
-        name: name.to_string(),
-        role: spec.role,
+        info: RobotInfo {
+            id,
+            name: name.to_string(),
+            role: spec.role,
+            model: ctrl_model,
+            q0,
+            x0,
+            axes: task.axes.clone(),
+        },
         urdf,
         model,
-        ctrl_model,
-        q0,
-        x0,
         ik,
         extra_pad,
         friction: spec.friction,
@@ -1169,11 +1188,11 @@ fn compile_operator(
         profile,
         op.damping_n_s_per_m.clone().unwrap_or_else(zeros),
         op.stiffness_n_per_m.clone().unwrap_or_else(zeros),
-        master.x0.clone(),
+        master.info.x0.clone(),
         "operator",
     );
     errors.take("", hand).map(|hand| OperatorModel {
-        robot: master.id,
+        robot: master.id(),
         hand,
         from_device,
     })

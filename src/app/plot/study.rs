@@ -6,9 +6,9 @@
 
 use super::chart::{Draw, FONT, color, finite_extent, padded};
 use super::{PlotError, PlotOptions};
-use crate::study::manifest::Manifest;
-use crate::study::spec::Study;
-use crate::study::table::{Cell, ColumnKind, Table};
+use crate::app::study::manifest::Manifest;
+use crate::app::study::spec::Study;
+use crate::app::study::table::{Cell, ColumnKind, Table};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
@@ -243,7 +243,7 @@ pub fn plot_study(dir: &Path, opts: &PlotOptions) -> Result<StudyPlotReport, Plo
     let study =
         Study::from_str(&manifest.study_text, Path::new(&manifest.study_file)).map_err(|e| {
             PlotError::Recording {
-                file: dir.join(crate::study::manifest::MANIFEST),
+                file: dir.join(crate::app::study::manifest::MANIFEST),
                 message: format!("its study does not read: {e}"),
             }
         })?;

@@ -24,8 +24,9 @@ use super::progress::{Progress, ProgressMode};
 use super::spec::{AxisValues, RecordRuns, Study};
 use super::table::{Cell, ColumnKind, Table};
 use crate::metrics::Summary;
-use crate::runner::{RunError, RunOptions, Simulation};
 use crate::scene::SceneError;
+use crate::session::{RunError, RunOptions};
+use crate::sim::Simulation;
 use sha2::Digest;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -229,10 +230,10 @@ impl Prepared {
     fn compile(
         &self,
         params: &RunParams,
-    ) -> Result<crate::compile::SimModel, crate::scene::SceneErrors> {
+    ) -> Result<crate::sim::SimModel, crate::scene::SceneErrors> {
         let sets = self.plan.overrides(&self.study, params);
         let loaded = crate::scene::load_str(&self.scene_text, &self.study.scene, &sets)?;
-        crate::compile::compile(&loaded)
+        crate::scene::compile(&loaded)
     }
 
     /// The axis whose key a scene error's field names.
@@ -477,14 +478,19 @@ impl Prepared {
             viewer: None,
             live_device: false,
         };
-        let (status, message, summary) = match sim.run(&opts) {
-            Ok(s) => (RunStatus::Ok, None, s),
+        let (status, message, summary, interrupted) = match crate::session::run(&mut sim, &opts) {
+            Ok(out) => (RunStatus::Ok, None, out.summary, out.interrupted),
             Err(RunError::Diverged {
                 source, summary, ..
-            }) => (RunStatus::Diverged, Some(source.to_string()), *summary),
+            }) => (
+                RunStatus::Diverged,
+                Some(source.to_string()),
+                *summary,
+                false,
+            ),
             Err(e) => return Some(failed(e.to_string())),
         };
-        if sim.interrupted {
+        if interrupted {
             if let Some(p) = &rrd {
                 let _ = std::fs::remove_file(p);
             }
@@ -514,7 +520,7 @@ impl Prepared {
         let mut sim = Simulation::new(model).map_err(|e| e.to_string())?;
         let setup_s = t0.elapsed().as_secs_f64();
         let t1 = std::time::Instant::now();
-        sim.run(&RunOptions::default()).map_err(|e| e.to_string())?;
+        crate::session::run(&mut sim, &RunOptions::default()).map_err(|e| e.to_string())?;
         Ok((setup_s, t1.elapsed().as_secs_f64()))
     }
 
