@@ -5,17 +5,26 @@
 //! channel; model-based controllers compute task-space forces that reach the
 //! joints through Jacobian transposes.
 //!
-//! The modules follow the data. [`scene`] reads a TOML scene; [`compile`]
-//! checks it whole and builds the constant [`compile::SimModel`] (errors
-//! of every stage are [`field::FieldError`]s, located in the file);
-//! [`runner`] holds the changing [`runner::SimData`] and the step in two
-//! halves. Beneath them: [`model`] (URDF -> controller-side rigid-body
-//! model), [`plant`] (the rapier3d world built from the same URDF),
-//! [`control`] (the controller API, its registry of kinds and the laws),
-//! [`channel`] (delay lines), [`operator`] (the hand on the master) and
-//! [`teleop`] (the paper's loop, Fig. 2). [`observe`] watches the run:
-//! [`metrics`] and [`record`] (Rerun). [`inspect`] backs `coteleop
-//! inspect` and [`check`] `coteleop check`.
+//! The modules are layers; each imports only those below it
+//! (`docs/architecture.md` draws them, and a test holds the code to it):
+//!
+//! - **blocks**: [`model`] (URDF -> the controller-side rigid-body model),
+//!   [`plant`] (the rapier3d world built from the same URDF), [`channel`]
+//!   (delay models and lines), [`operator`] (the hand on the master),
+//!   [`device`] (an external device's wire format and link), [`metrics`]
+//!   (what a run is judged by);
+//! - **control**: [`control`], the controller API (what a controller
+//!   reads, writes and publishes) and the laws: the paper's loop, its
+//!   couplings and baselines;
+//! - **simulation**: [`sim`], the compiled model, the data that changes,
+//!   the step in named stages, observers;
+//! - **front ends**: [`scene`] (a TOML scene, checked whole and compiled;
+//!   errors of every stage are [`field::FieldError`]s, located in the
+//!   file), [`record`] (Rerun recordings), [`session`] (a whole run with
+//!   recording, device, pacing and profile);
+//! - **commands**: [`app`], what the CLI's subcommands run.
+//!
+//! [`timing`] and [`files`] serve every layer.
 //!
 //! ```
 //! use coteleop::model::{RobotModel, dynamics};
@@ -50,7 +59,7 @@ pub mod operator;
 pub mod plant;
 pub mod record;
 pub mod scene;
-pub mod seed;
+pub(crate) mod seed;
 pub mod session;
 pub mod sim;
 pub mod timing;

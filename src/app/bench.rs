@@ -79,7 +79,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 /// Runs `scene` with `sets` `repeats` times (recorded to a temporary file
 /// when `record`) and returns the medians.
-pub fn bench_scene(
+pub(crate) fn bench_scene(
     scene: &Path,
     sets: &[String],
     record: bool,
@@ -181,7 +181,7 @@ fn bench_loaded(
     })
 }
 
-/// The table header of [`render_row`].
+/// The table header of the closed-loop rows.
 pub fn header() -> String {
     format!(
         "{:<44} {:>8} {:>7} {:>7} {:>7} | {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} | {:>8} {:>8} | {:>8} {:>8}",
@@ -206,7 +206,7 @@ pub fn header() -> String {
 
 /// One row: totals, the phases (us per step), the errors (mm), the worst
 /// slave-torque ripple (% of the joint's RMS) and grasp-force ripple (mN).
-pub fn render_row(r: &BenchRow) -> String {
+pub(crate) fn render_row(r: &BenchRow) -> String {
     let p = &r.phases_us;
     let (l, s) = r
         .errors_m
@@ -260,7 +260,7 @@ pub fn closed_loop_table(
 }
 
 /// The recording levels, as `record.level` spells them.
-pub const RECORD_LEVELS: [&str; 3] = ["signals", "figures", "full"];
+pub(crate) const RECORD_LEVELS: [&str; 3] = ["signals", "figures", "full"];
 
 /// Bytes of recording per simulated second of `scene` at `level` (one
 /// recorded run with the overrides `sets`, its file then removed).
@@ -580,7 +580,7 @@ rrd = "{}"
 /// Tip distance from the sponge's centre at the ring's set point, m: the
 /// pad (2 cm thick, centred on the tip) has its face 7.5 cm from the
 /// centre, 5 mm inside the 16 cm sponge's 8 cm half-width.
-pub const RING_TIP_M: f64 = 0.085;
+pub(crate) const RING_TIP_M: f64 = 0.085;
 
 /// The plant-vs-model error at a solver setting: the two-link
 /// arm (robots/two_link.urdf under `robots_dir`) swinging freely for 1 s in

@@ -1,5 +1,5 @@
 //! The commands behind the CLI, as functions: `coteleop bench`
-//! ([`bench`]), `check` ([`check`]), `inspect` ([`inspect`]), `plot`
+//! ([`bench`](mod@bench)), `check` ([`check`]), `inspect` ([`inspect`]), `plot`
 //! ([`plot`]) and `sweep` ([`study`]). They sit above everything else and
 //! nothing below imports them.
 

@@ -97,7 +97,7 @@ fn invalid(field: &str, message: String) -> FieldError {
 impl DelayModel {
     /// Builds and validates a model; `field` names it in errors, `base_dir`
     /// anchors trace paths, `duration_s` is how long jitter knots are drawn
-    /// for, `seed` is the direction's seed ([`crate::seed::channel`]).
+    /// for, `seed` is the direction's seed (derived from `sim.seed`).
     pub fn from_spec(
         spec: &DelaySpec,
         field: &str,

@@ -19,7 +19,7 @@
 //! measured Xdot_L and Xdot_S.
 
 use super::decomposition::{Decomposition, DecompositionError, SlaveTask};
-use super::differentiator::{Differentiator, DifferentiatorDiscretization};
+use super::differentiator::{Differentiator, DifferentiatorDiscretization, DifferentiatorError};
 use super::subsystem::{SubsystemController, SubsystemInput, SubsystemLaw};
 use super::trajectory::Waypoints;
 use super::{ensure_len, recycle};
@@ -151,7 +151,11 @@ struct ControlWork {
 
 impl Cooperative {
     /// A controller for slaves with `m` task axes each (N = `slaves`).
-    pub fn new(params: CooperativeParams, m: usize, slaves: usize) -> Result<Self, String> {
+    pub fn new(
+        params: CooperativeParams,
+        m: usize,
+        slaves: usize,
+    ) -> Result<Self, DifferentiatorError> {
         let k = m * slaves.saturating_sub(1);
         let diff = |order, l, discretization, count| {
             (0..count)

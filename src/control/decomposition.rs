@@ -171,9 +171,9 @@ impl Decomposition {
     /// Recomputes the decomposition for the slaves' state now, in place
     /// (no allocation when the number of slaves and axes is unchanged).
     ///
-    /// S^-1 in closed form: X_i = X_L + sum_k (R_k - [k < i] I) X_Sk with
+    /// S^-1 in closed form: X_i = X_L + sum_k (R_k - \[k < i\] I) X_Sk with
     /// R_k = sum_{j > k} Psi_j (from X_L = sum Psi_i X_i, sum Psi_i = I), so
-    /// its row block i is V_i = [I, B_i0, ...], B_ik = R_k - [k < i] I, and
+    /// its row block i is V_i = [I, B_i0, ...], B_ik = R_k - \[k < i\] I, and
     /// d/dt V_i = [0, Rdot_0, ...]. S^-T A S^-1 = sum_i V_i^T A_i V_i for
     /// the block-diagonal M_x, C_x then sums in closed form with the tail
     /// sums T_k, U_k of M_i, C_i over i > k (and S R_k = T_k):

@@ -69,17 +69,27 @@ pub struct Differentiator {
     started: bool,
 }
 
+/// Why a differentiator cannot be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum DifferentiatorError {
+    /// Orders 1 to 5 have gains.
+    #[error("differentiator order must be 1..=5, got {0}")]
+    Order(usize),
+    /// The Lipschitz constant must be a positive number.
+    #[error("differentiator Lipschitz constant must be > 0, got {0}")]
+    Lipschitz(f64),
+}
+
 impl Differentiator {
     /// Order `n` (1..=5) for a signal whose n-th derivative has Lipschitz
     /// constant `lipschitz` (> 0).
-    pub fn new(order: usize, lipschitz: f64) -> Result<Self, String> {
+    pub fn new(order: usize, lipschitz: f64) -> Result<Self, DifferentiatorError> {
         if !(1..=5).contains(&order) {
-            return Err(format!("differentiator order must be 1..=5, got {order}"));
+            return Err(DifferentiatorError::Order(order));
         }
         if !(lipschitz.is_finite() && lipschitz > 0.0) {
-            return Err(format!(
-                "differentiator Lipschitz constant must be > 0, got {lipschitz}"
-            ));
+            return Err(DifferentiatorError::Lipschitz(lipschitz));
         }
         let n = order;
         Ok(Self {
@@ -122,7 +132,7 @@ impl Differentiator {
         order: usize,
         lipschitz: f64,
         discretization: DifferentiatorDiscretization,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, DifferentiatorError> {
         let mut d = Self::new(order, lipschitz)?;
         d.discretization = discretization;
         Ok(d)

@@ -8,30 +8,63 @@ pub struct Waypoints {
     values: Vec<Vec<f64>>,
 }
 
+/// Why rows are not a waypoint path.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum WaypointError {
+    /// No row.
+    #[error("needs at least one waypoint")]
+    Empty,
+    /// A row of the wrong length.
+    #[error("waypoint {row} has {got} numbers; expected the time and {dim} values")]
+    Length {
+        /// Row index.
+        row: usize,
+        /// Numbers in it.
+        got: usize,
+        /// Values expected after the time.
+        dim: usize,
+    },
+    /// A NaN or an infinity.
+    #[error("waypoint {0} has a non-finite number")]
+    NonFinite(usize),
+    /// A time not after the one before.
+    #[error("waypoint {row}: times must increase ({t} after {before})")]
+    Time {
+        /// Row index.
+        row: usize,
+        /// Its time, s.
+        t: f64,
+        /// The time before, s.
+        before: f64,
+    },
+}
+
 impl Waypoints {
     /// From rows `[t, v...]` with `dim` values each; times strictly increasing.
-    pub fn new(rows: &[Vec<f64>], dim: usize) -> Result<Self, String> {
+    pub fn new(rows: &[Vec<f64>], dim: usize) -> Result<Self, WaypointError> {
         if rows.is_empty() {
-            return Err("needs at least one waypoint".into());
+            return Err(WaypointError::Empty);
         }
         let mut times_s = Vec::with_capacity(rows.len());
         let mut values = Vec::with_capacity(rows.len());
         for (i, r) in rows.iter().enumerate() {
             if r.len() != dim + 1 {
-                return Err(format!(
-                    "waypoint {i} has {} numbers; expected the time and {dim} values",
-                    r.len()
-                ));
+                return Err(WaypointError::Length {
+                    row: i,
+                    got: r.len(),
+                    dim,
+                });
             }
             if !r.iter().all(|v| v.is_finite()) {
-                return Err(format!("waypoint {i} has a non-finite number"));
+                return Err(WaypointError::NonFinite(i));
             }
             if i > 0 && r[0] <= times_s[i - 1] {
-                return Err(format!(
-                    "waypoint {i}: times must increase ({} after {})",
-                    r[0],
-                    times_s[i - 1]
-                ));
+                return Err(WaypointError::Time {
+                    row: i,
+                    t: r[0],
+                    before: times_s[i - 1],
+                });
             }
             times_s.push(r[0]);
             values.push(r[1..].to_vec());

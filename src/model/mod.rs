@@ -129,7 +129,8 @@ pub struct RobotModel {
 
 impl RobotModel {
     /// Loads a URDF file and builds the chain to `ee_link` (or, if `None`, to
-    /// the last link of the longest chain, see [`RobotModel::default_ee_link`]).
+    /// the last link of the longest chain: most movable joints, then most
+    /// fixed joints).
     pub fn from_urdf_file(
         path: impl Into<PathBuf>,
         ee_link: Option<&str>,

@@ -199,14 +199,14 @@ type ExternalForce = (RigidBodyHandle, Vector3<f64>, Vector3<f64>);
 
 /// The physics world and what lives in it.
 pub struct Plant {
-    /// Rapier state; public for tests and advanced use.
-    pub world: PhysicsWorld,
+    /// Rapier state.
+    pub(crate) world: PhysicsWorld,
     /// Measure the time of the sponge and rapier steps.
-    pub profile: bool,
+    pub(crate) profile: bool,
     /// Seconds in the sponge lattice (when profiling).
-    pub sponge_s: f64,
+    pub(crate) sponge_s: f64,
     /// Seconds in rapier's step (when profiling).
-    pub rapier_s: f64,
+    pub(crate) rapier_s: f64,
     /// Robots, scene order.
     pub robots: Vec<PlantRobot>,
     /// The sponge, if the scene has one.
@@ -603,6 +603,13 @@ impl Plant {
     /// World pose of robot `id`'s URDF link `link` now.
     pub fn link_pose(&self, id: RobotId, link: &crate::model::Link) -> Isometry3<f64> {
         self.body_pose(self.robots[id.index()].body_of(link)) * link.body_from_link
+    }
+
+    /// The shape of robot `id`'s collider `index` (its links' colliders in
+    /// model order), for checks against parry.
+    pub fn robot_collider_shape(&self, id: RobotId, index: usize) -> &SharedShape {
+        let handle = self.robots[id.index()].colliders[index].handle;
+        self.world.colliders[handle].shared_shape()
     }
 
     /// World pose of a rapier body.

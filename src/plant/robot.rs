@@ -58,7 +58,7 @@ pub struct PlantRobot {
 /// Collision groups: robots' colliders are in group 1, the ground in 2,
 /// free objects in 3. A robot that touches nothing (the master) has no
 /// colliders at all (see [`PlantRobot::build`]).
-pub fn robot_groups() -> InteractionGroups {
+pub(crate) fn robot_groups() -> InteractionGroups {
     InteractionGroups::new(
         Group::GROUP_1,
         Group::GROUP_2 | Group::GROUP_3,
@@ -240,7 +240,7 @@ pub struct RobotBuild<'a> {
 
 impl PlantRobot {
     /// Inserts the robot into `world`.
-    pub fn build(world: &mut PhysicsWorld, b: RobotBuild<'_>) -> Result<Self, PlantError> {
+    pub(crate) fn build(world: &mut PhysicsWorld, b: RobotBuild<'_>) -> Result<Self, PlantError> {
         let model = b.model;
         let n = model.dof();
         if b.q0.len() != n {
@@ -385,7 +385,7 @@ impl PlantRobot {
     }
 
     /// The rapier body that carries a URDF link of this robot.
-    pub fn body_of(&self, link: &crate::model::Link) -> RigidBodyHandle {
+    pub(crate) fn body_of(&self, link: &crate::model::Link) -> RigidBodyHandle {
         link.body.map(|k| self.bodies[k]).unwrap_or(self.base)
     }
 
@@ -395,7 +395,7 @@ impl PlantRobot {
     }
 
     /// Joint positions and velocities into `q`, `qd`.
-    pub fn read_state(&self, world: &PhysicsWorld, q: &mut [f64], qd: &mut [f64]) {
+    pub(crate) fn read_state(&self, world: &PhysicsWorld, q: &mut [f64], qd: &mut [f64]) {
         for (k, &h) in self.joints.iter().enumerate() {
             let (mb, link_id) = world.multibody_joints.get(h).expect("robot joint");
             let link = mb.link(link_id).expect("robot link");
@@ -410,7 +410,7 @@ impl PlantRobot {
 
     /// The first joint whose position or velocity is not finite or whose
     /// speed exceeds 1e4 (rad or m)/s: (index, q, qdot).
-    pub fn first_bad_joint(&self, world: &PhysicsWorld) -> Option<(usize, f64, f64)> {
+    pub(crate) fn first_bad_joint(&self, world: &PhysicsWorld) -> Option<(usize, f64, f64)> {
         for (k, &h) in self.joints.iter().enumerate() {
             let (mb, link_id) = world.multibody_joints.get(h).expect("robot joint");
             let link = mb.link(link_id).expect("robot link");
@@ -429,7 +429,7 @@ impl PlantRobot {
     }
 
     /// Sets the joint velocities.
-    pub fn set_velocities(&self, world: &mut PhysicsWorld, qd: &[f64]) {
+    pub(crate) fn set_velocities(&self, world: &mut PhysicsWorld, qd: &[f64]) {
         for (k, &h) in self.joints.iter().enumerate() {
             let (mb, link_id) = world.multibody_joints.get_mut(h).expect("robot joint");
             let dof = mb.link(link_id).expect("robot link").assembly_id();
@@ -441,7 +441,7 @@ impl PlantRobot {
     /// forces: equal and opposite torques about the joint axis on the child
     /// and parent bodies (revolute), or equal and opposite forces at the
     /// child's centre of mass (prismatic). Returns how many joints clamped.
-    pub fn apply_torques(&mut self, world: &mut PhysicsWorld, tau: &mut [f64]) -> usize {
+    pub(crate) fn apply_torques(&mut self, world: &mut PhysicsWorld, tau: &mut [f64]) -> usize {
         let mut clamped = 0;
         for k in 0..self.dof() {
             if let Some(limit) = self.effort_limits[k]
@@ -480,7 +480,7 @@ impl PlantRobot {
     }
 
     /// Clears the forces and torques of every body of the robot.
-    pub fn reset_forces(&self, world: &mut PhysicsWorld) {
+    pub(crate) fn reset_forces(&self, world: &mut PhysicsWorld) {
         for &h in std::iter::once(&self.base).chain(&self.bodies) {
             let rb = &mut world.bodies[h];
             rb.reset_forces(false);
@@ -491,7 +491,7 @@ impl PlantRobot {
 
 /// Linear velocity of a body's centre of mass, its angular velocity and the
 /// centre of mass, world frame.
-pub fn body_twist(
+pub(crate) fn body_twist(
     world: &PhysicsWorld,
     h: RigidBodyHandle,
 ) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {

@@ -109,17 +109,21 @@ pub struct SpongeModel {
 /// Up to this many simultaneous contacts per node keep a friction anchor.
 const MAX_CONTACTS_PER_NODE: usize = 4;
 
+/// What a node touches: an obstacle (by index) or the ground plane.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Touched {
+    Obstacle(usize),
+    Ground,
+}
+
 /// Friction anchor of one node against one obstacle.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Anchor {
-    obstacle: usize,
+    obstacle: Touched,
     /// Anchor point in the obstacle's frame (or the world for the ground).
     local: Vector3<f64>,
     seen: bool,
 }
-
-/// Ground plane pseudo-obstacle id.
-pub const GROUND_ID: usize = usize::MAX;
 
 /// The changing part of a sponge.
 #[derive(Debug, Clone)]
@@ -744,7 +748,7 @@ impl SpongeState {
                     let v_rel = self.vel[v] - o.point_velocity(&pose, &surface);
                     let f = contact.force(
                         &mut self.anchors[v],
-                        oi,
+                        Touched::Obstacle(oi),
                         &frame,
                         &surface,
                         &normal,
@@ -767,7 +771,7 @@ impl SpongeState {
                     let surface = Vector3::new(x.x, x.y, z0);
                     let f = contact.force(
                         &mut self.anchors[v],
-                        GROUND_ID,
+                        Touched::Ground,
                         &identity,
                         &surface,
                         &Vector3::z(),
@@ -857,7 +861,7 @@ impl ContactLaw {
     fn force(
         &self,
         anchors: &mut [Option<Anchor>; MAX_CONTACTS_PER_NODE],
-        obstacle: usize,
+        obstacle: Touched,
         frame: &Frame,
         surface: &Vector3<f64>,
         normal: &Vector3<f64>,
@@ -878,7 +882,7 @@ impl ContactLaw {
 #[allow(clippy::too_many_arguments)]
 fn friction(
     anchors: &mut [Option<Anchor>; MAX_CONTACTS_PER_NODE],
-    obstacle: usize,
+    obstacle: Touched,
     frame: &Frame,
     surface: &Vector3<f64>,
     normal: &Vector3<f64>,

@@ -10,7 +10,7 @@
 pub mod layout;
 pub mod observer;
 pub mod recover;
-pub mod world;
+pub(crate) mod world;
 
 use rerun::{RecordingStream, TimeColumn};
 use std::path::{Path, PathBuf};

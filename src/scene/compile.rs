@@ -519,7 +519,7 @@ fn compile_task(
         (None, Some(rows)) => match Waypoints::new(rows, k) {
             Ok(w) => Some(w),
             Err(e) => {
-                errors.push(field("x_s_waypoints"), e);
+                errors.push(field("x_s_waypoints"), e.to_string());
                 None
             }
         },

@@ -167,7 +167,7 @@ impl LoadedScene {
     /// gave its field, or the field's line and column in the file (or those
     /// of the nearest table above it that the file has, for a value left to
     /// its default).
-    pub fn locate_all(&self, errors: FieldErrors) -> SceneErrors {
+    pub(crate) fn locate_all(&self, errors: FieldErrors) -> SceneErrors {
         locate_all(&self.path, &self.overridden, &self.spans, errors)
     }
 }

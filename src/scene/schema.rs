@@ -350,7 +350,7 @@ pub struct ObjectSpec {
 /// `[control]`: which controller runs, at what rate, and the tables the
 /// controllers read. Each kind reads its own tables (its gains, its
 /// targets); this schema does not know them (see
-/// [`crate::control::registry`]).
+/// [`crate::scene::kinds`]).
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 pub struct ControlSpec {
     /// The controller, by its registry name (default `task_pd`).
@@ -450,7 +450,7 @@ impl Default for MetricsSpec {
 
 /// A gain vector written as a list, or as one number for every axis (for
 /// `#[serde(deserialize_with)]` in controllers' tables).
-pub fn one_or_many<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
+pub(crate) fn one_or_many<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
     #[derive(Deserialize)]
     #[serde(untagged)]
     enum OneOrMany {
@@ -465,7 +465,7 @@ pub fn one_or_many<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<f64>, D
 
 /// Deserializes `value` as the table at `prefix`, or records why not (the
 /// field the deserializer stopped at, and for an unknown key the key).
-pub fn deserialize_at<T: serde::de::DeserializeOwned>(
+pub(crate) fn deserialize_at<T: serde::de::DeserializeOwned>(
     prefix: &str,
     value: toml::Value,
     errors: &mut FieldErrors,

@@ -5,7 +5,8 @@
 
 mod profile;
 
-pub use profile::{Profile, ProfileObserver};
+pub use profile::Profile;
+pub(crate) use profile::ProfileObserver;
 
 use crate::device::{DeviceError, DeviceLink};
 use crate::metrics::Summary;
@@ -305,7 +306,7 @@ fn connect_device(
 /// One step with the device in the loop: at a control update, take its
 /// newest record before the controller runs and send the reply after.
 /// `slaves_x` is the reply's buffer, kept across steps.
-pub fn step_with_device(
+pub(crate) fn step_with_device(
     sim: &mut Simulation,
     link: &mut DeviceLink,
     slaves_x: &mut Vec<f64>,

@@ -14,7 +14,6 @@ mod observer;
 mod simulation;
 
 pub use data::{SimData, SimRobotData};
-pub use measure::MetricsObserver;
 pub use model::{
     MAX_STEPS, MetricsModel, ObjectModel, OperatorModel, RecordLevel, RecordModel, SimModel,
     SimRobotModel,

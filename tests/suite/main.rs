@@ -6,6 +6,7 @@
 #[path = "../common/mod.rs"]
 mod common;
 
+mod architecture;
 mod bench_tables;
 mod classic_schemes;
 mod control_rate;

@@ -56,8 +56,9 @@ fn mesh_collider_is_its_hull_with_a_cheap_bounding_box() {
         },
         true,
     );
-    let handle = plant.robots[0].colliders[0].handle;
-    let shape = plant.world.colliders[handle].shared_shape().clone();
+    let shape = plant
+        .robot_collider_shape(coteleop::control::RobotId::from_index(0), 0)
+        .clone();
     let compound = shape.as_compound().expect("a mesh collider is a compound");
     assert_eq!(compound.shapes().len(), 1);
     let (child_pose, hull) = &compound.shapes()[0];

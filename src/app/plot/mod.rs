@@ -2,13 +2,13 @@
 //! signals as PNG and SVG, headless, from a recording, with an `index.html`
 //! page holding the figures and the run's summary.
 //!
-//! [`recording`] reads a recording's series with Rerun's decoder,
-//! [`figures`] says which figures it gives (and which it cannot, and why),
-//! [`chart`] draws one figure with plotters. [`study`] draws a study
-//! folder's heatmaps, bands and box plots.
+//! [`recording`] reads a recording's series with Rerun's decoder; the
+//! figures module says which figures it gives (and which it cannot, and
+//! why) and the chart module draws one with plotters. [`study`] draws a
+//! study folder's heatmaps, bands and box plots.
 
-pub mod chart;
-pub mod figures;
+pub(crate) mod chart;
+pub(crate) mod figures;
 pub mod recording;
 pub mod study;
 

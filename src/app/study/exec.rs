@@ -100,7 +100,7 @@ pub struct ShardOutcome {
 }
 
 /// SHA-256 of a text, hex.
-pub fn sha256_hex(text: &str) -> String {
+pub(crate) fn sha256_hex(text: &str) -> String {
     sha2::Sha256::digest(text.as_bytes())
         .iter()
         .map(|b| format!("{b:02x}"))
@@ -113,7 +113,7 @@ const OPTIONAL_NON_NUMBERS: [&str; 3] = ["rrd", "viewer", "device"];
 
 /// The numeric and boolean keys of a summary, and their column types. An
 /// optional value (null in the default summary) is a number unless it is
-/// one of [`OPTIONAL_NON_NUMBERS`].
+/// one of `rrd`, `viewer` or `device`.
 pub fn summary_columns() -> Vec<(String, ColumnKind)> {
     let v = serde_json::to_value(Summary::default()).unwrap_or_default();
     let mut out = Vec::new();

@@ -9,11 +9,11 @@
 //! [`table`] writes and reads the tables.
 
 pub mod exec;
-pub mod journal;
-pub mod manifest;
+pub(crate) mod journal;
+pub(crate) mod manifest;
 pub mod merge;
 pub mod plan;
-pub mod progress;
+pub(crate) mod progress;
 pub mod spec;
 pub mod table;
 

@@ -346,13 +346,6 @@ impl Study {
             Mode::Random | Mode::Lhs => self.samples,
         }
     }
-
-    /// Every scene key the axes move, in axis order.
-    pub fn axis_keys(&self) -> impl Iterator<Item = &str> {
-        self.axes
-            .iter()
-            .flat_map(|a| a.keys.iter().map(String::as_str))
-    }
 }
 
 /// The most values one axis may list or space.

@@ -22,6 +22,7 @@ pub use tdpa::{PassivityPort, TdpaParams};
 pub use wave::WaveParams;
 
 use super::cooperative::{Cooperative, CooperativeParams, CooperativeSignals, SlaveState};
+use super::differentiator::DifferentiatorError;
 use super::joint::{NullSpaceHold, NullSpaceWork, task_to_joint};
 use super::signals::LoopSignals;
 use super::task::{CooperativeTask, MasterEnd, WorkspaceOffset};
@@ -75,8 +76,8 @@ struct DeviceMasterModel {
 #[non_exhaustive]
 pub enum TeleopError {
     /// A differentiator setting the cooperative law cannot use.
-    #[error("{0}")]
-    Differentiator(String),
+    #[error(transparent)]
+    Differentiator(#[from] DifferentiatorError),
 }
 
 impl TeleopModel {
@@ -89,8 +90,7 @@ impl TeleopModel {
         control_dt_s: f64,
     ) -> Result<Self, TeleopError> {
         let m = task.task_dim();
-        let cooperative = Cooperative::new(config.cooperative.clone(), m, task.slaves.len())
-            .map_err(TeleopError::Differentiator)?;
+        let cooperative = Cooperative::new(config.cooperative.clone(), m, task.slaves.len())?;
         let device_master = match &task.master {
             MasterEnd::Robot(_) => None,
             MasterEnd::Device { inertia_kg } => Some(DeviceMasterModel {

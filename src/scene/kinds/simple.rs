@@ -86,7 +86,7 @@ fn compile(ctx: &KindContext<'_>, law: SimpleLaw) -> Result<Box<dyn ControllerMo
         }
         match Waypoints::new(&t.waypoints, dim) {
             Ok(w) => targets.push(w),
-            Err(m) => errors.add(ctx.error(&format!("{field}.waypoints"), m)),
+            Err(m) => errors.add(ctx.error(&format!("{field}.waypoints"), m.to_string())),
         }
     }
     for name in specs.keys() {
