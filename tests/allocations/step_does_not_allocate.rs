@@ -76,3 +76,69 @@ fn the_classic_schemes_steps_allocate_nothing() {
         );
     }
 }
+
+/// A library user's controller: gravity compensation, reading the scene's
+/// channel and publishing the signal port every update.
+struct ChannelReader {
+    signals: coteleop::control::LoopSignals,
+}
+
+impl coteleop::control::Controller for ChannelReader {
+    fn name(&self) -> &str {
+        "channel_reader"
+    }
+
+    fn needs_task_dynamics(&self) -> bool {
+        // The arms sag under the rounding of their gravity compensation:
+        // no task-space singularity check.
+        false
+    }
+
+    fn control(
+        &mut self,
+        input: &coteleop::control::ControlInput<'_>,
+        output: &mut coteleop::control::ControlOutput<'_>,
+    ) -> Result<(), coteleop::control::ControlError> {
+        let channel = input.channel.expect("the scene's channel runs");
+        for (r, tau) in input.robots.iter().zip(output.torques.iter_mut()) {
+            tau.copy_from_slice(r.data.gravity.as_slice());
+        }
+        let s = &mut self.signals;
+        s.x_d.copy_from_slice(&channel.master_x);
+        s.x_l_received.copy_from_slice(&channel.slaves_x[0]);
+        s.delay_forward_s = channel.forward_delay_s;
+        Ok(())
+    }
+
+    fn signals(&self) -> Option<&coteleop::control::LoopSignals> {
+        Some(&self.signals)
+    }
+}
+
+#[test]
+fn a_library_controller_reading_the_channel_allocates_nothing() {
+    let mut sim = Simulation::from_scene_file(
+        crate_path("scenes/paper_sim.toml"),
+        &["sim.duration_s=3.5"],
+    )
+    .unwrap();
+    let task = sim.model().task.clone().unwrap();
+    sim.set_controller(Box::new(ChannelReader {
+        signals: coteleop::control::LoopSignals::zeros(task.task_dim(), task.shape_dim()),
+    }))
+    .unwrap();
+    sim.step().unwrap();
+    let mut found = Vec::new();
+    while !sim.is_finished() {
+        let before = allocations_on_this_thread();
+        sim.step().unwrap();
+        let after = allocations_on_this_thread();
+        if after > before {
+            found.push((sim.data().step, after - before));
+        }
+    }
+    assert!(found.is_empty(), "(step, allocations): {:?}", &found[..found.len().min(20)]);
+    // It ran the scene's delay line: the slaves got X_m(t - T_f), not X_m(t).
+    let s = sim.data().signals().unwrap();
+    assert!(s.delay_forward_s > 0.1, "{s:?}");
+}
