@@ -47,6 +47,7 @@
 // like the equations they implement.
 #![allow(clippy::needless_range_loop)]
 
+pub mod actuation;
 pub mod app;
 pub mod channel;
 pub mod control;
@@ -60,6 +61,7 @@ pub mod plant;
 pub mod record;
 pub mod scene;
 pub(crate) mod seed;
+pub mod sensing;
 pub mod session;
 pub mod sim;
 pub mod timing;

@@ -55,3 +55,9 @@ pub fn study_draw(sample_seed: u64, stream: u64, index: u64) -> u64 {
     z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
     z ^ (z >> 31)
 }
+
+/// Robot `robot`'s sensor noise: the robot's perturbation seed on a stream
+/// of its own.
+pub fn sensors(scene_seed: u64, robot: &str) -> u64 {
+    study_draw(robot_perturbation(scene_seed, robot), 0x5e45_0125, 0)
+}

@@ -85,6 +85,10 @@ pub struct RobotState<'a> {
     pub x: &'a [f64],
     /// End-effector task velocity.
     pub xd: &'a [f64],
+    /// End-effector task acceleration, when the robot's sensing stage
+    /// estimates it (an observer on the model); None: the controller
+    /// differentiates the velocity itself, as under exact sensing.
+    pub xdd: Option<&'a [f64]>,
     /// The environment's force on the end effector's pad along the task
     /// axes, N (measured; zero on rotation axes).
     pub force: &'a [f64],

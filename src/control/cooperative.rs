@@ -40,6 +40,8 @@ pub struct SlaveState<'a> {
     pub xd: &'a [f64],
     /// F_i, the measured environment force on the end effector, N.
     pub force: &'a [f64],
+    /// Xddot_i, when the sensing stage estimates it, m/s^2.
+    pub xdd: Option<&'a [f64]>,
 }
 
 impl<'a> SlaveState<'a> {
@@ -116,6 +118,13 @@ pub struct Cooperative {
     shape_acc: Vec<Differentiator>,
     /// Time since the last observation, s (0 at the first, after init).
     integrate_over_s: f64,
+    /// The slaves' estimated accelerations of this update, stacked (empty
+    /// when some slave has none: the differentiators estimate them).
+    slave_acc: Vec<f64>,
+    /// The slaves' velocities of this update, stacked, and Psi of the last
+    /// update (for Psidot in Xddot_L).
+    slave_vel: Vec<f64>,
+    psi_last: Vec<DMatrix<f64>>,
     /// Buffers of the views handed to the decomposition (empty between calls).
     tasks: Vec<SlaveTask<'static>>,
     forces: Vec<&'static [f64]>,
@@ -173,6 +182,9 @@ impl Cooperative {
             params,
             decomposition: None,
             integrate_over_s: 0.0,
+            slave_acc: Vec::new(),
+            slave_vel: Vec::new(),
+            psi_last: Vec::new(),
             tasks: Vec::new(),
             forces: Vec::new(),
             slave_forces: Vec::new(),
@@ -240,6 +252,14 @@ impl Cooperative {
         forces.extend(slaves.iter().map(|s| s.force));
         dec.decompose_forces(&forces, &mut sig.f_l, &mut sig.f_s);
         self.forces = recycle(forces);
+        self.slave_acc.clear();
+        self.slave_vel.clear();
+        if slaves.iter().all(|s| s.xdd.is_some()) {
+            for s in slaves {
+                self.slave_acc.extend_from_slice(&s.xdd.unwrap_or(&[])[..m]);
+                self.slave_vel.extend_from_slice(&s.xd[..m]);
+            }
+        }
         Ok((&self.signals.x_l, &self.signals.xd_l))
     }
 
@@ -301,11 +321,46 @@ impl Cooperative {
             w.xdd_d[a] = z[2];
         }
         sig.x_d.copy_from_slice(x_d);
-        for (a, f) in self.locked_acc.iter_mut().enumerate() {
-            w.xdd_l[a] = f.update(dec.xd_l[a], dt_s)[1];
-        }
-        for (a, f) in self.shape_acc.iter_mut().enumerate() {
-            w.xdd_s[a] = f.update(dec.xd_s[a], dt_s)[1];
+        if self.slave_acc.is_empty() {
+            for (a, f) in self.locked_acc.iter_mut().enumerate() {
+                w.xdd_l[a] = f.update(dec.xd_l[a], dt_s)[1];
+            }
+            for (a, f) in self.shape_acc.iter_mut().enumerate() {
+                w.xdd_s[a] = f.update(dec.xd_s[a], dt_s)[1];
+            }
+        } else {
+            // The sensing stage's accelerations: Xddot_L = sum_i (Psi_i
+            // Xddot_i + Psidot_i Xdot_i), Psidot over the last period;
+            // Xddot_S pairwise.
+            let (acc, vel) = (&self.slave_acc, &self.slave_vel);
+            let first = self.psi_last.len() != dec.psi.len();
+            for a in 0..m {
+                w.xdd_l[a] = 0.0;
+            }
+            for (i, psi) in dec.psi.iter().enumerate() {
+                for r in 0..m {
+                    for c in 0..m {
+                        let rate = if first || dt_s <= 0.0 {
+                            0.0
+                        } else {
+                            (psi[(r, c)] - self.psi_last[i][(r, c)]) / dt_s
+                        };
+                        w.xdd_l[r] += psi[(r, c)] * acc[i * m + c] + rate * vel[i * m + c];
+                    }
+                }
+            }
+            for p in 0..dec.slaves - 1 {
+                for a in 0..m {
+                    w.xdd_s[p * m + a] = acc[p * m + a] - acc[(p + 1) * m + a];
+                }
+            }
+            if first {
+                self.psi_last = dec.psi.clone();
+            } else {
+                for (last, now) in self.psi_last.iter_mut().zip(&dec.psi) {
+                    last.copy_from(now);
+                }
+            }
         }
         self.params.shape_target.sample_with_acceleration(
             t_s,
@@ -378,6 +433,13 @@ impl Cooperative {
             .resize_with(dec.slaves, || DVector::zeros(m));
         dec.slave_forces(&sig.u_l, &sig.u_s, &mut self.slave_forces);
         &self.slave_forces
+    }
+
+    /// Psi_i of the last decomposition (eq. 8), one per slave.
+    pub fn locked_weights(&self) -> &[DMatrix<f64>] {
+        self.decomposition
+            .as_ref()
+            .map_or(&[], |d| d.psi.as_slice())
     }
 
     /// The sliding variables (or PD errors) of the locked and shape laws

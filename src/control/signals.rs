@@ -29,8 +29,14 @@ pub struct LoopSignals {
     pub e_l: Vec<f64>,
     /// The locked law's sliding variable (its error for PD laws).
     pub s_l: Vec<f64>,
-    /// F_L, the environment's force on the locked system (eq. 12), N.
+    /// F_L, the environment's force on the locked system (eq. 12: the sum
+    /// of the slaves' measured pad forces), N.
     pub f_l: Vec<f64>,
+    /// How X_L weighs each slave's position: Psi_i (eq. 8), one m x m
+    /// block per slave in task order, row-major. The metrics measure the
+    /// locked error on the true state through them when the sensors are
+    /// not exact; empty: the slaves' plain mean (1/N each).
+    pub locked_weights: Vec<f64>,
     /// X_S, the shape (X_1 - X_2, ...), m.
     pub x_s: Vec<f64>,
     /// X_S^d, its set point now, m.
@@ -46,7 +52,8 @@ pub struct LoopSignals {
     /// The energy the channel has put into the master and the locked
     /// system so far, J: the running integral of each side's control
     /// force (less its gravity compensation) times its velocity. Passive:
-    /// never above zero.
+    /// never above zero. The controller integrates it (the built-in kinds
+    /// do); one that leaves it at 0 reports no passivity measure.
     pub channel_energy_j: f64,
 }
 
@@ -65,6 +72,7 @@ impl LoopSignals {
             e_l: z(m),
             s_l: z(m),
             f_l: z(m),
+            locked_weights: Vec::new(),
             x_s: z(k),
             x_s_desired: z(k),
             e_s: z(k),

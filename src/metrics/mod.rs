@@ -250,9 +250,28 @@ pub struct Summary {
     pub rrd: Option<String>,
     /// Non-fatal findings (missing meshes, ...).
     pub warnings: Vec<String>,
+    /// The scene's `[sensors] profile` (`ideal`: the controllers read the
+    /// plant's exact state).
+    pub sensors_profile: String,
+    /// Per robot whose sensors are not exact: the RMS of its readings
+    /// minus its true state over the control updates.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub sensing_error: BTreeMap<String, SensingErrors>,
     /// Measures a library user's observers or controller add, by name.
     #[serde(skip_serializing_if = "BTreeMap::is_empty")]
     pub extra: BTreeMap<String, f64>,
+}
+
+/// How far a robot's readings were from its true state over a run: RMS
+/// over the control updates and the joints (or the force axes).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct SensingErrors {
+    /// Measured minus true joint position, rad or m.
+    pub q_rms: f64,
+    /// Measured (or estimated) minus true joint velocity, rad/s or m/s.
+    pub qd_rms: f64,
+    /// Measured minus true pad force, N, on the force axes.
+    pub force_rms_n: f64,
 }
 
 /// Running tracking, chattering and effort metrics of a teleoperation run.

@@ -334,6 +334,28 @@ fn compile_into(loaded: &LoadedScene, errors: &mut FieldErrors) -> Option<SimMod
         );
         return None;
     }
+    // Sensors and actuators need the control period.
+    if let Some(every) = control_every {
+        for r in robots.iter_mut() {
+            let spec = &sc.robots[r.name()];
+            let inputs = super::sensors::SensorInputs {
+                name: &r.info.name,
+                role: r.info.role,
+                scene_sensors: &sc.sensors,
+                scene_actuators: &sc.actuators,
+                robot_sensors: spec.sensors.as_ref(),
+                robot_actuators: spec.actuators.as_ref(),
+                model: &r.model,
+                q0: &r.info.q0,
+                dt_s: plant.dt_s,
+                control_dt_s: every as f64 * plant.dt_s,
+            };
+            if let Some((s, a)) = super::sensors::compile(&inputs, errors) {
+                r.sensors = s;
+                r.actuators = a;
+            }
+        }
+    }
     let infos: Vec<&RobotInfo> = robots.iter().map(|r| &r.info).collect();
     let task = compile_task(
         &sc.control.tables,
@@ -370,6 +392,8 @@ fn compile_into(loaded: &LoadedScene, errors: &mut FieldErrors) -> Option<SimMod
         .map_or(0.0, |s| s.mass_kg() * gravity.norm());
     Some(SimModel {
         scene: loaded.path.clone(),
+        seed: sc.sim.seed,
+        sensors_profile: sc.sensors.profile.unwrap_or_default(),
         plant,
         total_steps: (duration_s / plant.dt_s).round() as u64,
         control_every,
@@ -920,6 +944,8 @@ fn compile_robot(
         extra_pad,
         friction: spec.friction,
         shapes,
+        sensors: crate::sensing::SensorModel::ideal(n),
+        actuators: crate::actuation::ActuatorModel::ideal(),
         task,
     })
 }

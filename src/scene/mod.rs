@@ -6,6 +6,7 @@
 pub mod compile;
 pub mod kinds;
 pub mod schema;
+mod sensors;
 
 pub use compile::compile;
 pub use schema::*;

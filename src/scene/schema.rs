@@ -3,6 +3,7 @@
 
 use crate::control::Role;
 use crate::field::{FieldError, FieldErrors};
+use crate::sensing::{ActuatorsSpec, SensorsSpec};
 use crate::sim::RecordLevel;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -44,6 +45,12 @@ pub struct Scene {
     /// Model uncertainty of the controllers (default: exact models).
     #[serde(default)]
     pub uncertainty: Option<UncertaintySpec>,
+    /// What every robot's sensors measure (default: the exact state).
+    #[serde(default)]
+    pub sensors: SensorsSpec,
+    /// What every robot's actuators apply (default: the command).
+    #[serde(default)]
+    pub actuators: ActuatorsSpec,
 }
 
 /// `[channel]`: one delay model per direction.
@@ -241,6 +248,12 @@ pub struct RobotSpec {
     /// Friction coefficient of the robot's colliders (default 0.8).
     #[serde(default = "default_friction")]
     pub friction: f64,
+    /// Its own sensors: overrides `[sensors]` key by key.
+    #[serde(default)]
+    pub sensors: Option<SensorsSpec>,
+    /// Its own actuators: overrides `[actuators]` key by key.
+    #[serde(default)]
+    pub actuators: Option<ActuatorsSpec>,
 }
 
 /// `robots.<name>.ee_start`: the end effector's starting place.
@@ -494,7 +507,7 @@ pub(crate) fn deserialize_at<T: serde::de::DeserializeOwned>(
 
 impl Scene {
     /// The top-level tables of a scene.
-    pub const TABLES: [&'static str; 11] = [
+    pub const TABLES: [&'static str; 13] = [
         "sim",
         "robots",
         "sponge",
@@ -506,6 +519,8 @@ impl Scene {
         "operator",
         "uncertainty",
         "device",
+        "sensors",
+        "actuators",
     ];
 
     /// A scene from its TOML table, table by table: every table (and every
@@ -577,6 +592,8 @@ impl Scene {
         let operator = section(&mut table, "operator", errors);
         let uncertainty = section(&mut table, "uncertainty", errors);
         let device = section(&mut table, "device", errors);
+        let sensors = section::<SensorsSpec>(&mut table, "sensors", errors);
+        let actuators = section::<ActuatorsSpec>(&mut table, "actuators", errors);
         if errors.0.len() > before {
             return None;
         }
@@ -592,6 +609,8 @@ impl Scene {
             operator: operator?,
             uncertainty: uncertainty?,
             device: device?,
+            sensors: sensors?.unwrap_or_default(),
+            actuators: actuators?.unwrap_or_default(),
         })
     }
 }

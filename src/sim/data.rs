@@ -4,74 +4,193 @@
 
 use super::channel_stage::ChannelStage;
 use super::model::{SimModel, SimRobotModel};
+use crate::actuation::Actuators;
 use crate::control::{ChannelSamples, Controller, LoopSignals, RobotId, RobotState};
 use crate::device::DeviceInput;
+use crate::metrics::SensingErrors;
 use crate::model::{KernelError, RobotData, TaskSpace, dynamics, kinematics};
 use crate::plant::Plant;
 use crate::plant::sponge::SpongeShape;
+use crate::sensing::{Reading, RobotSensors};
 use crate::timing::PhaseTimes;
 use nalgebra::Vector3;
 
-/// One robot's state: what the plant measured at the last step and what
-/// its controller model computed from it.
-#[derive(Debug, Clone)]
+/// One robot's state as its controller sees it (what its sensors measured
+/// at the last update, or the plant's own state under ideal sensing) and
+/// what its controller model computed from it; with sensors, the true
+/// state beside.
 pub struct SimRobotData {
-    /// Joint positions, rad or m (URDF joint order).
+    /// Joint positions, rad or m (URDF joint order), as measured.
     pub q: Vec<f64>,
-    /// Joint velocities.
+    /// Joint velocities, as measured or estimated.
     pub qd: Vec<f64>,
-    /// End-effector task position, m.
+    /// End-effector task position, m (of the measured q).
     pub x: Vec<f64>,
     /// End-effector task velocity.
     pub xd: Vec<f64>,
+    /// End-effector task acceleration J qdd + Jdot qd, when the sensing
+    /// stage estimates qdd (else empty).
+    pub xdd: Vec<f64>,
     /// The controller model's kernels at (q, qd).
     pub kernels: RobotData,
     /// Task-space quantities of the controller model.
     pub task: TaskSpace,
     /// The environment's force on the pad along the task axes, N (at the
-    /// last control update).
+    /// last control update, as measured).
     pub force: Vec<f64>,
     /// Whether the kernels succeeded at the last control update.
     pub observed: bool,
+    /// The sensing stage, when the robot's sensors are not ideal.
+    pub(super) sensing: Option<Box<Sensing>>,
+}
+
+/// A robot's sensors in a run, the true state they measure and how far
+/// their readings were from it.
+pub(super) struct Sensing {
+    pub(super) sensors: RobotSensors,
+    /// The plant's state, read every step.
+    pub(super) truth: Reading,
+    /// What the sensors gave at the last update.
+    pub(super) reading: Reading,
+    /// Sums of squared reading errors and their counts: q, qd, force.
+    pub(super) error_sq: [f64; 3],
+    pub(super) error_n: [u64; 3],
 }
 
 impl SimRobotData {
-    pub(super) fn new(r: &SimRobotModel) -> Self {
+    pub(super) fn new(r: &SimRobotModel, control_dt_s: f64, seed: u64) -> Self {
         let (n, k) = (r.info.q0.len(), r.info.x0.len());
         Self {
             q: r.info.q0.clone(),
             qd: vec![0.0; n],
             x: r.info.x0.clone(),
             xd: vec![0.0; k],
+            xdd: Vec::new(),
             kernels: r.info.model.make_data(),
             task: r.task.clone(),
             force: vec![0.0; k],
             observed: false,
+            sensing: (!r.sensors.is_ideal()).then(|| {
+                let linear: Vec<bool> = r.info.axes.rows().iter().map(|&row| row < 3).collect();
+                Box::new(Sensing {
+                    sensors: RobotSensors::new(&r.sensors, n, &linear, control_dt_s, seed),
+                    truth: Reading::zeros(n, k),
+                    reading: Reading::zeros(n, k),
+                    error_sq: [0.0; 3],
+                    error_n: [0; 3],
+                })
+            }),
         }
     }
 
-    /// Reads the joint state from the plant and updates the controller
-    /// model: kernels, task position and velocity, and the task-space
-    /// dynamics when `with_task_dynamics`.
+    /// The robot's true joint positions (the plant's, read at the last
+    /// step).
+    pub fn true_q(&self) -> &[f64] {
+        self.sensing.as_ref().map_or(&self.q, |s| &s.truth.q)
+    }
+
+    /// The robot's true joint velocities.
+    pub fn true_qd(&self) -> &[f64] {
+        self.sensing.as_ref().map_or(&self.qd, |s| &s.truth.qd)
+    }
+
+    /// Whether its sensors are not ideal (its readings differ from the
+    /// truth).
+    pub fn is_sensed(&self) -> bool {
+        self.sensing.is_some()
+    }
+
+    /// How far its readings were from the truth so far (None under ideal
+    /// sensing).
+    pub fn sensing_errors(&self) -> Option<SensingErrors> {
+        self.sensing.as_ref().map(|s| {
+            let rms = |i: usize| (s.error_sq[i] / s.error_n[i].max(1) as f64).sqrt();
+            SensingErrors {
+                q_rms: rms(0),
+                qd_rms: rms(1),
+                force_rms_n: rms(2),
+            }
+        })
+    }
+
+    /// Its measured pad force at the last update, and the true one.
+    pub fn measured_and_true_force(&self) -> Option<(&[f64], &[f64])> {
+        self.sensing
+            .as_ref()
+            .map(|s| (s.reading.force.as_slice(), s.truth.force.as_slice()))
+    }
+
+    /// Reads the robot's state from the plant (through its sensors, with
+    /// the torque `applied` over the period that ended) and updates the
+    /// controller model: kernels, task position and velocity, and the
+    /// task-space dynamics when `with_task_dynamics`.
     pub(super) fn observe(
         &mut self,
         r: &SimRobotModel,
         plant: &Plant,
         with_task_dynamics: bool,
+        applied: &[f64],
     ) -> Result<(), KernelError> {
-        plant.read_state(r.id(), &mut self.q, &mut self.qd);
+        let pad = &plant.pad_contact(r.id()).force_n;
+        match self.sensing.as_deref_mut() {
+            None => {
+                plant.read_state(r.id(), &mut self.q, &mut self.qd);
+                self.task.axes.force_on_axes(pad, &mut self.force);
+            }
+            Some(s) => {
+                plant.read_state(r.id(), &mut s.truth.q, &mut s.truth.qd);
+                self.task.axes.force_on_axes(pad, &mut s.truth.force);
+                s.sensors
+                    .measure(&s.truth, applied, &self.kernels, &mut s.reading);
+                self.q.copy_from_slice(&s.reading.q);
+                self.qd.copy_from_slice(&s.reading.qd);
+                self.force.copy_from_slice(&s.reading.force);
+                let linear = self.task.axes.rows().iter().map(|&row| row < 3);
+                for (which, (m, t)) in [
+                    (0, (&s.reading.q, &s.truth.q)),
+                    (1, (&s.reading.qd, &s.truth.qd)),
+                ] {
+                    for (a, b) in m.iter().zip(t.iter()) {
+                        s.error_sq[which] += (a - b) * (a - b);
+                        s.error_n[which] += 1;
+                    }
+                }
+                for ((a, b), lin) in s.reading.force.iter().zip(&s.truth.force).zip(linear) {
+                    if lin {
+                        s.error_sq[2] += (a - b) * (a - b);
+                        s.error_n[2] += 1;
+                    }
+                }
+            }
+        }
         dynamics::compute_all(&r.info.model, &mut self.kernels, &self.q, &self.qd)?;
         if with_task_dynamics {
             self.task.compute(&self.kernels)?;
         }
         self.task_from_kinematics();
+        if let Some(qdd) = self.sensing.as_ref().and_then(|s| s.sensors.acceleration()) {
+            // Xddot = J qdd + Jdot qd on the task rows.
+            self.xdd.resize(self.x.len(), 0.0);
+            for (o, &row) in self.xdd.iter_mut().zip(self.task.axes.rows()) {
+                *o = self.kernels.jdot_qdot[row]
+                    + (0..qdd.len())
+                        .map(|k| self.kernels.jacobian[(row, k)] * qdd[k])
+                        .sum::<f64>();
+            }
+        }
         Ok(())
     }
 
-    /// Reads the joint state and the end effector's pose and task position
-    /// and velocity (kinematics only: the dynamics kept are those of the
-    /// last control update).
+    /// Reads the state between control updates: under ideal sensing the
+    /// joint state and the end effector's pose and task position and
+    /// velocity (kinematics only: the dynamics kept are those of the last
+    /// control update); with sensors only the true state (the readings
+    /// are taken at the updates).
     pub(super) fn sense(&mut self, r: &SimRobotModel, plant: &Plant) -> Result<(), KernelError> {
+        if let Some(s) = self.sensing.as_deref_mut() {
+            plant.read_state(r.id(), &mut s.truth.q, &mut s.truth.qd);
+            return Ok(());
+        }
         plant.read_state(r.id(), &mut self.q, &mut self.qd);
         kinematics::jacobian(&r.info.model, &mut self.kernels, &self.q)?;
         self.task_from_kinematics();
@@ -106,6 +225,7 @@ impl SimRobotData {
             x0: &r.info.x0,
             x: &self.x,
             xd: &self.xd,
+            xdd: (!self.xdd.is_empty()).then_some(self.xdd.as_slice()),
             force: &self.force,
         }
     }
@@ -119,9 +239,13 @@ pub struct SimData {
     pub robots: Vec<SimRobotData>,
     /// Joint commands of every robot (a value per joint, N m or N): what
     /// the controller computed at the last update (or a caller put in their
-    /// place); after [`super::Simulation::step_apply`], as the plant
-    /// applied them (clamped to the URDF's effort limits).
+    /// place).
     pub commands: Vec<Vec<f64>>,
+    /// The torques the joints received at the last step: the commands
+    /// through the actuators, clamped to the URDF's effort limits.
+    pub applied: Vec<Vec<f64>>,
+    /// Every robot's actuators (None: ideal, the command is applied).
+    pub(super) actuators: Vec<Option<Actuators>>,
     /// The controller's end-effector forces, world frame, N.
     pub end_effector_forces_n: Vec<Option<Vector3<f64>>>,
     /// The operator's force F_h on the master's task axes, N (last update).

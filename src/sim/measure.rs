@@ -25,6 +25,20 @@ pub struct MetricsObserver {
     /// The slaves' pads and end effectors of a step (buffers kept across steps).
     pads: Vec<&'static PadContact>,
     ee: Vec<Vector3<f64>>,
+    /// The loop's errors on the true state, when sensors are not exact.
+    truth: Option<TrueErrors>,
+}
+
+/// The loop's errors on the true state: the controller's errors plus the
+/// difference between each end's true and measured task positions.
+struct TrueErrors {
+    /// Per robot: true minus measured task position, m.
+    delta: Vec<Vec<f64>>,
+    /// Per robot: the kinematics at the true joint positions.
+    kinematics: Vec<crate::model::RobotData>,
+    e_l: Vec<f64>,
+    e_s: Vec<f64>,
+    e_m: Vec<f64>,
 }
 
 /// |v|, as nalgebra computes it.
@@ -56,6 +70,25 @@ impl MetricsObserver {
             posture: PostureDrift::new(model.robots_of(Role::Slave).map(|r| r.name().to_string())),
             pads: Vec::new(),
             ee: Vec::new(),
+            truth: model
+                .robots
+                .iter()
+                .any(|r| !r.sensors.is_ideal())
+                .then(|| TrueErrors {
+                    delta: model
+                        .robots
+                        .iter()
+                        .map(|r| vec![0.0; r.axes().len()])
+                        .collect(),
+                    kinematics: model
+                        .robots
+                        .iter()
+                        .map(|r| r.info.model.make_data())
+                        .collect(),
+                    e_l: Vec::new(),
+                    e_s: Vec::new(),
+                    e_m: Vec::new(),
+                }),
         }
     }
 
@@ -79,11 +112,14 @@ impl Observer for MetricsObserver {
         // The loop's errors at the step's start, with the torques as the
         // plant applied them.
         if let Some(sig) = data.signals() {
-            let errors = TeleopErrors {
-                locked_m: norm(&sig.e_l),
-                shape_m: norm(&sig.e_s),
-                master_m: sig.e_m.iter().map(|x| x * x).sum::<f64>().sqrt(),
-                channel_energy_j: sig.channel_energy_j,
+            let errors = match (&mut self.truth, &model.task) {
+                (Some(t), Some(task)) => t.errors(model, data, task, sig),
+                _ => TeleopErrors {
+                    locked_m: norm(&sig.e_l),
+                    shape_m: norm(&sig.e_s),
+                    master_m: sig.e_m.iter().map(|x| x * x).sum::<f64>().sqrt(),
+                    channel_energy_j: sig.channel_energy_j,
+                },
             };
             self.teleop
                 .update((data.step - 1) as f64 * dt, &errors, &data.commands);
@@ -119,5 +155,68 @@ impl Observer for MetricsObserver {
             .update(t, &pads, &self.ee, shape, &sponge.state.ground_force_n);
         self.pads = recycle(pads);
         Ok(())
+    }
+}
+
+impl TrueErrors {
+    /// The loop's errors at this step on the true state.
+    fn errors(
+        &mut self,
+        model: &SimModel,
+        data: &SimData,
+        task: &crate::control::CooperativeTask,
+        sig: &crate::control::LoopSignals,
+    ) -> TeleopErrors {
+        // The true task positions at the joint positions the plant had
+        // when the controller measured (the same instant as its errors).
+        for (((r, d), delta), kin) in model
+            .robots
+            .iter()
+            .zip(&data.robots)
+            .zip(&mut self.delta)
+            .zip(&mut self.kinematics)
+        {
+            if crate::model::kinematics::forward_kinematics(&r.info.model, kin, d.true_q()).is_err()
+            {
+                continue;
+            }
+            r.axes().position(&kin.world_from_ee, delta);
+            for (t, m) in delta.iter_mut().zip(&d.x) {
+                *t -= m;
+            }
+        }
+        let m = sig.e_l.len();
+        let n = task.slaves.len();
+        self.e_l.clone_from(&sig.e_l);
+        self.e_s.clone_from(&sig.e_s);
+        self.e_m.clone_from(&sig.e_m);
+        for (k, id) in task.slaves.iter().enumerate() {
+            let delta = &self.delta[id.index()];
+            for a in 0..m {
+                self.e_l[a] += if sig.locked_weights.len() == n * m * m {
+                    (0..m)
+                        .map(|c| sig.locked_weights[(k * m + a) * m + c] * delta[c])
+                        .sum::<f64>()
+                } else {
+                    delta[a] / n as f64
+                };
+            }
+        }
+        for (p, w) in task.slaves.windows(2).enumerate() {
+            for a in 0..m.min(self.e_s.len().saturating_sub(p * m)) {
+                self.e_s[p * m + a] += self.delta[w[0].index()][a] - self.delta[w[1].index()][a];
+            }
+        }
+        if let crate::control::MasterEnd::Robot(id) = task.master {
+            for (e, d) in self.e_m.iter_mut().zip(&self.delta[id.index()]) {
+                *e += d;
+            }
+        }
+        TeleopErrors {
+            locked_m: norm(&self.e_l),
+            shape_m: norm(&self.e_s),
+            master_m: self.e_m.iter().map(|x| x * x).sum::<f64>().sqrt(),
+            channel_energy_j: sig.channel_energy_j,
+        }
     }
 }

@@ -4,6 +4,7 @@
 //! cooperative task, the controller's model, what the metrics and the
 //! recording take.
 
+use crate::actuation::ActuatorModel;
 use crate::channel::ChannelModel;
 use crate::control::{ControllerModel, CooperativeTask, RobotId, RobotInfo, Role};
 use crate::device::DeviceModel;
@@ -13,6 +14,7 @@ use crate::operator::Operator;
 use crate::plant::PlantConfig;
 use crate::plant::robot::RobotShapes;
 use crate::plant::sponge::SpongeModel;
+use crate::sensing::{SensorModel, SensorsProfile};
 use nalgebra::{Isometry3, Vector3};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
@@ -36,6 +38,10 @@ pub struct SimRobotModel {
     pub friction: f64,
     /// Its collision shapes (none for a robot that touches nothing).
     pub shapes: RobotShapes,
+    /// What its sensors measure (`[sensors]`, `[robots.<name>.sensors]`).
+    pub sensors: SensorModel,
+    /// What its actuators apply (`[actuators]`, `[robots.<name>.actuators]`).
+    pub actuators: ActuatorModel,
     /// Task-space work space of the controller model on its axes (each run
     /// clones it).
     pub(crate) task: TaskSpace,
@@ -108,6 +114,10 @@ pub struct MetricsModel {
 pub struct SimModel {
     /// The scene file it was compiled from.
     pub scene: PathBuf,
+    /// `sim.seed`: every random stream of the run derives from it.
+    pub seed: u64,
+    /// The scene's `[sensors] profile`.
+    pub sensors_profile: SensorsProfile,
     /// Physics settings.
     pub plant: PlantConfig,
     /// Steps of a run.

@@ -11,6 +11,7 @@ use super::data::{SimData, SimRobotData};
 use super::measure::MetricsObserver;
 use super::model::{SimModel, SimRobotModel};
 use super::observer::{ObserveError, Observer};
+use crate::actuation::Actuators;
 use crate::control::{
     ControlError, ControlInput, ControlOutput, Controller, RobotId, RobotState, Role, recycle,
 };
@@ -112,13 +113,31 @@ impl Simulation {
             .sponge
             .as_ref()
             .map(|s| s.state.observe_shape(&s.model));
+        let zeros: Vec<Vec<f64>> = model
+            .robots
+            .iter()
+            .map(|r| vec![0.0; r.info.q0.len()])
+            .collect();
+        let control_dt_s = model.control_dt_s();
         let data = SimData {
             step: 0,
-            robots: model.robots.iter().map(SimRobotData::new).collect(),
-            commands: model
+            robots: model
                 .robots
                 .iter()
-                .map(|r| vec![0.0; r.info.q0.len()])
+                .map(|r| {
+                    let seed = crate::seed::sensors(model.seed, r.name());
+                    SimRobotData::new(r, control_dt_s, seed)
+                })
+                .collect(),
+            commands: zeros.clone(),
+            applied: zeros,
+            actuators: model
+                .robots
+                .iter()
+                .map(|r| {
+                    (!r.actuators.is_ideal())
+                        .then(|| Actuators::new(&r.actuators, r.info.q0.len(), model.dt_s()))
+                })
                 .collect(),
             end_effector_forces_n: vec![None; n],
             // Zeros on the master's axes when no hand pushes it (a device
@@ -289,6 +308,13 @@ impl Simulation {
         &self.data.commands
     }
 
+    /// The torques the joints received at the last [`Simulation::step_apply`]:
+    /// the commands through the actuators, clamped to the URDF's effort
+    /// limits.
+    pub fn applied(&self) -> &[Vec<f64>] {
+        &self.data.applied
+    }
+
     /// The commands, to replace between [`Simulation::step_control`] and
     /// [`Simulation::step_apply`]; a replacement is held like the
     /// controller's own until its next update.
@@ -296,15 +322,27 @@ impl Simulation {
         &mut self.data.commands
     }
 
-    /// The second half of a step: applies the commands (clamped to the
-    /// URDF's effort limits), integrates the plant over one step, and lets
+    /// The second half of a step: the commands through the actuators,
+    /// clamped to the URDF's effort limits, act on the plant over one step;
     /// the controller, the metrics and the observers see the result.
     pub fn step_apply(&mut self) -> Result<(), StepError> {
         let t = self.data.time_s(&self.model);
         let d = &mut self.data;
-        d.plant.step(&mut d.commands)?;
+        for (((cmd, out), act), r) in d
+            .commands
+            .iter()
+            .zip(d.applied.iter_mut())
+            .zip(d.actuators.iter_mut())
+            .zip(&d.robots)
+        {
+            match act {
+                None => out.copy_from_slice(cmd),
+                Some(a) => a.apply(cmd, &r.kernels, out),
+            }
+        }
+        d.plant.step(&mut d.applied)?;
         let mut lap = crate::timing::Lap::start();
-        d.controller.after_step(t, &d.commands);
+        d.controller.after_step(t, &d.applied);
         d.sponge_shape = d
             .plant
             .sponge
@@ -366,8 +404,14 @@ impl Simulation {
     fn observe_robots(&mut self, with_task_dynamics: bool) -> Option<ControlError> {
         let d = &mut self.data;
         let mut failed = None;
-        for (r, s) in self.model.robots.iter().zip(d.robots.iter_mut()) {
-            match s.observe(r, &d.plant, with_task_dynamics) {
+        for ((r, s), applied) in self
+            .model
+            .robots
+            .iter()
+            .zip(d.robots.iter_mut())
+            .zip(&d.applied)
+        {
+            match s.observe(r, &d.plant, with_task_dynamics, applied) {
                 Ok(()) => s.observed = true,
                 Err(source) => {
                     s.observed = false;
@@ -377,9 +421,6 @@ impl Simulation {
                     });
                 }
             }
-            s.task
-                .axes
-                .force_on_axes(&d.plant.pad_contact(r.id()).force_n, &mut s.force);
         }
         failed
     }
@@ -514,6 +555,12 @@ impl Simulation {
             s.sponge_centroid_final_m = [obs.centroid_m.x, obs.centroid_m.y, obs.centroid_m.z];
             s.sponge_compression_final_m = obs.compression_m;
             s.sponge_substeps = sim.substeps;
+        }
+        s.sensors_profile = self.model.sensors_profile.name().to_string();
+        for (r, d) in self.model.robots.iter().zip(&self.data.robots) {
+            if let Some(e) = d.sensing_errors() {
+                s.sensing_error.insert(r.name().to_string(), e);
+            }
         }
         for (r, pr) in self.model.robots.iter().zip(&self.data.plant.robots) {
             s.clamped_steps.insert(

@@ -162,6 +162,7 @@ fn task_to_joint_allocates_nothing_on_a_redundant_arm() {
         q: &q,
         q0: &q0,
         x0: &[],
+        xdd: None,
         force: &[],
     };
     let mut tau = vec![0.0; n];

@@ -117,11 +117,9 @@ impl coteleop::control::Controller for ChannelReader {
 
 #[test]
 fn a_library_controller_reading_the_channel_allocates_nothing() {
-    let mut sim = Simulation::from_scene_file(
-        crate_path("scenes/paper_sim.toml"),
-        &["sim.duration_s=3.5"],
-    )
-    .unwrap();
+    let mut sim =
+        Simulation::from_scene_file(crate_path("scenes/paper_sim.toml"), &["sim.duration_s=3.5"])
+            .unwrap();
     let task = sim.model().task.clone().unwrap();
     sim.set_controller(Box::new(ChannelReader {
         signals: coteleop::control::LoopSignals::zeros(task.task_dim(), task.shape_dim()),
@@ -137,7 +135,11 @@ fn a_library_controller_reading_the_channel_allocates_nothing() {
             found.push((sim.data().step, after - before));
         }
     }
-    assert!(found.is_empty(), "(step, allocations): {:?}", &found[..found.len().min(20)]);
+    assert!(
+        found.is_empty(),
+        "(step, allocations): {:?}",
+        &found[..found.len().min(20)]
+    );
     // It ran the scene's delay line: the slaves got X_m(t - T_f), not X_m(t).
     let s = sim.data().signals().unwrap();
     assert!(s.delay_forward_s > 0.1, "{s:?}");

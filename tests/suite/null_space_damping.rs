@@ -48,6 +48,7 @@ fn null_space_torque_does_not_accelerate_the_task() {
                 q: &q,
                 q0: &q0,
                 x0: &[],
+                xdd: None,
                 force: &[],
             };
             let mut tau = vec![0.0; n];
@@ -67,6 +68,7 @@ fn null_space_torque_does_not_accelerate_the_task() {
                     qd: &zeros,
                     q0: &q,
                     x0: &[],
+                    xdd: None,
                     ..view
                 },
                 &task.gravity,
@@ -132,6 +134,7 @@ fn holding_the_orientation_turns_the_tool_back_without_moving_the_task() {
                 q: &q,
                 q0: &q,
                 x0: &[],
+                xdd: None,
                 force: &[],
             };
             let axis = nalgebra::Unit::new_normalize(nalgebra::Vector3::from_column_slice(

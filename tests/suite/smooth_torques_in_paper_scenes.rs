@@ -95,7 +95,7 @@ fn an_independent_high_pass_agrees() {
         sim.step().unwrap();
         let row: Vec<f64> = slaves
             .iter()
-            .flat_map(|&i| sim.commands()[i].iter().copied())
+            .flat_map(|&i| sim.applied()[i].iter().copied())
             .collect();
         series.resize(row.len(), Vec::new());
         for (s, x) in series.iter_mut().zip(row) {

@@ -46,7 +46,7 @@ fn the_halves_are_the_step_and_commands_can_be_replaced() {
             .limits
             .effort
             .unwrap();
-        assert_eq!(c.commands()[slave][0], replaced.min(limit), "step {step}");
+        assert_eq!(c.applied()[slave][0], replaced.min(limit), "step {step}");
     }
     assert_eq!(state(&a), state(&b));
     assert_ne!(state(&a), state(&c));

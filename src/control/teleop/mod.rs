@@ -191,6 +191,7 @@ impl Teleop {
                 x: r.x,
                 xd: r.xd,
                 force: r.force,
+                xdd: r.xdd,
             }
         }));
         views
@@ -421,5 +422,15 @@ impl Teleop {
         p.delay_forward_s = self.channel.forward.model().delay_at(t_s);
         p.delay_backward_s = self.channel.backward.model().delay_at(t_s);
         p.channel_energy_j = self.channel_energy_j;
+        let psi = self.cooperative.locked_weights();
+        let m = p.x_m.len();
+        p.locked_weights.resize(psi.len() * m * m, 0.0);
+        for (k, w) in psi.iter().enumerate() {
+            for r in 0..m {
+                for c in 0..m {
+                    p.locked_weights[(k * m + r) * m + c] = w[(r, c)];
+                }
+            }
+        }
     }
 }
