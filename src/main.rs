@@ -109,6 +109,13 @@ enum Command {
         /// energy, chatter, force tracking, outcome (one run each).
         #[arg(long)]
         classics: bool,
+        /// Instead, compare every teleoperation kind under each sensors
+        /// profile (ideal, industrial, phantom) on the scenes (default
+        /// paper_sim and paper_experiment): ripple, grasp ripple, locked,
+        /// shape and master errors on the true state, channel energy,
+        /// outcome (one run each).
+        #[arg(long)]
+        sensors: bool,
         /// Instead, time a study: runs per second at --jobs 1 and 2 (the
         /// study run whole each time) and the per-run overhead.
         #[arg(long, value_name = "STUDY.toml")]
@@ -905,6 +912,27 @@ fn run_comparison(
     Ok(())
 }
 
+/// `bench --sensors`: every teleoperation kind under each sensors profile
+/// on the scenes (default paper_sim and paper_experiment).
+fn run_sensors_comparison(
+    mut scenes: Vec<PathBuf>,
+    duration: Option<f64>,
+    mut sets: Vec<String>,
+) -> std::result::Result<(), Failure> {
+    if scenes.is_empty() {
+        scenes = vec![
+            PathBuf::from("scenes/paper_sim.toml"),
+            PathBuf::from("scenes/paper_experiment.toml"),
+        ];
+    }
+    sets.extend(duration.map(|d| format!("sim.duration_s={d}")));
+    println!(
+        "teleoperation kinds under each sensors profile: ripple, the worst slave joint's torque ripple (peak to peak above 5 Hz) in % of its RMS, over the joints carrying at least 1 % of their arm's largest RMS; grasp, the worst grasp-force ripple, mN peak to peak; locked, shape: rms errors after metrics.settle_s on the true state, um; master: rms error, mm; E_max: the most energy the channel had generated, mJ (passive: <= 0)"
+    );
+    coteleop::app::bench::sensors_table(&scenes, &sets)?;
+    Ok(())
+}
+
 fn run_bench(
     mut scenes: Vec<PathBuf>,
     duration: Option<f64>,
@@ -1199,6 +1227,7 @@ fn main() -> ExitCode {
             scaling,
             ripple,
             classics,
+            sensors,
             study,
         } => {
             let stop = Stop::on_signals();
@@ -1207,6 +1236,7 @@ fn main() -> ExitCode {
                 Some(study) => coteleop::app::bench::study_table(&study, &[1, 2], 10)
                     .map_err(|e| Failure::from(anyhow::Error::from(e))),
                 None if classics => run_comparison(scenes, duration, set),
+                None if sensors => run_sensors_comparison(scenes, duration, set),
                 None => run_bench(scenes, duration, repeats, set, scaling, ripple),
             };
             match result {

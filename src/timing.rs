@@ -9,12 +9,16 @@ use std::time::Instant;
 /// Seconds spent in each phase, summed over the steps.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct PhaseTimes {
+    /// The sensing stage: the sensors' readings and estimates.
+    pub sensing_s: f64,
     /// Reading the plant and the controllers' models (FK, J, M, C, g, task space).
     pub model_s: f64,
     /// Delay lines (send and receive).
     pub channel_s: f64,
     /// Control laws: decomposition, locked/shape/master laws, torques, operator.
     pub control_s: f64,
+    /// The actuation stage: the drives' bandwidth, step and limits.
+    pub actuation_s: f64,
     /// The rapier step (arms, objects, contacts).
     pub rapier_s: f64,
     /// The sponge lattice and its contacts.
@@ -30,8 +34,10 @@ pub struct PhaseTimes {
 impl PhaseTimes {
     /// Total of the phases, s.
     pub fn total_s(&self) -> f64 {
-        self.model_s
+        self.sensing_s
+            + self.model_s
             + self.channel_s
+            + self.actuation_s
             + self.control_s
             + self.rapier_s
             + self.sponge_s

@@ -141,9 +141,11 @@ fn bench_loaded(
         let t = profile.phases;
         let per = |x: f64| x / steps * 1e6;
         phases.push(PhaseTimes {
+            sensing_s: per(t.sensing_s),
             model_s: per(t.model_s),
             channel_s: per(t.channel_s),
             control_s: per(t.control_s),
+            actuation_s: per(t.actuation_s),
             rapier_s: per(t.rapier_s),
             sponge_s: per(t.sponge_s),
             metrics_s: per(t.metrics_s),
@@ -166,9 +168,11 @@ fn bench_loaded(
         cpu_us_per_step: cpu_us,
         step_p99_us: if p99s.is_empty() { 0.0 } else { median(p99s) },
         phases_us: PhaseTimes {
+            sensing_s: m(|p| p.sensing_s),
             model_s: m(|p| p.model_s),
             channel_s: m(|p| p.channel_s),
             control_s: m(|p| p.control_s),
+            actuation_s: m(|p| p.actuation_s),
             rapier_s: m(|p| p.rapier_s),
             sponge_s: m(|p| p.sponge_s),
             metrics_s: m(|p| p.metrics_s),
@@ -184,15 +188,17 @@ fn bench_loaded(
 /// The table header of the closed-loop rows.
 pub fn header() -> String {
     format!(
-        "{:<44} {:>8} {:>7} {:>7} {:>7} | {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} | {:>8} {:>8} | {:>8} {:>8}",
+        "{:<44} {:>8} {:>7} {:>7} {:>7} | {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} | {:>8} {:>8} | {:>8} {:>8}",
         "scenario",
         "us/step",
         "x real",
         "cpu us",
         "p99 us",
+        "sense",
         "model",
         "chan",
         "ctrl",
+        "act",
         "rapier",
         "sponge",
         "metric",
@@ -215,15 +221,17 @@ pub(crate) fn render_row(r: &BenchRow) -> String {
     let cpu = r.cpu_us_per_step.map_or("-".into(), |c| format!("{c:.1}"));
     let sig = |x: Option<f64>, scale: f64| x.map_or("-".into(), |v| format!("{:.3}", v * scale));
     format!(
-        "{:<44} {:>8.1} {:>7.1} {:>7} {:>7.1} | {:>6.1} {:>6.2} {:>6.1} {:>6.1} {:>6.1} {:>6.1} {:>6.1} | {:>8} {:>8} | {:>8} {:>8}",
+        "{:<44} {:>8.1} {:>7.1} {:>7} {:>7.1} | {:>6.2} {:>6.1} {:>6.2} {:>6.1} {:>6.2} {:>6.1} {:>6.1} {:>6.1} {:>6.1} | {:>8} {:>8} | {:>8} {:>8}",
         r.label,
         r.us_per_step,
         r.real_time_factor,
         cpu,
         r.step_p99_us,
+        p.sensing_s,
         p.model_s,
         p.channel_s,
         p.control_s,
+        p.actuation_s,
         p.rapier_s,
         p.sponge_s,
         p.metrics_s,
@@ -656,7 +664,7 @@ pub fn free_motion_error(robots_dir: &Path, dt_s: f64, substeps: usize) -> Resul
 }
 
 /// The teleoperation kinds the comparison runs, the paper's first.
-pub const TELEOP_KINDS: [&str; 6] = ["hosmc", "smc", "pd", "p_plus_d", "wave", "tdpa"];
+pub use crate::scene::kinds::TELEOP_KINDS;
 
 /// The comparison's channels: the scene's own delays (eq. 63 on
 /// paper_sim), a constant 0.5 s, and jitter in [0.2, 0.3] s with 10 % of
@@ -854,6 +862,79 @@ pub fn study_table(
         let rate = runs as f64 / wall;
         let speedup = rate / *base.get_or_insert(rate);
         println!("{j:>5} {wall:>9.2} {rate:>8.2} {speedup:>7.2}x");
+    }
+    Ok(())
+}
+
+/// The sensors profiles of the sensing comparison.
+pub const SENSOR_PROFILES: [&str; 3] = ["ideal", "industrial", "phantom"];
+
+/// The sensing comparison (`bench --sensors`): every teleoperation kind
+/// under each sensors profile on each scene, one run each (the numbers
+/// are the physics', seeded by the scene): the worst loaded slave joint's
+/// torque ripple (% of its RMS, joints carrying at least 1 % of their
+/// arm's largest RMS), the worst grasp-force ripple (mN peak to peak), the
+/// locked and shape errors on the true state (um), the master's error
+/// (mm), the channel's largest energy (mJ) and how the run ended.
+pub fn sensors_table(scenes: &[PathBuf], base: &[String]) -> Result<(), RunError> {
+    println!(
+        "{:<18} {:<11} {:<9} {:>9} {:>9} {:>10} {:>10} {:>10} {:>10}  outcome",
+        "scene",
+        "sensors",
+        "kind",
+        "ripple %",
+        "grasp mN",
+        "locked um",
+        "shape um",
+        "master mm",
+        "E_max mJ"
+    );
+    for scene in scenes {
+        let name = scene.file_stem().and_then(|s| s.to_str()).unwrap_or("?");
+        for profile in SENSOR_PROFILES {
+            for kind in TELEOP_KINDS {
+                let mut all: Vec<String> = base.to_vec();
+                all.push(format!("control.kind=\"{kind}\""));
+                all.push(format!("sensors.profile=\"{profile}\""));
+                let all: Vec<&str> = all.iter().map(String::as_str).collect();
+                let (s, failed) = match Simulation::from_scene_file(scene, &all) {
+                    Err(crate::scene::BuildError::Scene(e)) => {
+                        let first = e.to_string();
+                        let why = first.lines().next().unwrap_or("").to_string();
+                        println!("{name:<18} {profile:<11} {kind:<9} refused: {why}");
+                        continue;
+                    }
+                    Err(e) => return Err(e.into()),
+                    Ok(mut sim) => match run_whole(&mut sim, RunOptions::default()) {
+                        Ok(out) => (out.summary, None),
+                        Err(RunError::Diverged {
+                            summary, source, ..
+                        }) => (*summary, Some(source.to_string())),
+                        Err(e) => return Err(e),
+                    },
+                };
+                let fmt = |v: Option<f64>, scale: f64, digits: usize| {
+                    v.map_or("-".into(), |x| format!("{:.*}", digits, x * scale))
+                };
+                let outcome = match (&failed, s.sponge_dropped) {
+                    (Some(_), _) => format!("diverged at {:.2} s", s.sim_time_s),
+                    (None, true) => format!(
+                        "dropped at {:.2} s",
+                        s.sponge_dropped_at_s.unwrap_or(s.sim_time_s)
+                    ),
+                    (None, false) => "held".into(),
+                };
+                println!(
+                    "{name:<18} {profile:<11} {kind:<9} {:>9} {:>9} {:>10} {:>10} {:>10} {:>10}  {outcome}",
+                    fmt(s.slave_torque_ripple_ratio_loaded_max, 100.0, 1),
+                    fmt(s.grasp_force_ripple_p2p_max_n, 1e3, 1),
+                    fmt(s.locked_error_rms_m, 1e6, 1),
+                    fmt(s.shape_error_rms_m, 1e6, 1),
+                    fmt(s.master_error_rms_m, 1e3, 2),
+                    fmt(s.channel_energy_max_j, 1e3, 2),
+                );
+            }
+        }
     }
     Ok(())
 }

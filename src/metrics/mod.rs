@@ -39,6 +39,9 @@ pub const TOUCH_FORCE_N: f64 = 0.01;
 /// carries next to nothing: its ripple ratio is left out of
 /// `slave_torque_ripple_ratio_max` (it stays in `torque_ripple`).
 pub const NEGLIGIBLE_RMS: f64 = 1e-3;
+/// A joint that carries at least this fraction of its robot's largest
+/// torque RMS counts in `slave_torque_ripple_ratio_loaded_max`.
+pub const LOADED_RMS: f64 = 0.01;
 /// A grasp counts as opened after this long without any pad contact, s.
 pub const RELEASE_GRACE_S: f64 = 0.05;
 
@@ -230,6 +233,10 @@ pub struct Summary {
     /// whose torque RMS is below [`NEGLIGIBLE_RMS`] of the largest joint's
     /// of the same robot.
     pub slave_torque_ripple_ratio_max: Option<f64>,
+    /// Largest `ripple_ratio` over the slaves' joints that carry at least
+    /// [`LOADED_RMS`] (1 %) of the largest joint's torque RMS of the same
+    /// robot: the smoothness of the joints that do the work.
+    pub slave_torque_ripple_ratio_loaded_max: Option<f64>,
     /// Largest `ripple_p2p` over the slaves' grasp forces, N.
     pub grasp_force_ripple_p2p_max_n: Option<f64>,
     /// The Rerun viewer's URL the run streamed to live (`--connect`).
@@ -493,6 +500,7 @@ impl RippleMetrics {
     /// Fills the ripple part of a summary.
     pub fn write(&self, s: &mut Summary) {
         let mut slave_ratio: Option<f64> = None;
+        let mut loaded_ratio: Option<f64> = None;
         for (name, slave, joints, meters) in &self.torques {
             let rows: Vec<JointRipple> = joints
                 .iter()
@@ -514,6 +522,9 @@ impl RippleMetrics {
                 {
                     if let Some(x) = r.stats.ripple_ratio {
                         slave_ratio = Some(slave_ratio.map_or(x, |y| y.max(x)));
+                        if r.stats.rms >= LOADED_RMS * largest {
+                            loaded_ratio = Some(loaded_ratio.map_or(x, |y| y.max(x)));
+                        }
                     }
                 }
             }
@@ -522,6 +533,7 @@ impl RippleMetrics {
             }
         }
         s.slave_torque_ripple_ratio_max = slave_ratio;
+        s.slave_torque_ripple_ratio_loaded_max = loaded_ratio;
         for (name, m) in &self.grasp {
             if let Some(stats) = m.stats() {
                 let p = stats.ripple_p2p;

@@ -85,6 +85,39 @@ pub fn joint_q(robot: &str) -> String {
     format!("{SIGNALS}/{ROBOTS}/{robot}/q")
 }
 
+/// Joint positions as the robot's sensors measured them, rad or m (when
+/// they are not exact).
+pub fn joint_q_measured(robot: &str) -> String {
+    format!("{SIGNALS}/{ROBOTS}/{robot}/q_measured")
+}
+
+/// Joint velocities, rad/s or m/s: the plant's.
+pub fn joint_qd(robot: &str) -> String {
+    format!("{SIGNALS}/{ROBOTS}/{robot}/qd")
+}
+
+/// Joint velocities as the robot's sensors estimated them.
+pub fn joint_qd_measured(robot: &str) -> String {
+    format!("{SIGNALS}/{ROBOTS}/{robot}/qd_measured")
+}
+
+/// The pad force on the task axes, N: the plant's, and as the force
+/// sensor read it.
+pub fn pad_force(robot: &str) -> String {
+    format!("{SIGNALS}/{ROBOTS}/{robot}/force_n")
+}
+
+/// The pad force as the robot's force sensor read it, N.
+pub fn pad_force_measured(robot: &str) -> String {
+    format!("{SIGNALS}/{ROBOTS}/{robot}/force_n_measured")
+}
+
+/// The joint torques the controller commanded, before the actuators, N m
+/// or N (when the actuators are not ideal).
+pub fn joint_tau_commanded(robot: &str) -> String {
+    format!("{SIGNALS}/{ROBOTS}/{robot}/tau_commanded")
+}
+
 /// Applied (clamped) joint torques, N m or N (an instance per joint).
 pub fn joint_tau(robot: &str) -> String {
     format!("{SIGNALS}/{ROBOTS}/{robot}/tau")

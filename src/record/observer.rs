@@ -28,6 +28,20 @@ struct RobotSeries {
     ee: SeriesId,
     grasp: Option<SeriesId>,
     arrows: Option<BatchId>,
+    /// What the sensors read beside the truth (robots whose sensors are
+    /// not exact).
+    sensed: Option<SensedSeries>,
+    /// The commands before the actuators (actuators that are not ideal).
+    tau_commanded: Option<SeriesId>,
+}
+
+/// A sensed robot's true and measured signals.
+struct SensedSeries {
+    q_measured: SeriesId,
+    qd: SeriesId,
+    qd_measured: SeriesId,
+    force: SeriesId,
+    force_measured: SeriesId,
 }
 
 /// Series of the teleoperation loop (the paper's figures): an instance per
@@ -231,6 +245,21 @@ fn register_series(
                 .transpose()?,
             arrows: (r.role() == Role::Slave)
                 .then(|| rec.batch_series(layout::contact_arrows(r.name()), BatchKind::Arrows)),
+            sensed: if r.sensors.is_ideal() {
+                None
+            } else {
+                let axes: Vec<&str> = r.axes().rows().iter().map(|&row| AXIS_NAMES[row]).collect();
+                Some(SensedSeries {
+                    q_measured: rec.series(layout::joint_q_measured(r.name()), &joints)?,
+                    qd: rec.series(layout::joint_qd(r.name()), &joints)?,
+                    qd_measured: rec.series(layout::joint_qd_measured(r.name()), &joints)?,
+                    force: rec.series(layout::pad_force(r.name()), &axes)?,
+                    force_measured: rec.series(layout::pad_force_measured(r.name()), &axes)?,
+                })
+            },
+            tau_commanded: (!r.actuators.is_ideal())
+                .then(|| rec.series(layout::joint_tau_commanded(r.name()), &joints))
+                .transpose()?,
         });
     }
     let sponge = data
@@ -356,7 +385,7 @@ fn record_step(
     let (figures, others) = (rows.figure_signals, rows.other_signals);
     for (i, (r, s)) in data.robots.iter().zip(&ids.robots).enumerate() {
         if figures {
-            rec.scalars(s.tau, &data.commands[i]);
+            rec.scalars(s.tau, &data.applied[i]);
             if let Some(g) = s.grasp {
                 rec.scalars(
                     g,
@@ -369,8 +398,26 @@ fn record_step(
             }
         }
         if others {
-            rec.scalars(s.q, &r.q);
-            rec.scalars(s.ee, r.kernels.world_from_ee.translation.vector.as_slice());
+            rec.scalars(s.q, r.true_q());
+            match (&s.sensed, r.measured_and_true_force()) {
+                (Some(m), Some((measured, truth))) => {
+                    // The true end effector, from the plant's body.
+                    let rm = &model.robots[i];
+                    let pose = data
+                        .plant
+                        .link_pose(rm.id(), &rm.model.links[rm.model.ee_link]);
+                    rec.scalars(s.ee, pose.translation.vector.as_slice());
+                    rec.scalars(m.q_measured, &r.q);
+                    rec.scalars(m.qd, r.true_qd());
+                    rec.scalars(m.qd_measured, &r.qd);
+                    rec.scalars(m.force, truth);
+                    rec.scalars(m.force_measured, measured);
+                }
+                _ => rec.scalars(s.ee, r.kernels.world_from_ee.translation.vector.as_slice()),
+            }
+        }
+        if let (Some(id), true) = (s.tau_commanded, figures) {
+            rec.scalars(id, &data.commands[i]);
         }
     }
     if let (Some([force, safe]), Some(input), true) = (ids.device, &data.device, others) {

@@ -120,49 +120,49 @@ impl SimRobotData {
             .map(|s| (s.reading.force.as_slice(), s.truth.force.as_slice()))
     }
 
-    /// Reads the robot's state from the plant (through its sensors, with
-    /// the torque `applied` over the period that ended) and updates the
-    /// controller model: kernels, task position and velocity, and the
-    /// task-space dynamics when `with_task_dynamics`.
-    pub(super) fn observe(
-        &mut self,
-        r: &SimRobotModel,
-        plant: &Plant,
-        with_task_dynamics: bool,
-        applied: &[f64],
-    ) -> Result<(), KernelError> {
+    /// Reads the robot's state from the plant, through its sensors (with
+    /// the torque `applied` over the period that ended): q, qd and the pad
+    /// force as the controller will see them.
+    pub(super) fn read(&mut self, r: &SimRobotModel, plant: &Plant, applied: &[f64]) {
         let pad = &plant.pad_contact(r.id()).force_n;
-        match self.sensing.as_deref_mut() {
-            None => {
-                plant.read_state(r.id(), &mut self.q, &mut self.qd);
-                self.task.axes.force_on_axes(pad, &mut self.force);
-            }
-            Some(s) => {
-                plant.read_state(r.id(), &mut s.truth.q, &mut s.truth.qd);
-                self.task.axes.force_on_axes(pad, &mut s.truth.force);
-                s.sensors
-                    .measure(&s.truth, applied, &self.kernels, &mut s.reading);
-                self.q.copy_from_slice(&s.reading.q);
-                self.qd.copy_from_slice(&s.reading.qd);
-                self.force.copy_from_slice(&s.reading.force);
-                let linear = self.task.axes.rows().iter().map(|&row| row < 3);
-                for (which, (m, t)) in [
-                    (0, (&s.reading.q, &s.truth.q)),
-                    (1, (&s.reading.qd, &s.truth.qd)),
-                ] {
-                    for (a, b) in m.iter().zip(t.iter()) {
-                        s.error_sq[which] += (a - b) * (a - b);
-                        s.error_n[which] += 1;
-                    }
-                }
-                for ((a, b), lin) in s.reading.force.iter().zip(&s.truth.force).zip(linear) {
-                    if lin {
-                        s.error_sq[2] += (a - b) * (a - b);
-                        s.error_n[2] += 1;
-                    }
-                }
+        let Some(s) = self.sensing.as_deref_mut() else {
+            plant.read_state(r.id(), &mut self.q, &mut self.qd);
+            self.task.axes.force_on_axes(pad, &mut self.force);
+            return;
+        };
+        plant.read_state(r.id(), &mut s.truth.q, &mut s.truth.qd);
+        self.task.axes.force_on_axes(pad, &mut s.truth.force);
+        s.sensors
+            .measure(&s.truth, applied, &self.kernels, &mut s.reading);
+        self.q.copy_from_slice(&s.reading.q);
+        self.qd.copy_from_slice(&s.reading.qd);
+        self.force.copy_from_slice(&s.reading.force);
+        for (which, (m, t)) in [
+            (0, (&s.reading.q, &s.truth.q)),
+            (1, (&s.reading.qd, &s.truth.qd)),
+        ] {
+            for (a, b) in m.iter().zip(t.iter()) {
+                s.error_sq[which] += (a - b) * (a - b);
+                s.error_n[which] += 1;
             }
         }
+        let linear = self.task.axes.rows().iter().map(|&row| row < 3);
+        for ((a, b), lin) in s.reading.force.iter().zip(&s.truth.force).zip(linear) {
+            if lin {
+                s.error_sq[2] += (a - b) * (a - b);
+                s.error_n[2] += 1;
+            }
+        }
+    }
+
+    /// The controller model at what was read: kernels, task position and
+    /// velocity (and acceleration, when the sensors estimate it), and the
+    /// task-space dynamics when `with_task_dynamics`.
+    pub(super) fn update_model(
+        &mut self,
+        r: &SimRobotModel,
+        with_task_dynamics: bool,
+    ) -> Result<(), KernelError> {
         dynamics::compute_all(&r.info.model, &mut self.kernels, &self.q, &self.qd)?;
         if with_task_dynamics {
             self.task.compute(&self.kernels)?;

@@ -122,10 +122,10 @@ impl Observer for MetricsObserver {
                 },
             };
             self.teleop
-                .update((data.step - 1) as f64 * dt, &errors, &data.commands);
+                .update((data.step - 1) as f64 * dt, &errors, &data.applied);
         }
         self.ripple.update(
-            &data.commands,
+            &data.applied,
             slaves().map(|r| plant.pad_contact(r.id()).sponge_force_n.norm()),
         );
         self.posture.update(slaves().map(|r| {

@@ -327,6 +327,7 @@ impl Simulation {
     /// the controller, the metrics and the observers see the result.
     pub fn step_apply(&mut self) -> Result<(), StepError> {
         let t = self.data.time_s(&self.model);
+        let mut lap = crate::timing::Lap::start();
         let d = &mut self.data;
         for (((cmd, out), act), r) in d
             .commands
@@ -339,6 +340,9 @@ impl Simulation {
                 None => out.copy_from_slice(cmd),
                 Some(a) => a.apply(cmd, &r.kernels, out),
             }
+        }
+        if self.timed {
+            d.timers.actuation_s += lap.lap();
         }
         d.plant.step(&mut d.applied)?;
         let mut lap = crate::timing::Lap::start();
@@ -399,11 +403,12 @@ impl Simulation {
         Ok(())
     }
 
-    /// Observes every robot; the first failure, if any (the robots that
-    /// failed are marked so).
+    /// Observes every robot (through its sensors); the first failure, if
+    /// any (the robots that failed are marked so).
     fn observe_robots(&mut self, with_task_dynamics: bool) -> Option<ControlError> {
         let d = &mut self.data;
         let mut failed = None;
+        let mut lap = crate::timing::Lap::start();
         for ((r, s), applied) in self
             .model
             .robots
@@ -411,7 +416,13 @@ impl Simulation {
             .zip(d.robots.iter_mut())
             .zip(&d.applied)
         {
-            match s.observe(r, &d.plant, with_task_dynamics, applied) {
+            s.read(r, &d.plant, applied);
+        }
+        if self.timed {
+            d.timers.sensing_s += lap.lap();
+        }
+        for (r, s) in self.model.robots.iter().zip(d.robots.iter_mut()) {
+            match s.update_model(r, with_task_dynamics) {
                 Ok(()) => s.observed = true,
                 Err(source) => {
                     s.observed = false;
@@ -421,6 +432,9 @@ impl Simulation {
                     });
                 }
             }
+        }
+        if self.timed {
+            d.timers.model_s += lap.lap();
         }
         failed
     }
@@ -442,9 +456,8 @@ impl Simulation {
         {
             return Err(e);
         }
-        if self.timed {
-            self.data.timers.model_s += lap.lap();
-        }
+        // The sensing and model phases were timed by observe_robots.
+        lap.lap();
         let d = &mut self.data;
         if let (Some(stage), Some(task)) = (d.channel.as_mut(), &self.model.task) {
             stage.update(t, task, &robots_and_device(&d.robots, &d.device));
