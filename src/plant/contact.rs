@@ -1,7 +1,7 @@
 //! Obstacles the sponge touches (robot colliders, test plates) and the
 //! wrenches it returns to them.
 
-use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix3, Matrix6, Translation3, UnitQuaternion, Vector3};
 use parry3d_f64::shape::SharedShape;
 
 use super::convert::{iso_to_pose, vec_from_glam, vec_to_glam};
@@ -209,9 +209,45 @@ pub struct ObstacleWrench {
     weight: f64,
     /// Number of node contacts summed (over substeps).
     pub contacts: usize,
+    /// The contacts' impedance seen from the obstacle, 6 x 6, symmetric
+    /// positive semi-definite: the wrench (force; torque about the
+    /// obstacle's centre of mass at the start of the step) the contacts
+    /// lose per unit twist (linear velocity of that centre; angular
+    /// velocity) the obstacle gains during the step, beyond the
+    /// start-of-step motion they were computed against; N s/m, N s, N m s.
+    pub impedance: Matrix6<f64>,
 }
 
 impl ObstacleWrench {
+    /// Adds a contact at `rho` from the obstacle's centre of mass whose
+    /// force falls by `normal` N s/m per m/s of the obstacle point's
+    /// velocity along the unit `n` and by `tangent` across it.
+    pub fn add_impedance(
+        &mut self,
+        normal: f64,
+        tangent: f64,
+        n: &Vector3<f64>,
+        rho: &Vector3<f64>,
+    ) {
+        if normal <= 0.0 && tangent <= 0.0 {
+            return;
+        }
+        // G = tangent I + (normal - tangent) n n^T, and the point's
+        // velocity is L (v, w) with L = [I, -[rho]x]: Z += L^T G L.
+        let g = Matrix3::identity() * tangent + n * n.transpose() * (normal - tangent);
+        let s = rho.cross_matrix();
+        let gs = g * s;
+        let z = &mut self.impedance;
+        let mut tl = z.fixed_view_mut::<3, 3>(0, 0);
+        tl += g;
+        let mut tr = z.fixed_view_mut::<3, 3>(0, 3);
+        tr -= gs;
+        let mut bl = z.fixed_view_mut::<3, 3>(3, 0);
+        bl -= gs.transpose();
+        let mut br = z.fixed_view_mut::<3, 3>(3, 3);
+        br -= s * gs;
+    }
+
     /// Adds a force `f` acting at world point `p`.
     pub fn add(&mut self, f: Vector3<f64>, p: &Vector3<f64>) {
         self.force_n += f;

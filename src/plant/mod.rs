@@ -218,6 +218,9 @@ pub struct Plant {
     obstacles: Vec<ObstacleRef>,
     /// Per robot and collider: its index in `obstacles`, if the sponge touches it.
     obstacle_of: Vec<Vec<Option<usize>>>,
+    /// Per obstacle: the robot and the joint (chain index) whose child body
+    /// carries it; none for a robot's base and for free objects.
+    obstacle_joint: Vec<Option<(usize, usize)>>,
     /// Per robot: an external force on a body at a world point this step.
     external: Vec<Option<ExternalForce>>,
     obstacle_buf: Vec<Obstacle>,
@@ -272,6 +275,7 @@ impl Plant {
             sponge_s: 0.0,
             rapier_s: 0.0,
             obstacle_of: Vec::new(),
+            obstacle_joint: Vec::new(),
             external: Vec::new(),
             obstacle_buf: Vec::new(),
             wrenches: Vec::new(),
@@ -289,6 +293,13 @@ impl Plant {
         if touches {
             for (ci, c) in robot.colliders.iter().enumerate() {
                 obstacle_of[ci] = Some(self.obstacles.len());
+                self.obstacle_joint.push(
+                    robot
+                        .bodies
+                        .iter()
+                        .position(|&b| b == c.body)
+                        .map(|k| (index, k)),
+                );
                 let col = &self.world.colliders[c.handle];
                 let shape = col.shared_shape().clone();
                 self.obstacles.push(ObstacleRef {
@@ -389,6 +400,7 @@ impl Plant {
             bounds: ShapeBounds::of(&shape),
             shape,
         });
+        self.obstacle_joint.push(None);
         self.wrenches = vec![ObstacleWrench::default(); self.obstacles.len()];
         self.objects.push(RigidObject {
             name: name.to_string(),
@@ -444,7 +456,9 @@ impl Plant {
     /// One step: `tau[i]` (clamped in place to the effort limits) acts on
     /// robot i; the sponge is advanced in its own substeps against the
     /// robots' colliders at their start-of-step motion and its reactions act
-    /// on them; then rapier steps.
+    /// on them, the part of them that depends on the arms' own motion during
+    /// the step implicitly (see [`Self::apply_contact_damping`]); then
+    /// rapier steps.
     pub fn step(&mut self, tau: &mut [Vec<f64>]) -> Result<(), PlantError> {
         // Writing a body's forces marks it modified in rapier, whose list of
         // modified bodies is reallocated each step: rapier's allocation.
@@ -502,6 +516,7 @@ impl Plant {
                 rb.add_torque(vec_to_glam(&w.torque_about(&com)), false);
                 IN_RAPIER.set(false);
             }
+            self.apply_contact_damping();
         }
         let t1 = self.profile.then(std::time::Instant::now);
         IN_RAPIER.set(true);
@@ -514,6 +529,77 @@ impl Plant {
         self.check_finite()?;
         self.update_pad_contacts();
         Ok(())
+    }
+
+    /// Makes the sponge's reaction on the arms implicit in their own motion.
+    ///
+    /// The sponge computes its contact forces against each collider moving
+    /// at its start-of-step twist, and rapier then integrates the arm under
+    /// that force held for the step: an explicit coupling. A contact's
+    /// dashpot c and spring k (normal, and friction anchor scaled by its
+    /// grip) would push back by (c + k dt) per m/s the touched point gains
+    /// during the step, and this part goes unseen. On a light joint it is
+    /// unstable:
+    /// the tool roll of the RRPR (1e-5 kg m^2) against the friction anchors
+    /// of the 16 node contacts on its 8 cm pad, 4-6 cm off its axis, sees
+    /// sum (c + k dt) r^2 dt / I of about 2, and rings at 230 Hz.
+    ///
+    /// Per joint j, the sponge's impedance projected on it, d_j = xi_j^T Z
+    /// xi_j (xi_j the body's twist per unit joint speed, Z the collider's
+    /// [`contact::ObstacleWrench::impedance`]), is given to rapier's
+    /// multibody as joint damping, which rapier integrates implicitly (it
+    /// adds dt d_j to the mass matrix), and a generalized force d_j qdot_j
+    /// (start of step) cancels its explicit part. The net force is the
+    /// sponge's, minus d_j (qdot_j(end) - qdot_j(start)): the contact's
+    /// dashpot and spring evaluated at the end-of-step velocity (backward
+    /// Euler on the arm's side). It vanishes at constant velocity, so the
+    /// grasp's statics and the sponge's stiffness are unchanged; the joints'
+    /// coupling through the contacts (off-diagonal terms of J^T Z J) stays
+    /// explicit.
+    fn apply_contact_damping(&mut self) {
+        for r in &mut self.robots {
+            r.contact_damping.iter_mut().for_each(|d| *d = 0.0);
+        }
+        for (oi, w) in self.wrenches.iter().enumerate() {
+            let Some((ri, k)) = self.obstacle_joint[oi] else {
+                continue;
+            };
+            if w.contacts == 0 {
+                continue;
+            }
+            let robot = &mut self.robots[ri];
+            let joints = &self.world.multibody_joints;
+            let (mb, link_id) = joints.get(robot.joints[k]).expect("robot joint");
+            let jac = mb.body_jacobian(link_id);
+            for j in 0..=k {
+                let dof = robot::joint_dof(joints, robot.joints[j]);
+                let xi = nalgebra::Vector6::from_iterator(jac.column(dof).iter().copied());
+                robot.contact_damping[j] += xi.dot(&(w.impedance * xi)).max(0.0);
+            }
+        }
+        IN_RAPIER.set(true);
+        for robot in &mut self.robots {
+            let any = robot.contact_damping.iter().any(|d| *d > 0.0);
+            if !any && !robot.contact_damped {
+                continue;
+            }
+            robot.contact_damped = any;
+            for j in 0..robot.dof() {
+                let d = robot.contact_damping[j];
+                let dof = robot::joint_dof(&self.world.multibody_joints, robot.joints[j]);
+                let (mb, _) = self
+                    .world
+                    .multibody_joints
+                    .get_mut(robot.joints[j])
+                    .expect("robot joint");
+                mb.damping_mut()[dof] = robot.joint_damping[j] + d;
+                let qd = mb.generalized_velocity()[dof];
+                if d > 0.0 {
+                    robot.apply_generalized_force(&mut self.world, j, d * qd);
+                }
+            }
+        }
+        IN_RAPIER.set(false);
     }
 
     fn check_finite(&self) -> Result<(), PlantError> {

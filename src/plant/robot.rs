@@ -53,6 +53,13 @@ pub struct PlantRobot {
     pub colliders: Vec<RobotCollider>,
     /// How many steps each joint's command was clamped to its effort limit.
     pub clamp_counts: Vec<u64>,
+    /// The URDF's joint damping, N m s/rad or N s/m, chain order.
+    pub(crate) joint_damping: Vec<f64>,
+    /// This step's implicit contact damping per joint (see
+    /// `Plant::apply_contact_damping`).
+    pub(crate) contact_damping: Vec<f64>,
+    /// Whether the last step gave any joint contact damping.
+    pub(crate) contact_damped: bool,
 }
 
 /// Collision groups: robots' colliders are in group 1, the ground in 2,
@@ -381,6 +388,9 @@ impl PlantRobot {
             effort_limits: model.joints.iter().map(|j| j.limits.effort).collect(),
             colliders,
             clamp_counts: vec![0; n],
+            joint_damping: model.joints.iter().map(|j| j.damping).collect(),
+            contact_damping: vec![0.0; n],
+            contact_damped: false,
         })
     }
 
@@ -451,32 +461,40 @@ impl PlantRobot {
                 self.clamp_counts[k] += 1;
                 clamped += 1;
             }
-            let child = self.bodies[k];
-            let parent = if k == 0 {
-                self.base
-            } else {
-                self.bodies[k - 1]
-            };
-            let (axis_world, com) = {
-                let rb = &world.bodies[child];
-                (
-                    rot_from_glam(rb.position().rotation) * self.axes[k],
-                    rb.center_of_mass(),
-                )
-            };
-            let g = vec_to_glam(&(axis_world * tau[k]));
-            match self.kinds[k] {
-                JointKind::Revolute => {
-                    world.bodies[child].add_torque(g, false);
-                    world.bodies[parent].add_torque(-g, false);
-                }
-                JointKind::Prismatic => {
-                    world.bodies[child].add_force(g, false);
-                    world.bodies[parent].add_force_at_point(-g, com, false);
-                }
-            }
+            self.apply_generalized_force(world, k, tau[k]);
         }
         clamped
+    }
+
+    /// Adds the generalized force `value` (N m or N) on joint `k`: equal
+    /// and opposite torques about its axis on the child and parent bodies
+    /// (revolute), or equal and opposite forces at the child's centre of
+    /// mass (prismatic).
+    pub(crate) fn apply_generalized_force(&self, world: &mut PhysicsWorld, k: usize, value: f64) {
+        let child = self.bodies[k];
+        let parent = if k == 0 {
+            self.base
+        } else {
+            self.bodies[k - 1]
+        };
+        let (axis_world, com) = {
+            let rb = &world.bodies[child];
+            (
+                rot_from_glam(rb.position().rotation) * self.axes[k],
+                rb.center_of_mass(),
+            )
+        };
+        let g = vec_to_glam(&(axis_world * value));
+        match self.kinds[k] {
+            JointKind::Revolute => {
+                world.bodies[child].add_torque(g, false);
+                world.bodies[parent].add_torque(-g, false);
+            }
+            JointKind::Prismatic => {
+                world.bodies[child].add_force(g, false);
+                world.bodies[parent].add_force_at_point(-g, com, false);
+            }
+        }
     }
 
     /// Clears the forces and torques of every body of the robot.
@@ -487,6 +505,13 @@ impl PlantRobot {
             rb.reset_torques(false);
         }
     }
+}
+
+/// The index of joint `h`'s coordinate among its multibody's generalized
+/// coordinates now (it moves when rapier fixes the root at the first step).
+pub(crate) fn joint_dof(joints: &MultibodyJointSet, h: MultibodyJointHandle) -> usize {
+    let (mb, link_id) = joints.get(h).expect("robot joint");
+    mb.link(link_id).expect("robot link").assembly_id()
 }
 
 /// Linear velocity of a body's centre of mass, its angular velocity and the

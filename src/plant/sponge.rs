@@ -643,7 +643,9 @@ impl SpongeState {
     /// under `gravity`, touching `obstacles` (moving rigidly with their
     /// start-of-step velocities) and, if `ground_z` is set, the plane
     /// z = ground_z. Adds the time-averaged reaction wrench on every obstacle
-    /// to `wrenches` (same order as `obstacles`).
+    /// to `wrenches` (same order as `obstacles`), and its time-averaged
+    /// impedance ([`ObstacleWrench::impedance`]): how that wrench falls as
+    /// the obstacle's twist grows during the step.
     #[allow(clippy::too_many_arguments)]
     pub fn step(
         &mut self,
@@ -669,6 +671,7 @@ impl SpongeState {
             k: model.contact_k_n_per_m,
             c: model.contact_c_n_s_per_m,
             mu: model.params.friction,
+            implicit_dt_s: IMPLICIT_STIFFNESS_FRACTION * dt_s,
         };
         self.max_penetration_m = 0.0;
         self.ground_force_n = Vector3::zeros();
@@ -746,7 +749,7 @@ impl SpongeState {
                         continue;
                     }
                     let v_rel = self.vel[v] - o.point_velocity(&pose, &surface);
-                    let f = contact.force(
+                    let (f, gain) = contact.force(
                         &mut self.anchors[v],
                         Touched::Obstacle(oi),
                         &frame,
@@ -757,6 +760,12 @@ impl SpongeState {
                     );
                     self.force[v] += f;
                     wrenches[oi].add(-f * w_avg, &surface);
+                    wrenches[oi].add_impedance(
+                        gain.normal * w_avg,
+                        gain.tangent * w_avg,
+                        &normal,
+                        &(surface - o.center_m),
+                    );
                     self.max_penetration_m = self.max_penetration_m.max(depth);
                 }
             }
@@ -769,7 +778,7 @@ impl SpongeState {
                         continue;
                     }
                     let surface = Vector3::new(x.x, x.y, z0);
-                    let f = contact.force(
+                    let (f, _) = contact.force(
                         &mut self.anchors[v],
                         Touched::Ground,
                         &identity,
@@ -847,16 +856,37 @@ fn spring_pass(
     elastic
 }
 
+/// The fraction of a step over which the obstacle-side linearization of a
+/// contact counts its springs as dampers (see [`ContactGain`]): 1 is the
+/// backward Euler of the springs at the end of the step.
+pub const IMPLICIT_STIFFNESS_FRACTION: f64 = 1.0;
+
 /// The contact law of a node: penalty normal force plus stick-slip friction.
 struct ContactLaw {
     k: f64,
     c: f64,
     mu: f64,
+    /// `IMPLICIT_STIFFNESS_FRACTION` times the plant step, s.
+    implicit_dt_s: f64,
+}
+
+/// How fast a contact's force on the obstacle falls as the obstacle's
+/// point speeds up by 1 m/s during the step, N s/m: its dashpot plus its
+/// spring over the step (c + k dt), along the normal while the normal force
+/// acts, and across it scaled by the friction's grip (a sliding contact's
+/// force is mu F_n whatever the speed; the grip fades it in continuously,
+/// so a contact at the edge of sliding, sticking one step and slipping the
+/// next, does not switch it on and off). The plant treats that part of the
+/// reaction implicitly on the touched body (`Plant::apply_contact_damping`).
+#[derive(Debug, Clone, Copy, Default)]
+struct ContactGain {
+    normal: f64,
+    tangent: f64,
 }
 
 impl ContactLaw {
     /// Force on a node at `depth` inside a surface with outward `normal`,
-    /// moving at `v_rel` relative to it.
+    /// moving at `v_rel` relative to it, and its [`ContactGain`].
     #[allow(clippy::too_many_arguments)]
     fn force(
         &self,
@@ -867,18 +897,29 @@ impl ContactLaw {
         normal: &Vector3<f64>,
         v_rel: &Vector3<f64>,
         depth: f64,
-    ) -> Vector3<f64> {
+    ) -> (Vector3<f64>, ContactGain) {
         let fnrm = (self.k * depth - self.c * v_rel.dot(normal)).max(0.0);
-        let ft = friction(
+        let (ft, grip) = friction(
             anchors, obstacle, frame, surface, normal, v_rel, fnrm, self.k, self.c, self.mu,
         );
-        normal * fnrm + ft
+        let g = self.c + self.k * self.implicit_dt_s;
+        let gain = if fnrm > 0.0 {
+            ContactGain {
+                normal: g,
+                tangent: g * grip,
+            }
+        } else {
+            ContactGain::default()
+        };
+        (normal * fnrm + ft, gain)
     }
 }
 
 /// Stick-slip friction with an anchor fixed on the obstacle: a tangential
 /// spring-damper to the anchor, capped at mu F_n, the anchor dragged along
-/// when the cap is reached.
+/// when the cap is reached. Also its grip, 1 - |f_t| / (mu F_n) before
+/// the cap (0 while it slides): how much of the anchor spring's response
+/// to a change of speed is left before the cap takes over.
 #[allow(clippy::too_many_arguments)]
 fn friction(
     anchors: &mut [Option<Anchor>; MAX_CONTACTS_PER_NODE],
@@ -891,9 +932,9 @@ fn friction(
     kt: f64,
     ct: f64,
     mu: f64,
-) -> Vector3<f64> {
+) -> (Vector3<f64>, f64) {
     if mu <= 0.0 || fnrm <= 0.0 {
-        return Vector3::zeros();
+        return (Vector3::zeros(), 0.0);
     }
     let local_of = |w: &Vector3<f64>| frame.to_local(w);
     let slot = match anchors
@@ -914,11 +955,12 @@ fn friction(
                 // No room for an anchor: kinetic friction only.
                 let vt = v_rel - normal * v_rel.dot(normal);
                 let s = vt.norm();
-                return if s > 1e-9 {
+                let f = if s > 1e-9 {
                     -vt / s * (mu * fnrm).min(ct * s)
                 } else {
                     Vector3::zeros()
                 };
+                return (f, 0.0);
             }
         },
     };
@@ -931,6 +973,7 @@ fn friction(
     let mut ft = -dt * kt - vt * ct;
     let cap = mu * fnrm;
     let norm = ft.norm();
+    let grip = (1.0 - norm / cap).max(0.0);
     if norm > cap {
         ft *= cap / norm;
         // Slide: put the anchor where the spring alone gives the cap.
@@ -942,5 +985,5 @@ fn friction(
         let new_anchor = surface - dir * (cap / kt);
         a.local = local_of(&new_anchor);
     }
-    ft
+    (ft, grip)
 }

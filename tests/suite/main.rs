@@ -50,6 +50,7 @@ mod scene_errors;
 mod scene_mutations;
 mod signals;
 mod smooth_torques_in_paper_scenes;
+mod solver_tone;
 mod split_step;
 mod sponge_lattice;
 mod studies;
