@@ -72,6 +72,16 @@ fn profile_spec(profile: SensorsProfile, role: Role) -> (SensorsSpec, ActuatorsS
                 ..Default::default()
             },
         ),
+        // A master has no pad: no force sensor.
+        (SensorsProfile::Industrial, Role::Master) => (
+            SensorsSpec {
+                force_noise_n: None,
+                force_bias_n: None,
+                force_bandwidth_hz: None,
+                ..industrial.0
+            },
+            industrial.1,
+        ),
         (SensorsProfile::Industrial | SensorsProfile::Phantom, _) => industrial,
     }
 }

@@ -156,6 +156,8 @@ pub struct RobotSensors {
     torques: Vec<Vec<f64>>,
     /// The model's dynamics at the last estimate.
     dynamics: ModelDynamics,
+    /// The Jacobian row of each task axis (where the pad force acts).
+    rows: Vec<usize>,
     /// Work: accelerations, and the estimate carried to now.
     accel: Vec<f64>,
     q_now: Vec<f64>,
@@ -166,10 +168,11 @@ pub struct RobotSensors {
 }
 
 impl RobotSensors {
-    /// The sensors of `model` on a robot of `n` joints and task axes of
-    /// which `linear_axes` are forces, updated every `dt_s`, their noise
-    /// from `seed`.
-    pub fn new(model: &SensorModel, n: usize, linear_axes: &[bool], dt_s: f64, seed: u64) -> Self {
+    /// The sensors of `model` on a robot of `n` joints and the task axes
+    /// of Jacobian rows `rows` (0 to 2 are forces, 3 to 5 torques),
+    /// updated every `dt_s`, their noise from `seed`.
+    pub fn new(model: &SensorModel, n: usize, rows: &[usize], dt_s: f64, seed: u64) -> Self {
+        let linear_axes: Vec<bool> = rows.iter().map(|&r| r < 3).collect();
         let estimator = match model.velocity {
             VelocityEstimator::Exact => Estimator::Exact,
             VelocityEstimator::Difference
@@ -195,9 +198,10 @@ impl RobotSensors {
             ring: (0..=l).map(|_| Reading::zeros(n, m)).collect(),
             head: 0,
             estimator,
-            force: ForceSensor::new(&model.force, linear_axes, dt_s),
+            force: ForceSensor::new(&model.force, &linear_axes, dt_s),
             torques: (0..=l).map(|_| vec![0.0; n]).collect(),
             dynamics: ModelDynamics::new(n),
+            rows: rows.to_vec(),
             accel: vec![0.0; n],
             q_now: vec![0.0; n],
             qd_now: vec![0.0; n],
@@ -277,7 +281,7 @@ impl RobotSensors {
                 // The filter runs at the measurement's time under the
                 // torque applied before it, then its estimate is carried
                 // to now with the torques applied since.
-                let dyn_ok = self.dynamics.factor(kernels, &old.force);
+                let dyn_ok = self.dynamics.factor(kernels, &self.rows, &old.force);
                 let h = obs.first().map_or(0.0, JointObserver::dt_s);
                 self.dynamics
                     .solve(dyn_ok, &self.torques[l], &mut self.accel);
@@ -334,18 +338,21 @@ impl ModelDynamics {
         }
     }
 
-    /// Factors M of `kernels`, with the pad force `force_n` on the task's
-    /// linear axes; false when M is not positive definite (then the
-    /// model's acceleration is taken as zero).
-    fn factor(&mut self, kernels: &RobotData, force_n: &[f64]) -> bool {
+    /// Factors M of `kernels`, with the pad force `force_n` on the task
+    /// axes whose Jacobian rows are `rows` (the linear ones, 0 to 2, carry
+    /// it); false when M is not positive definite (then the model's
+    /// acceleration is taken as zero).
+    fn factor(&mut self, kernels: &RobotData, rows: &[usize], force_n: &[f64]) -> bool {
         let n = self.n;
         if n > observer::MAX_JOINTS || kernels.mass_matrix.nrows() != n {
             return false;
         }
         for i in 0..n {
             self.offset[i] = -kernels.bias[i];
-            for (a, f) in force_n.iter().take(3).enumerate() {
-                self.offset[i] += kernels.jacobian[(a, i)] * f;
+            for (&row, f) in rows.iter().zip(force_n) {
+                if row < 3 {
+                    self.offset[i] += kernels.jacobian[(row, i)] * f;
+                }
             }
         }
         let l = &mut self.l;

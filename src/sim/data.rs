@@ -71,9 +71,14 @@ impl SimRobotData {
             force: vec![0.0; k],
             observed: false,
             sensing: (!r.sensors.is_ideal()).then(|| {
-                let linear: Vec<bool> = r.info.axes.rows().iter().map(|&row| row < 3).collect();
                 Box::new(Sensing {
-                    sensors: RobotSensors::new(&r.sensors, n, &linear, control_dt_s, seed),
+                    sensors: RobotSensors::new(
+                        &r.sensors,
+                        n,
+                        r.info.axes.rows(),
+                        control_dt_s,
+                        seed,
+                    ),
                     truth: Reading::zeros(n, k),
                     reading: Reading::zeros(n, k),
                     error_sq: [0.0; 3],

@@ -144,3 +144,18 @@ fn a_library_controller_reading_the_channel_allocates_nothing() {
     let s = sim.data().signals().unwrap();
     assert!(s.delay_forward_s > 0.1, "{s:?}");
 }
+
+#[test]
+fn a_step_with_industrial_sensing_and_actuation_allocates_nothing() {
+    for scene in ["scenes/paper_sim.toml", "scenes/paper_experiment.toml"] {
+        let found = step_allocations(
+            scene,
+            &["sim.duration_s=3.5", "sensors.profile=\"industrial\""],
+        );
+        assert!(
+            found.is_empty(),
+            "{scene}: (step, control allocations, apply allocations): {:?}",
+            &found[..found.len().min(20)]
+        );
+    }
+}

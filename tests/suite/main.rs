@@ -48,6 +48,7 @@ mod recovery;
 mod ripple_metrics;
 mod scene_errors;
 mod scene_mutations;
+mod sensing;
 mod signals;
 mod smooth_torques_in_paper_scenes;
 mod solver_tone;
