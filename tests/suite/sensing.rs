@@ -119,7 +119,7 @@ fn latency_delays_readings_by_whole_control_periods() {
     // True q at each control update, and what the controller read.
     let (mut truth, mut read) = (Vec::new(), Vec::new());
     while !s.is_finished() {
-        let update = s.data().step % 2 == 0;
+        let update = s.data().step.is_multiple_of(2);
         s.step().unwrap();
         if update {
             let d = &s.data().robots[slave];
@@ -256,7 +256,7 @@ fn the_actuators_lag_is_first_order() {
     };
     let mut a = Actuators::new(&model, 1, h);
     let kernels = coteleop::model::RobotModel::from_urdf_file(
-        &crate::common::crate_path("robots/two_link.urdf"),
+        crate::common::crate_path("robots/two_link.urdf"),
         None,
     )
     .unwrap()
