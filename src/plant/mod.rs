@@ -457,7 +457,7 @@ impl Plant {
     /// robot i; the sponge is advanced in its own substeps against the
     /// robots' colliders at their start-of-step motion and its reactions act
     /// on them, the part of them that depends on the arms' own motion during
-    /// the step implicitly (see [`Self::apply_contact_damping`]); then
+    /// the step implicitly (see `Plant::apply_contact_damping`); then
     /// rapier steps.
     pub fn step(&mut self, tau: &mut [Vec<f64>]) -> Result<(), PlantError> {
         // Writing a body's forces marks it modified in rapier, whose list of

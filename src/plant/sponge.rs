@@ -857,7 +857,7 @@ fn spring_pass(
 }
 
 /// The fraction of a step over which the obstacle-side linearization of a
-/// contact counts its springs as dampers (see [`ContactGain`]): 1 is the
+/// contact counts its springs as dampers (see `ContactGain`): 1 is the
 /// backward Euler of the springs at the end of the step.
 pub const IMPLICIT_STIFFNESS_FRACTION: f64 = 1.0;
 
