@@ -45,7 +45,8 @@ pub enum VelocityEstimator {
     /// order).
     Lowpass,
     /// Levant's robust exact differentiator of order 2 on the measured
-    /// position, its Lipschitz constant `velocity_lipschitz`.
+    /// position (backward Euler), its Lipschitz constant
+    /// `velocity_lipschitz` (default 1e4 per s^3).
     Levant,
     /// A Kalman filter on the controller's model, driven by the torque the
     /// actuators apply: position, velocity and an acceleration disturbance

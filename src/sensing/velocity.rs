@@ -2,16 +2,20 @@
 //! difference, the difference low-passed, or Levant's differentiator.
 //! A 20-bit encoder differenced at 1 kHz steps the velocity by
 //! 2 pi / 2^20 / 1 ms = 6e-3 rad/s at every count; the low-pass trades
-//! that for lag, Levant's differentiator for an error of order
-//! L^(1/3) eps^(2/3) (eps the encoder's half step).
+//! that for lag, Levant's differentiator (order 2, stepped by backward
+//! Euler) for an error of order L^(1/3) eps^(2/3) (eps the encoder's half
+//! step, L the bound on the third derivative).
 
 use super::{SensorModel, VelocityEstimator};
-use crate::control::differentiator::Differentiator;
+use crate::control::differentiator::{Differentiator, DifferentiatorDiscretization};
 
 /// `lowpass`'s cutoff when a scene gives none, Hz.
 pub const DEFAULT_CUTOFF_HZ: f64 = 50.0;
-/// `levant`'s Lipschitz constant when a scene gives none, per s^3.
-pub const DEFAULT_LIPSCHITZ: f64 = 100.0;
+/// `levant`'s Lipschitz constant when a scene gives none, per s^3: a
+/// bound on the third derivative that the grasp's closing and its
+/// contacts reach on the shipped arms (100 loses the sliding regime at
+/// the first contact).
+pub const DEFAULT_LIPSCHITZ: f64 = 1e4;
 
 /// One joint's velocity from its measured position.
 pub struct PositionDifferentiator {
@@ -34,7 +38,11 @@ impl PositionDifferentiator {
     pub fn new(model: &SensorModel, h: f64) -> Self {
         let how = match model.velocity {
             VelocityEstimator::Lowpass => How::Lowpass,
-            VelocityEstimator::Levant => match Differentiator::new(2, model.velocity_lipschitz) {
+            VelocityEstimator::Levant => match Differentiator::with_discretization(
+                2,
+                model.velocity_lipschitz,
+                DifferentiatorDiscretization::Implicit,
+            ) {
                 Ok(d) => How::Levant(Box::new(d)),
                 // The compile stage refused a bad constant.
                 Err(_) => How::Difference,

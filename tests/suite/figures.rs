@@ -241,6 +241,21 @@ fn bad_plot_input_is_refused_cleanly() {
 
 /// Reddish pixels (the marks of dropped or failed runs) of a PNG within
 /// the fraction `x0..x1` of its width.
+/// Pixels of exactly colour `c` between the fractions x0 and x1 of the
+/// width.
+fn pixels_of(path: &Path, c: [u8; 3], x0: f64, x1: f64) -> usize {
+    let (w, h, rgb) = decode_png(path);
+    let (a, b) = ((x0 * w as f64) as u32, (x1 * w as f64) as u32);
+    let mut n = 0;
+    for y in 0..h {
+        for x in a..b {
+            let i = ((y * w + x) * 3) as usize;
+            n += usize::from(rgb[i..i + 3] == c);
+        }
+    }
+    n
+}
+
 fn red_pixels(path: &Path, x0: f64, x1: f64) -> usize {
     let (w, h, rgb) = decode_png(path);
     let mut n = 0;
@@ -256,7 +271,7 @@ fn red_pixels(path: &Path, x0: f64, x1: f64) -> usize {
 }
 
 #[test]
-fn a_study_folder_gives_heatmaps_bands_and_box_plots() {
+fn a_study_folder_gives_heatmaps_bands_lines_and_box_plots() {
     use coteleop::app::study::{Prepared, ProgressMode, Shard, Study, SweepOptions};
     let dir = temp_dir("figures-study");
     let study = dir.join("s.toml");
@@ -295,11 +310,29 @@ fn a_study_folder_gives_heatmaps_bands_and_box_plots() {
         "band_locked_error_rms_m_uncertainty_fraction",
         "box_locked_error_rms_m_channel_forward_amplitude_s",
         "box_locked_error_rms_m_uncertainty_fraction",
+        "lines_locked_error_rms_m_channel_forward_amplitude_s",
+        "lines_locked_error_rms_m_uncertainty_fraction",
         "heatmap_sponge_dropped",
         "index.html",
     ] {
         assert!(has(f), "{f} in {names:?}");
     }
+    // Along the amplitude, one line per uncertainty fraction: the
+    // palette's first two colours, both in the plot and in the legend
+    // beside it; no third line.
+    let lines = figs.join(
+        names
+            .iter()
+            .find(|n| n.contains("lines_locked_error_rms_m_channel_forward_amplitude_s"))
+            .unwrap(),
+    );
+    let plot_part = |c: [u8; 3]| pixels_of(&lines, c, 0.0, 0.75);
+    let legend_part = |c: [u8; 3]| pixels_of(&lines, c, 0.75, 1.0);
+    for c in [[31, 119, 180], [214, 39, 40]] {
+        assert!(plot_part(c) > 300, "{c:?} in the plot");
+        assert!(legend_part(c) > 20, "{c:?} in the legend");
+    }
+    assert_eq!(plot_part([44, 160, 44]), 0, "a third line");
     for n in names.iter().filter(|n| n.ends_with(".png")) {
         let c = curve_pixels_per_panel(&figs.join(n), 1);
         assert!(c[0] > 500, "{n}: {c:?}");

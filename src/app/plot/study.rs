@@ -1,8 +1,10 @@
 //! The plots of a study's folder: for every metric, a heatmap of the mean
 //! over seeds on every pair of axes (runs that dropped the sponge or did
 //! not end `ok` marked), a line of the mean with a band from the 10th to
-//! the 90th percentile along every axis, and a box plot per value of every
-//! axis with at most 8 values.
+//! the 90th percentile along every axis, a box plot per value of every
+//! axis with at most 8 values, and along every numeric axis one line of the
+//! median per combination of the other axes' values (at most 16 lines; a
+//! logarithmic scale when the values span more than two decades).
 
 use super::chart::{Draw, FONT, color, finite_extent, padded};
 use super::{PlotError, PlotOptions};
@@ -18,6 +20,8 @@ use std::path::{Path, PathBuf};
 const MAX_CELLS: usize = 24;
 /// The most values an axis may have for a box plot.
 const MAX_BOXES: usize = 8;
+/// The most lines of a figure of lines.
+const MAX_LINES: usize = 16;
 
 /// One study figure.
 enum StudyFigure {
@@ -45,6 +49,25 @@ enum StudyFigure {
         /// Per value: the runs' values.
         values: Vec<Vec<f64>>,
     },
+    Lines {
+        title: String,
+        x: AxisBins,
+        metric: String,
+        /// The keys of the other axes, which name each line's values.
+        legend_title: String,
+        lines: Vec<Line>,
+    },
+}
+
+/// One line of a figure of lines: a combination of the other axes' values.
+struct Line {
+    /// Those values, in the order of `legend_title`.
+    label: String,
+    /// Its palette colour and dash pattern (0 solid, 1 long, 2 short dashes).
+    colour: usize,
+    dash: usize,
+    /// Per bin: the median over its runs and whether any of them is marked.
+    medians: Vec<Option<(f64, bool)>>,
 }
 
 /// An axis cut into bins: its distinct values, or equal-width bins.
@@ -54,6 +77,8 @@ struct AxisBins {
     labels: Vec<String>,
     /// Bin centres (numeric axes) for the band's x coordinates.
     centres: Vec<f64>,
+    /// Whether the axis's values are numbers.
+    numeric: bool,
 }
 
 /// What [`plot_study`] wrote.
@@ -179,6 +204,7 @@ fn bins_of(table: &Table, col: usize, key: &str) -> (AxisBins, Vec<usize>) {
                     key: key.into(),
                     labels: centres.iter().map(|&c| short(c)).collect(),
                     centres,
+                    numeric: true,
                 },
                 values.iter().map(|&x| bin(x)).collect(),
             );
@@ -192,6 +218,7 @@ fn bins_of(table: &Table, col: usize, key: &str) -> (AxisBins, Vec<usize>) {
                 key: key.into(),
                 labels: v.iter().map(|&x| short(x)).collect(),
                 centres: v,
+                numeric: true,
             },
             index,
         );
@@ -213,6 +240,7 @@ fn bins_of(table: &Table, col: usize, key: &str) -> (AxisBins, Vec<usize>) {
             key: key.into(),
             centres: (0..distinct.len()).map(|k| k as f64).collect(),
             labels: distinct,
+            numeric: false,
         },
         index,
     )
@@ -354,6 +382,88 @@ pub fn plot_study(dir: &Path, opts: &PlotOptions) -> Result<StudyPlotReport, Plo
                 });
             }
         }
+        // Along each numeric axis, a line per combination of the others.
+        for (i, (x, xi)) in axes.iter().enumerate() {
+            let others: Vec<&(AxisBins, Vec<usize>)> = axes
+                .iter()
+                .enumerate()
+                .filter(|(j, _)| *j != i)
+                .map(|(_, a)| a)
+                .collect();
+            let groups: usize = others.iter().map(|(b, _)| b.labels.len()).product();
+            if !x.numeric || others.is_empty() || groups > MAX_LINES || boolean {
+                continue;
+            }
+            let group_of = |r: usize| {
+                others
+                    .iter()
+                    .fold(0, |g, (b, idx)| g * b.labels.len() + idx[r])
+            };
+            let label_of = |g: usize| {
+                let mut parts = Vec::new();
+                let mut rest = g;
+                for (b, _) in others.iter().rev() {
+                    let n = b.labels.len();
+                    parts.push(b.labels[rest % n].clone());
+                    rest /= n;
+                }
+                parts.reverse();
+                parts.join(", ")
+            };
+            // Colour by all but the last other axis and dash by the last
+            // when it has 2 or 3 values, so a line reads as two values at a
+            // glance; otherwise the palette, then again dashed.
+            let last_n = others.last().map_or(1, |(b, _)| b.labels.len());
+            let paired = others.len() >= 2 && (2..=3).contains(&last_n);
+            let style_of = |g: usize| {
+                if paired {
+                    (g / last_n, g % last_n)
+                } else {
+                    (g % 8, g / 8)
+                }
+            };
+            let mut cells: Vec<Vec<(Vec<f64>, bool)>> =
+                vec![vec![(Vec::new(), false); x.labels.len()]; groups];
+            for r in 0..runs {
+                let cell = &mut cells[group_of(r)][xi[r]];
+                if let Some(v) = values[r] {
+                    cell.0.push(v);
+                }
+                cell.1 |= marked[r];
+            }
+            let lines = cells
+                .into_iter()
+                .enumerate()
+                .map(|(g, row)| {
+                    let medians = row
+                        .into_iter()
+                        .map(|(mut v, m)| {
+                            v.sort_by(f64::total_cmp);
+                            (!v.is_empty()).then(|| (percentile(&v, 0.5), m))
+                        })
+                        .collect();
+                    let (colour, dash) = style_of(g);
+                    Line {
+                        label: label_of(g),
+                        colour,
+                        dash,
+                        medians,
+                    }
+                })
+                .collect();
+            let legend_title = others
+                .iter()
+                .map(|(b, _)| b.key.as_str())
+                .collect::<Vec<_>>()
+                .join(", ");
+            figures.push(StudyFigure::Lines {
+                title: format!("{name}: median {key} over seeds along {}", x.key),
+                x: x.clone(),
+                metric: metric.clone(),
+                legend_title,
+                lines,
+            });
+        }
     }
     let mut written = super::Written::default();
     for (k, f) in figures.iter().enumerate() {
@@ -397,7 +507,8 @@ impl Draw for StudyFigure {
         match self {
             StudyFigure::Heatmap { title, .. }
             | StudyFigure::Band { title, .. }
-            | StudyFigure::Boxes { title, .. } => title,
+            | StudyFigure::Boxes { title, .. }
+            | StudyFigure::Lines { title, .. } => title,
         }
     }
 
@@ -427,6 +538,9 @@ impl StudyFigure {
             }
             StudyFigure::Boxes { x, metric, .. } => {
                 format!("box_{}_{}", clean(metric_key(metric)), clean(&x.key))
+            }
+            StudyFigure::Lines { x, metric, .. } => {
+                format!("lines_{}_{}", clean(metric_key(metric)), clean(&x.key))
             }
         }
     }
@@ -631,6 +745,15 @@ impl StudyFigure {
                     .draw()
                     .map_err(err)?;
             }
+            StudyFigure::Lines {
+                x,
+                metric,
+                legend_title,
+                lines,
+                ..
+            } => self
+                .draw_lines(&root, px, x, metric, legend_title, lines)
+                .map_err(err)?,
             StudyFigure::Boxes {
                 x, metric, values, ..
             } => {
@@ -711,6 +834,140 @@ impl StudyFigure {
             }
         }
         Ok(())
+    }
+}
+
+impl StudyFigure {
+    /// A line of medians per group along a numeric axis, on a log scale
+    /// when the medians span more than two decades (and are positive);
+    /// cells with a marked run get a cross. The legend stands beside the
+    /// plot, not over it.
+    fn draw_lines<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        px: impl Fn(f64) -> u32,
+        x: &AxisBins,
+        metric: &str,
+        legend_title: &str,
+        lines: &[Line],
+    ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+        let all: Vec<f64> = lines
+            .iter()
+            .flat_map(|l| l.medians.iter().flatten().map(|p| p.0))
+            .collect();
+        let any_marked = lines
+            .iter()
+            .any(|l| l.medians.iter().flatten().any(|p| p.1));
+        let positive = all.iter().all(|&v| v > 0.0);
+        let (lo, hi) = finite_extent(all.iter().copied()).unwrap_or((0.0, 1.0));
+        let log = positive && lo > 0.0 && hi / lo > 100.0;
+        let map = |v: f64| if log { v.log10() } else { v };
+        let (x0, x1) = bounds(x.centres.iter().copied());
+        let (y0, y1) = bounds(all.iter().map(|&v| map(v)));
+        let (w, _) = root.dim_in_pixel();
+        let (plot_area, legend_area) = root.split_horizontally(w * 3 / 4);
+        let mut chart = ChartBuilder::on(&plot_area)
+            .margin(px(14.0))
+            .x_label_area_size(px(50.0))
+            .y_label_area_size(px(110.0))
+            .build_cartesian_2d(x0..x1, y0..y1)?;
+        let xd = metric_label(&x.key, false);
+        let yd = if log {
+            format!("{metric}, log scale")
+        } else {
+            metric.to_string()
+        };
+        chart
+            .configure_mesh()
+            .x_desc(xd.as_str())
+            .y_desc(yd.as_str())
+            .x_labels(x.centres.len().clamp(2, 12))
+            .x_label_formatter(&|v| short(*v))
+            .y_label_formatter(&|v| {
+                if log {
+                    format!("{:.1e}", 10f64.powf(*v))
+                } else {
+                    format!("{v:.3e}")
+                }
+            })
+            .label_style((FONT, px(15.0) as f64))
+            .axis_desc_style((FONT, px(17.0) as f64))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()?;
+        let width = px(2.5);
+        for line in lines {
+            let c = color(line.colour);
+            let pts: Vec<(f64, f64, bool)> = x
+                .centres
+                .iter()
+                .zip(&line.medians)
+                .filter_map(|(&cx, m)| m.map(|(v, marked)| (cx, map(v), marked)))
+                .collect();
+            let path = pts.iter().map(|p| (p.0, p.1));
+            match dash_pattern(line.dash) {
+                None => {
+                    chart.draw_series(LineSeries::new(path, c.stroke_width(width)))?;
+                }
+                Some((dash, gap)) => {
+                    let (dash, gap) = (px(dash), px(gap));
+                    chart.draw_series(DashedLineSeries::new(
+                        path,
+                        dash,
+                        gap,
+                        c.stroke_width(width),
+                    ))?;
+                }
+            }
+            chart.draw_series(
+                pts.iter()
+                    .filter(|p| !p.2)
+                    .map(|p| Circle::new((p.0, p.1), px(4.0), c.filled())),
+            )?;
+            chart.draw_series(
+                pts.iter()
+                    .filter(|p| p.2)
+                    .map(|p| Cross::new((p.0, p.1), px(7.0), c.stroke_width(px(2.0)))),
+            )?;
+        }
+        // The legend: the other axes' keys, then a sample and the values of
+        // each line, then what a cross means.
+        let font = (FONT, px(14.0) as f64);
+        let row = px(22.0) as i32;
+        let (left, sample) = (px(8.0) as i32, px(34.0) as i32);
+        let mut y = px(30.0) as i32;
+        legend_area.draw(&Text::new(legend_title.to_string(), (left, y), font))?;
+        for line in lines {
+            y += row;
+            let c = color(line.colour).stroke_width(px(3.0));
+            let ends = vec![(left, y + row / 3), (left + sample, y + row / 3)];
+            match dash_pattern(line.dash) {
+                None => legend_area.draw(&PathElement::new(ends, c))?,
+                Some((dash, gap)) => legend_area.draw(
+                    &plotters::element::DashedPathElement::new(ends, px(dash), px(gap), c),
+                )?,
+            }
+            let at = (left + sample + px(8.0) as i32, y);
+            legend_area.draw(&Text::new(line.label.clone(), at, font))?;
+        }
+        if any_marked {
+            y += row * 3 / 2;
+            let c = RGBColor(60, 60, 60).stroke_width(px(2.0));
+            legend_area.draw(&Cross::new((left + sample / 2, y + row / 3), px(7.0), c))?;
+            let at = (left + sample + px(8.0) as i32, y);
+            let note = "a run not ok or sponge dropped";
+            legend_area.draw(&Text::new(note, at, font))?;
+        }
+        Ok(())
+    }
+}
+
+/// The dash and gap lengths (px at the reference size) of a dash pattern,
+/// `None` for a solid line.
+fn dash_pattern(dash: usize) -> Option<(f64, f64)> {
+    match dash {
+        0 => None,
+        1 => Some((10.0, 6.0)),
+        _ => Some((3.0, 4.0)),
     }
 }
 
