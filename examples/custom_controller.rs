@@ -40,6 +40,8 @@ pub struct DelayedPd {
     signals: LoopSignals,
     // Buffers, sized at init: no allocation in the loop.
     shape_velocity: Vec<f64>,
+    mean_x: Vec<f64>,
+    mean_xd: Vec<f64>,
     force: DVector<f64>,
     null_space: Vec<NullSpaceWork>,
 }
@@ -55,24 +57,12 @@ impl DelayedPd {
             offset: Vec::new(),
             signals: LoopSignals::default(),
             shape_velocity: Vec::new(),
+            mean_x: Vec::new(),
+            mean_xd: Vec::new(),
             force: DVector::zeros(0),
             null_space: Vec::new(),
         }
     }
-}
-
-/// Slave `k`'s share of the shape X_S^d: p_k with p_k - p_(k+1) = pair k
-/// and sum p_k = 0.
-fn share(shape: &[f64], slaves: usize, k: usize, axis: usize, m: usize) -> f64 {
-    // p_0 = (sum over i of the pair sums before i) / N, then down the chain.
-    let pair = |p: usize| shape[p * m + axis];
-    let mut running = 0.0;
-    let mut first = 0.0;
-    for p in 0..slaves - 1 {
-        running += pair(p);
-        first += running / slaves as f64;
-    }
-    first - (0..k).map(pair).sum::<f64>()
 }
 
 /// The scene's task, or why this controller cannot run.
@@ -90,7 +80,8 @@ impl Controller for DelayedPd {
     fn init(&mut self, input: &ControlInput<'_>) -> Result<(), ControlError> {
         let task = task(input)?;
         let (m, k) = (task.task_dim(), task.shape_dim());
-        let mean = mean_position(task, input.robots, m);
+        let mut mean = vec![0.0; m];
+        slaves_mean(task, input.robots, |r| r.x, &mut mean);
         let master = master_x(task, input)?;
         self.offset = match &task.workspace_offset {
             WorkspaceOffset::Fixed(v) => v.clone(),
@@ -99,6 +90,8 @@ impl Controller for DelayedPd {
         };
         self.signals = LoopSignals::zeros(m, k);
         self.shape_velocity = vec![0.0; k];
+        self.mean_x = vec![0.0; m];
+        self.mean_xd = vec![0.0; m];
         self.force = DVector::zeros(m);
         self.null_space = (0..input.robots.len())
             .map(|_| NullSpaceWork::default())
@@ -120,12 +113,17 @@ impl Controller for DelayedPd {
         // X_S^d(t) and what each slave tracks: X_m(t - T_f) + offset + share.
         task.shape_target
             .sample(input.t_s, &mut sig.x_s_desired, &mut self.shape_velocity);
+        slaves_mean(task, input.robots, |r| r.xd, &mut self.mean_xd);
+        let mut locked_power_w = 0.0;
         for (k, id) in task.slaves.iter().enumerate() {
             let r = &input.robots[id.index()];
             for a in 0..m {
                 let target =
-                    channel.master_x[a] + self.offset[a] + share(&sig.x_s_desired, n, k, a, m);
+                    channel.master_x[a] + self.offset[a] + task.slave_share(&sig.x_s_desired, k, a);
                 self.force[a] = self.kp * (target - r.x[a]) - self.kd * r.xd[a];
+                // The locked system's port: the slaves' summed force (the
+                // shape shares sum to zero) at the slaves' mean velocity.
+                locked_power_w += self.force[a] * self.mean_xd[a];
             }
             gravity_and_task(
                 r,
@@ -144,9 +142,14 @@ impl Controller for DelayedPd {
         }
         if let coteleop::control::MasterEnd::Robot(id) = task.master {
             let r = &input.robots[id.index()];
+            let mut master_power_w = 0.0;
             for a in 0..m {
                 self.force[a] = -self.k_m * sig.e_m[a] - self.b_m * r.xd[a];
+                master_power_w += self.force[a] * r.xd[a];
             }
+            // The energy the channel's coupling put into its two ports
+            // (less the gravity compensation): the passivity measure.
+            sig.channel_energy_j += (master_power_w + locked_power_w) * input.dt_s;
             gravity_and_task(
                 r,
                 &mut self.force,
@@ -155,10 +158,11 @@ impl Controller for DelayedPd {
             );
         }
         // The signal port: X_L is the slaves' plain mean here.
-        let mean = mean_position(task, input.robots, m);
+        slaves_mean(task, input.robots, |r| r.x, &mut self.mean_x);
+        sig.x_m.copy_from_slice(x_m);
         for a in 0..m {
-            sig.x_m[a] = x_m[a];
-            sig.x_l[a] = mean[a];
+            sig.x_l[a] = self.mean_x[a];
+            sig.xd_l[a] = self.mean_xd[a];
             sig.x_d[a] = channel.master_x[a] + self.offset[a];
             sig.e_l[a] = sig.x_l[a] - sig.x_d[a];
             sig.s_l[a] = sig.e_l[a];
@@ -195,18 +199,20 @@ fn gravity_and_task(
     task_to_joint(r, force, 20.0, NullSpaceHold::Posture, tau, work);
 }
 
-/// The slaves' mean task position.
-fn mean_position(task: &CooperativeTask, robots: &[RobotState<'_>], m: usize) -> Vec<f64> {
+/// The slaves' mean of a task-space quantity, into `out` (m values).
+fn slaves_mean<'a>(
+    task: &CooperativeTask,
+    robots: &'a [RobotState<'a>],
+    of: impl Fn(&'a RobotState<'a>) -> &'a [f64],
+    out: &mut [f64],
+) {
     let n = task.slaves.len() as f64;
-    (0..m)
-        .map(|a| {
-            task.slaves
-                .iter()
-                .map(|id| robots[id.index()].x[a])
-                .sum::<f64>()
-                / n
-        })
-        .collect()
+    out.fill(0.0);
+    for id in &task.slaves {
+        for (o, v) in out.iter_mut().zip(of(&robots[id.index()])) {
+            *o += v / n;
+        }
+    }
 }
 
 /// The master's task position now (a simulated arm's or the device's).

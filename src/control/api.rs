@@ -206,14 +206,16 @@ pub trait Controller: Any + Send {
     /// before [`Controller::control`]; J and the joint-space kernels always
     /// are. With them a singular task Jacobian stops the run with the
     /// controller's error; without them `RobotState::task` holds only the
-    /// axes and the Jacobian of the last computation.
+    /// axes and the Jacobian of the last computation. Default: `true`
+    /// (a joint-space controller says `false` and saves the step's
+    /// task-space kernels).
     fn needs_task_dynamics(&self) -> bool {
         true
     }
 
     /// Whether the simulation runs the scene's channel for it
     /// ([`ControlInput::channel`]); a controller with delay lines of its
-    /// own says no, and the scene's are not stepped.
+    /// own says no, and the scene's are not stepped. Default: `true`.
     fn reads_channel(&self) -> bool {
         true
     }

@@ -18,7 +18,10 @@ pub struct LoopSignals {
     pub xd_l_received: Vec<f64>,
     /// e_m = X_m - X_L(t - T_b), m (eq. 16).
     pub e_m: Vec<f64>,
-    /// X_L, the locked system's position, m.
+    /// X_L, the locked system's position, m: sum_i Psi_i X_i (eq. 8), the
+    /// slaves' positions weighed by their task inertias, or whatever a
+    /// controller's own decomposition calls it (then say how in
+    /// `locked_weights`).
     pub x_l: Vec<f64>,
     /// Xdot_L, m/s.
     pub xd_l: Vec<f64>,

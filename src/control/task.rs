@@ -28,7 +28,10 @@ pub enum WorkspaceOffset {
     /// A fixed offset, m per task axis (`workspace_offset_m`, default zeros).
     Fixed(Vec<f64>),
     /// X_L(0) - X_m(0), measured by the controller at its first update
-    /// (`align_workspaces = true`).
+    /// (`align_workspaces = true`). The task does not hold the value: a
+    /// controller computes it in its `init` from the robots' states (the
+    /// built-in kinds use the locked position X_L of eq. 8; the slaves'
+    /// plain mean is the same at rest when their models are alike).
     Aligned,
 }
 
@@ -80,6 +83,25 @@ impl CooperativeTask {
     /// Length of X_S: m per adjacent pair of slaves.
     pub fn shape_dim(&self) -> usize {
         self.task_dim() * (self.slaves.len() - 1)
+    }
+
+    /// Slave `k`'s share of a shape vector (X_S or X_S^d) on task axis
+    /// `axis`: the p_k with p_k - p_(k+1) = pair k and sum over k of p_k = 0,
+    /// so that slave k tracking (the locked target) + p_k holds the shape
+    /// while the slaves' mean follows the locked target. `shape` has
+    /// [`Self::shape_dim`] values, pair after pair.
+    pub fn slave_share(&self, shape: &[f64], k: usize, axis: usize) -> f64 {
+        let (m, n) = (self.task_dim(), self.slaves.len());
+        let pair = |p: usize| shape[p * m + axis];
+        // p_0 = (sum over i of the pair sums before i) / N, then down the
+        // chain: p_(k+1) = p_k - pair k.
+        let mut running = 0.0;
+        let mut first = 0.0;
+        for p in 0..n - 1 {
+            running += pair(p);
+            first += running / n as f64;
+        }
+        first - (0..k).map(pair).sum::<f64>()
     }
 
     /// The names of the adjacent slave pairs, `a-b`, given the robots'

@@ -188,7 +188,8 @@ pub struct Summary {
     /// The inverse-kinematics solution of each robot placed by `ee_start`.
     #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
     pub ee_start: std::collections::BTreeMap<String, crate::model::ik::IkSolution>,
-    /// Controller (`control.kind`).
+    /// The controller's name: a built-in `control.kind`, or what a custom
+    /// controller's `Controller::name` returns.
     pub controller: String,
     /// RMS of |X_L - X_d| after `metrics.settle_s`, X_d = X_m(t - T_f) as
     /// received (plus the workspace offset), m; teleoperation runs only.

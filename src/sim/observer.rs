@@ -11,8 +11,10 @@ use crate::metrics::Summary;
 #[error(transparent)]
 pub struct ObserveError(pub Box<dyn std::error::Error + Send + Sync>);
 
-/// Something that watches every step.
-pub trait Observer: Send {
+/// Something that watches every step. Observers are `Any`, so a caller
+/// reads its own back without taking it out:
+/// [`super::Simulation::observer`].
+pub trait Observer: std::any::Any + Send {
     /// After every step (`data.step` steps done), with the commands as the
     /// plant applied them.
     fn step(&mut self, model: &SimModel, data: &SimData) -> Result<(), ObserveError>;

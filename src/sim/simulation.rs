@@ -370,7 +370,14 @@ impl Simulation {
         ObserverId(self.observers.len() - 1)
     }
 
-    /// Takes an observer back (to read it); it watches no more steps.
+    /// An observer added with [`Self::add_observer`], read in place as its
+    /// own type; `None` if the id was removed or is of another type.
+    pub fn observer<O: Observer>(&self, id: ObserverId) -> Option<&O> {
+        let o: &dyn Observer = self.observers.get(id.0)?.as_deref()?;
+        (o as &dyn std::any::Any).downcast_ref::<O>()
+    }
+
+    /// Takes an observer back; it watches no more steps.
     pub fn remove_observer(&mut self, id: ObserverId) -> Option<Box<dyn Observer>> {
         self.observers.get_mut(id.0).and_then(Option::take)
     }

@@ -63,3 +63,4 @@ mod teleop_scene_errors;
 mod two_link_closed_form;
 mod urdf_loading;
 mod urdf_swap;
+mod user_observer;
