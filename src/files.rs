@@ -13,6 +13,25 @@ pub struct WriteError {
     pub message: String,
 }
 
+/// A file name's bytes without `suffix`, if it ends with it: names are
+/// built from the bytes, so a name that is not UTF-8 stays as it was.
+pub fn strip_name_suffix<'a>(
+    name: &'a std::ffi::OsStr,
+    suffix: &str,
+) -> Option<&'a std::ffi::OsStr> {
+    use std::os::unix::ffi::OsStrExt;
+    name.as_bytes()
+        .strip_suffix(suffix.as_bytes())
+        .map(std::ffi::OsStr::from_bytes)
+}
+
+/// `name` followed by `suffix`, byte for byte.
+pub fn name_with_suffix(name: &std::ffi::OsStr, suffix: &str) -> std::ffi::OsString {
+    let mut out = name.to_os_string();
+    out.push(suffix);
+    out
+}
+
 /// Writes `path` through a temporary beside it and a rename: `path` is
 /// either the whole file or untouched, and the temporary is removed on
 /// failure. The temporary is hidden (`.name.<nonce>.partial`, so dataset

@@ -470,6 +470,19 @@ fn run_scene(args: RunArgs) -> std::result::Result<(), Failure> {
                 }),
             )
         }
+        Err(RunError::RecordFailed { source, summary: s }) => {
+            let e = RunError::RecordFailed {
+                source,
+                summary: s.clone(),
+            };
+            (
+                *s,
+                Some(Failure {
+                    code: 1,
+                    error: e.into(),
+                }),
+            )
+        }
         Err(e) => {
             return Err(Failure {
                 code: 1,
@@ -479,10 +492,15 @@ fn run_scene(args: RunArgs) -> std::result::Result<(), Failure> {
     };
     print_summary(&summary_value);
     if let Some(p) = summary {
-        write_atomically(
-            &p,
-            &serde_json::to_string_pretty(&summary_value).map_err(anyhow::Error::from)?,
-        )?;
+        let json = serde_json::to_string_pretty(&summary_value).map_err(anyhow::Error::from)?;
+        // An output that cannot be written is a failure (1), not bad input;
+        // the run's own failure, if any, is said too.
+        if let Err(e) = write_atomically(&p, &json) {
+            if let Some(f) = &failure {
+                eprintln!("error: {:#}", f.error);
+            }
+            return Err(Failure { code: 1, error: e });
+        }
     }
     // After the summary is on disk; a figure that fails does not hide how
     // the run ended.
@@ -538,7 +556,8 @@ fn run_plot(
                 format,
                 size,
             },
-        )?;
+        )
+        .map_err(plot_failure)?;
         let skipped = report
             .skipped
             .iter()
@@ -547,16 +566,30 @@ fn run_plot(
         return Ok(());
     }
     let out = out.unwrap_or_else(|| {
+        use coteleop::files::{name_with_suffix, strip_name_suffix};
         let name = rrd
             .file_name()
-            .map_or("recording".into(), |n| n.to_string_lossy().to_string());
-        let stem = name.trim_end_matches(".partial").trim_end_matches(".rrd");
-        rrd.with_file_name(format!("{stem}_figures"))
+            .unwrap_or_else(|| std::ffi::OsStr::new("recording"));
+        let name = strip_name_suffix(name, ".partial").unwrap_or(name);
+        let stem = strip_name_suffix(name, ".rrd").unwrap_or(name);
+        rrd.with_file_name(name_with_suffix(stem, "_figures"))
     });
     plot_into(&rrd, &out, format, size)
 }
 
 /// Draws the figures of `rrd` into `out` and says what it wrote and skipped.
+/// A figure that cannot be written is an output failure (1); anything
+/// else is the input's (2).
+fn plot_failure(e: coteleop::app::plot::PlotError) -> Failure {
+    Failure {
+        code: match e {
+            coteleop::app::plot::PlotError::Write { .. } => 1,
+            _ => 2,
+        },
+        error: e.into(),
+    }
+}
+
 fn plot_into(
     rrd: &Path,
     out: &Path,
@@ -571,7 +604,8 @@ fn plot_into(
             format,
             size,
         },
-    )?;
+    )
+    .map_err(plot_failure)?;
     if let Some(t) = &report.truncated {
         eprintln!(
             "warning: {}: the recording ends early ({t}); plotting what it holds",
@@ -681,8 +715,8 @@ fn run_sweep(args: SweepArgs) -> std::result::Result<(), Failure> {
                     })?;
                     let name = dir
                         .file_name()
-                        .map_or("study".into(), |n| n.to_string_lossy().to_string());
-                    dir.with_file_name(format!("{name}.parquet"))
+                        .unwrap_or_else(|| std::ffi::OsStr::new("study"));
+                    dir.with_file_name(coteleop::files::name_with_suffix(name, ".parquet"))
                 }
             };
             let report = coteleop::app::study::merge(&dir, &out, csv.as_deref()).map_err(fail)?;

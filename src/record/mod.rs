@@ -10,6 +10,7 @@
 pub mod layout;
 pub mod observer;
 pub mod recover;
+pub mod sink;
 pub(crate) mod world;
 
 use rerun::{RecordingStream, TimeColumn};
@@ -40,6 +41,31 @@ pub enum RecordError {
         /// What was given.
         url: String,
         /// Why it does not parse.
+        message: String,
+    },
+    /// Another process is writing the same recording now.
+    #[error(
+        "recording {}: another run is writing it now ({} is locked); give this run another --rrd, or wait for that one to end",
+        path.display(), partial.display()
+    )]
+    Busy {
+        /// The recording asked for.
+        path: PathBuf,
+        /// Its temporary file, which the other run holds.
+        partial: PathBuf,
+    },
+    /// Writing the file failed (a full disk, a device error): the run
+    /// stops, and what was written stays in the temporary file.
+    #[error(
+        "recording {}: {message}; what was recorded before stays in {} (`coteleop recover` finalizes it)",
+        path.display(), partial.display()
+    )]
+    Write {
+        /// The recording asked for.
+        path: PathBuf,
+        /// Its temporary file, left in place.
+        partial: PathBuf,
+        /// The operating system's words ("No space left on device").
         message: String,
     },
     /// No viewer answered, and there is no file to write instead.
@@ -104,6 +130,10 @@ pub struct Recorder {
     /// Why the stream to the viewer failed at the end, if it did.
     pub viewer_error: Option<String>,
     batch_steps: usize,
+    /// The file sink's first write error, if any.
+    file_status: Option<sink::SinkStatus>,
+    /// The temporary file's lock, held until it is renamed into place.
+    file_lock: Option<std::fs::File>,
     /// Builds and sends the batches off the simulation's thread.
     writer: Option<Writer>,
     times_s: Vec<f64>,
@@ -171,6 +201,14 @@ struct PoseBuffer {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct SeriesId(usize);
 
+fn write_err(path: &Path, partial: &Path, e: impl std::fmt::Display) -> RecordError {
+    RecordError::Write {
+        path: path.to_path_buf(),
+        partial: partial.to_path_buf(),
+        message: e.to_string(),
+    }
+}
+
 fn sdk_err(path: &Path, e: impl std::fmt::Display) -> RecordError {
     RecordError::Sdk {
         path: path.to_path_buf(),
@@ -196,7 +234,7 @@ impl Recorder {
     /// does not answer is an error without a file, and is left out (see
     /// [`Recorder::viewer`]) with one.
     pub fn open(app_id: &'static str, target: &RecordTarget) -> Result<Self, RecordError> {
-        use rerun::sink::{FileSink, LogSink};
+        use rerun::sink::LogSink;
         let viewer_sink = match &target.viewer_url {
             Some(url) => Some((url.clone(), connect_viewer(url)?)),
             None => None,
@@ -218,18 +256,36 @@ impl Recorder {
             (None, None) => PathBuf::from("(nowhere)"),
         };
         let builder = rerun::RecordingStreamBuilder::new(app_id);
-        let (stream, viewer) = match (&file, viewer_sink) {
-            (Some((_, temp)), None) => (builder.save(temp), ViewerLink::None),
-            (Some((_, temp)), Some((url, Some(grpc)))) => {
-                let file_sink = FileSink::new(temp).map_err(|e| sdk_err(&label, e))?;
-                (
-                    builder.set_sinks((grpc, file_sink)),
-                    ViewerLink::Connected(url),
-                )
+        let (file_sink, file_status, file_lock) = match &file {
+            Some((path, temp)) => {
+                let locked = sink::open_locked(temp).map_err(|e| match e {
+                    None => RecordError::Busy {
+                        path: path.clone(),
+                        partial: temp.clone(),
+                    },
+                    Some(e) => sdk_err(path, e),
+                })?;
+                let lock = locked.try_clone().map_err(|e| sdk_err(path, e))?;
+                let status = sink::SinkStatus::default();
+                let file_sink = sink::RrdFileSink::new(locked, temp, status.clone())
+                    .map_err(|e| write_err(path, temp, e))?;
+                (Some(file_sink), Some(status), Some(lock))
             }
-            (Some((_, temp)), Some((url, None))) => {
-                (builder.save(temp), ViewerLink::Unreachable(url))
+            None => (None, None, None),
+        };
+        let (stream, viewer) = match (file_sink, viewer_sink) {
+            (Some(file_sink), None) => (
+                builder.set_sinks(vec![Box::new(file_sink) as Box<dyn LogSink>]),
+                ViewerLink::None,
+            ),
+            (Some(file_sink), Some((url, Some(grpc)))) => {
+                let sinks: Vec<Box<dyn LogSink>> = vec![Box::new(grpc), Box::new(file_sink)];
+                (builder.set_sinks(sinks), ViewerLink::Connected(url))
             }
+            (Some(file_sink), Some((url, None))) => (
+                builder.set_sinks(vec![Box::new(file_sink) as Box<dyn LogSink>]),
+                ViewerLink::Unreachable(url),
+            ),
             (None, Some((url, Some(grpc)))) => {
                 let sinks: Vec<Box<dyn LogSink>> = vec![Box::new(grpc)];
                 (builder.set_sinks(sinks), ViewerLink::Connected(url))
@@ -258,6 +314,8 @@ impl Recorder {
             viewer,
             viewer_error: None,
             batch_steps,
+            file_status,
+            file_lock,
             writer: Some(writer),
             times_s: Vec::with_capacity(batch_steps),
             series: Vec::new(),
@@ -485,7 +543,17 @@ impl Recorder {
         self.send(Job::Scalars(job))
     }
 
+    /// The file's first write error, if one happened.
+    pub fn write_error(&self) -> Option<RecordError> {
+        let message = self.file_status.as_ref()?.error()?;
+        let (path, partial) = self.file.as_ref()?;
+        Some(write_err(path, partial, message))
+    }
+
     fn send(&mut self, job: Job) -> Result<(), RecordError> {
+        if let Some(e) = self.write_error() {
+            return Err(e);
+        }
         let writer = self.writer.as_ref().expect("recorder used after finish");
         if writer.jobs.send(job).is_err() {
             // The writer stopped on an error: finishing reports it.
@@ -534,21 +602,28 @@ impl Recorder {
             .and(self.join_writer());
         if let Some(stream) = self.stream.take() {
             if let Err(e) = stream.flush_blocking() {
-                match (&self.viewer, &self.file) {
-                    (ViewerLink::Connected(url), _) => {
+                match (&self.viewer, self.write_error()) {
+                    (_, Some(write)) => return Err(write),
+                    (ViewerLink::Connected(url), None) => {
                         self.viewer_error = Some(format!("the stream to {url} failed: {e}"));
                     }
                     _ => return Err(sdk_err(&self.label, e)),
                 }
             }
-            // Writes the footer now rather than whenever the last handle drops.
+            // Writes the footer now rather than whenever the last handle
+            // drops (the file sink is dropped there).
             stream.finalize_deferred_sinks();
             drop(stream);
+        }
+        // Only a file written whole, footer included, is renamed.
+        if let Some(e) = self.write_error() {
+            return Err(e);
         }
         flushed?;
         if let Some((final_path, temp_path)) = &self.file {
             std::fs::rename(temp_path, final_path).map_err(|e| sdk_err(final_path, e))?;
         }
+        drop(self.file_lock.take());
         Ok(())
     }
 }

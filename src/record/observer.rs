@@ -121,8 +121,10 @@ impl RecordingObserver {
     }
 }
 
-impl Observer for RecordingObserver {
-    fn step(&mut self, model: &SimModel, data: &SimData) -> Result<(), ObserveError> {
+impl RecordingObserver {
+    /// Records the step just taken ([`Observer::step`] with the
+    /// recording's own error).
+    pub fn record_step(&mut self, model: &SimModel, data: &SimData) -> Result<(), RecordError> {
         let step = data.step - 1;
         let t = step as f64 * model.dt_s();
         let every = |n: Option<u64>| n.is_some_and(|n| step.is_multiple_of(n));
@@ -133,6 +135,12 @@ impl Observer for RecordingObserver {
             springs: every(model.record.spring_every),
         };
         record_step(&mut self.rec, &self.ids, model, data, step, t, rows)
+    }
+}
+
+impl Observer for RecordingObserver {
+    fn step(&mut self, model: &SimModel, data: &SimData) -> Result<(), ObserveError> {
+        self.record_step(model, data)
             .map_err(|e| ObserveError(Box::new(e)))
     }
 }
@@ -170,9 +178,10 @@ fn log_run_info(rec: &Recorder, model: &SimModel, data: &SimData) -> Result<(), 
         &format!("# Run\n\n```json\n{json}\n```\n"),
     )?;
     // On disk before the first step: a crashed run's file still says what it was.
-    rec.stream()
-        .flush_blocking()
-        .map_err(|e| RecordError::Summary(format!("flushing the run description: {e}")))
+    rec.stream().flush_blocking().map_err(|e| {
+        rec.write_error()
+            .unwrap_or_else(|| RecordError::Summary(format!("flushing the run description: {e}")))
+    })
 }
 
 fn start_recording(

@@ -29,6 +29,18 @@ pub enum RecoverError {
         /// The decoder's error.
         message: String,
     },
+    /// The file was cut before its first data chunk: a recording of nothing
+    /// (the viewer's verifier refuses one), so none is written.
+    #[error(
+        "{}: no data before the cut ({messages} messages, none a data chunk); nothing to recover",
+        file.display()
+    )]
+    NoData {
+        /// The input.
+        file: PathBuf,
+        /// The messages it holds (store info, blueprint).
+        messages: usize,
+    },
     /// The output exists already.
     #[error("{}: exists; remove it or give another -o FILE", file.display())]
     Exists {
@@ -62,14 +74,15 @@ pub struct Recovered {
 /// The default output of `recover`: `run.rrd` for `run.rrd.partial`,
 /// `run.recovered.rrd` for anything else.
 pub fn default_output(input: &Path) -> PathBuf {
+    use crate::files::{name_with_suffix, strip_name_suffix};
     let name = input
         .file_name()
-        .map_or_else(|| "recording".into(), |n| n.to_string_lossy().to_string());
-    match name.strip_suffix(".partial") {
-        Some(stem) if stem.ends_with(".rrd") => input.with_file_name(stem),
+        .unwrap_or_else(|| std::ffi::OsStr::new("recording"));
+    match strip_name_suffix(name, ".partial") {
+        Some(stem) if strip_name_suffix(stem, ".rrd").is_some() => input.with_file_name(stem),
         _ => {
-            let stem = name.strip_suffix(".rrd").unwrap_or(&name);
-            input.with_file_name(format!("{stem}.recovered.rrd"))
+            let stem = strip_name_suffix(name, ".rrd").unwrap_or(name);
+            input.with_file_name(name_with_suffix(stem, ".recovered.rrd"))
         }
     }
 }
@@ -135,6 +148,12 @@ pub fn recover(input: &Path, out: &Path) -> Result<Recovered, RecoverError> {
         {
             latest_ns = Some(latest_ns.map_or(last, |l| l.max(last)));
         }
+    }
+    if chunks == 0 {
+        return Err(RecoverError::NoData {
+            file: input.to_path_buf(),
+            messages: messages.len(),
+        });
     }
     crate::files::write_atomically(out, |f| {
         let other = std::io::Error::other;

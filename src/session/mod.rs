@@ -52,6 +52,16 @@ pub enum RunError {
     /// row): nothing of it is reported.
     #[error("stopped by a signal before the run finished")]
     Interrupted,
+    /// Writing the recording failed (a full disk): the run stopped there.
+    /// The summary covers the run up to that step; what was recorded
+    /// stays in the temporary file the error names.
+    #[error("{source}; the run stopped at t = {:.3} s", summary.sim_time_s)]
+    RecordFailed {
+        /// The write error, naming the file and its cause.
+        source: RecordError,
+        /// Summary of the run up to the failure.
+        summary: Box<Summary>,
+    },
     /// The simulation diverged (or a controller met a state it cannot
     /// handle); the summary and recording cover the run up to the last good
     /// step.
@@ -134,7 +144,18 @@ pub fn run(sim: &mut Simulation, opts: &RunOptions) -> Result<RunOutcome, RunErr
     };
     let mut run_warnings = Vec::new();
     let mut recorder = if target.is_some() {
-        let rec = RecordingObserver::create(&target, sim.model(), sim.data())?;
+        let rec = match RecordingObserver::create(&target, sim.model(), sim.data()) {
+            Ok(rec) => rec,
+            // The disk is full from the start: nothing ran, and the summary
+            // says so where it can be written.
+            Err(source @ RecordError::Write { .. }) => {
+                return Err(RunError::RecordFailed {
+                    source,
+                    summary: Box::new(sim.summary(0.0, None)),
+                });
+            }
+            Err(e) => return Err(e.into()),
+        };
         if let (ViewerLink::Unreachable(url), Some(file)) = (rec.viewer(), &opts.rrd) {
             let w = format!(
                 "no Rerun viewer answered at {url} within {} s; the run goes on writing {}",
@@ -167,6 +188,7 @@ pub fn run(sim: &mut Simulation, opts: &RunOptions) -> Result<RunOutcome, RunErr
     let wall = std::time::Instant::now();
     let first = sim.data().step;
     let mut failure = None;
+    let mut record_failure = None;
     let mut interrupted = false;
     // A device runs on the wall clock, whatever was asked.
     let realtime = if link.is_some() {
@@ -195,7 +217,10 @@ pub fn run(sim: &mut Simulation, opts: &RunOptions) -> Result<RunOutcome, RunErr
         }
         if let Some(rec) = recorder.as_mut() {
             let t0 = sim.is_profiling().then(std::time::Instant::now);
-            rec.step(sim.model(), sim.data())?;
+            if let Err(e) = rec.record_step(sim.model(), sim.data()) {
+                record_failure = Some(e);
+                break;
+            }
             if let Some(t0) = t0 {
                 sim.add_record_time(t0.elapsed().as_secs_f64());
             }
@@ -229,18 +254,26 @@ pub fn run(sim: &mut Simulation, opts: &RunOptions) -> Result<RunOutcome, RunErr
         b.finish_and_clear();
     }
     let t_finish = std::time::Instant::now();
-    if let Some(rec) = &recorder {
-        // The summary as of the last step (its wall time leaves out
-        // finishing the file).
-        rec.log_summary(&sim.summary(wall.elapsed().as_secs_f64(), opts.rrd.as_deref()))?;
-    }
     let rrd = match recorder {
-        Some(r) => {
-            let (rrd, viewer_error) = r.finish()?;
-            run_warnings.extend(viewer_error);
-            rrd
+        // The summary as of the last step (its wall time leaves out
+        // finishing the file), then the file finished and renamed.
+        Some(r) if record_failure.is_none() => {
+            let finished = r
+                .log_summary(&sim.summary(wall.elapsed().as_secs_f64(), opts.rrd.as_deref()))
+                .and_then(|()| r.finish());
+            match finished {
+                Ok((rrd, viewer_error)) => {
+                    run_warnings.extend(viewer_error);
+                    rrd
+                }
+                Err(e) => {
+                    record_failure = Some(e);
+                    None
+                }
+            }
         }
-        None => None,
+        // Dropped unfinished: the temporary file stays, never renamed.
+        _ => None,
     };
     let wall_s = wall.elapsed().as_secs_f64();
     let steps = sim.data().step - first;
@@ -258,6 +291,12 @@ pub fn run(sim: &mut Simulation, opts: &RunOptions) -> Result<RunOutcome, RunErr
         summary.realtime_late_steps = Some(p.late_steps());
         summary.realtime_max_lateness_ms = Some(p.max_lateness_s() * 1e3);
         summary.realtime_step_p99_us = p.step_us().quantile_us(0.99);
+    }
+    if let Some(source) = record_failure {
+        return Err(RunError::RecordFailed {
+            source,
+            summary: Box::new(summary),
+        });
     }
     match failure {
         Some(source) => Err(RunError::Diverged {

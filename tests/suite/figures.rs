@@ -225,6 +225,31 @@ fn bad_plot_input_is_refused_cleanly() {
         assert!(err.contains("junk.rrd"), "{err}");
         assert!(!dir.join("o").exists());
     }
+    // Another application's recording: a valid file without coteleop's
+    // series.
+    let other = dir.join("other.rrd");
+    {
+        let rec = rerun::RecordingStreamBuilder::new("another_app")
+            .save(&other)
+            .unwrap();
+        rec.set_duration_secs("sim_time", 0.0);
+        rec.log("/foo/bar", &rerun::Scalars::single(1.0)).unwrap();
+        rec.flush_blocking().unwrap();
+    }
+    let o = coteleop()
+        .arg("plot")
+        .arg(&other)
+        .arg("--out")
+        .arg(dir.join("o"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("other.rrd") && err.contains("no coteleop series"),
+        "{err}"
+    );
+    assert!(!dir.join("o").exists());
     for size in ["99999x10", "0x0", "1600"] {
         let o = plot_junk(&["--size", size]);
         assert_eq!(o.status.code(), Some(2), "{size}: {o:?}");
@@ -239,8 +264,6 @@ fn bad_plot_input_is_refused_cleanly() {
     }
 }
 
-/// Reddish pixels (the marks of dropped or failed runs) of a PNG within
-/// the fraction `x0..x1` of its width.
 /// Pixels of exactly colour `c` between the fractions x0 and x1 of the
 /// width.
 fn pixels_of(path: &Path, c: [u8; 3], x0: f64, x1: f64) -> usize {
@@ -256,6 +279,8 @@ fn pixels_of(path: &Path, c: [u8; 3], x0: f64, x1: f64) -> usize {
     n
 }
 
+/// Reddish pixels (the marks of dropped or failed runs) of a PNG within
+/// the fraction `x0..x1` of its width.
 fn red_pixels(path: &Path, x0: f64, x1: f64) -> usize {
     let (w, h, rgb) = decode_png(path);
     let mut n = 0;
@@ -360,4 +385,34 @@ fn a_study_folder_gives_heatmaps_bands_lines_and_box_plots() {
     // The right third of the grid holds the marks, the left third none.
     assert!(red_pixels(&heat, 0.62, 0.86) > 100, "the marked cell");
     assert_eq!(red_pixels(&heat, 0.07, 0.35), 0, "unmarked cells");
+}
+
+/// Figures that cannot be written (the output's parent is a file) exit 1,
+/// an output failure, as every command's I/O failures do; and the default
+/// output of a recording whose name is not UTF-8 keeps its bytes.
+#[test]
+fn plot_output_failures_exit_1_and_default_names_keep_their_bytes() {
+    use std::os::unix::ffi::OsStrExt;
+    let dir = temp_dir("figures-output");
+    let rrd = dir.join("r.rrd");
+    record("scenes/paper_sim.toml", "0.3", &rrd);
+    std::fs::write(dir.join("a_file"), b"x").unwrap();
+    let o = coteleop()
+        .arg("plot")
+        .arg(&rrd)
+        .arg("--out")
+        .arg(dir.join("a_file").join("figs"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1), "{o:?}");
+    let odd = dir.join(std::ffi::OsStr::from_bytes(b"k_\xff.rrd"));
+    std::fs::copy(&rrd, &odd).unwrap();
+    let o = coteleop().arg("plot").arg(&odd).output().unwrap();
+    assert!(o.status.success(), "{o:?}");
+    assert!(
+        dir.join(std::ffi::OsStr::from_bytes(b"k_\xff_figures"))
+            .join("index.html")
+            .exists(),
+        "the default folder keeps the name's bytes"
+    );
 }

@@ -44,6 +44,7 @@ mod plant_actuation;
 mod plant_colliders_and_limits;
 mod realtime;
 mod recording;
+mod recording_failures;
 mod recovery;
 mod ripple_metrics;
 mod scene_errors;

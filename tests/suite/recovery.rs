@@ -190,6 +190,17 @@ fn what_is_not_a_recording_is_refused_and_leaves_no_file() {
 #[test]
 fn the_default_output_drops_partial() {
     use coteleop::record::recover::default_output;
+    use std::os::unix::ffi::OsStrExt;
+    // A name that is not UTF-8 keeps its bytes.
+    let odd = |b: &[u8]| Path::new(std::ffi::OsStr::from_bytes(b)).to_path_buf();
+    assert_eq!(
+        default_output(&odd(b"k_\xff.rrd.partial")),
+        odd(b"k_\xff.rrd")
+    );
+    assert_eq!(
+        default_output(&odd(b"k_\xff.rrd")),
+        odd(b"k_\xff.recovered.rrd")
+    );
     assert_eq!(
         default_output(Path::new("a/run.rrd.partial")),
         Path::new("a/run.rrd")
@@ -202,4 +213,27 @@ fn the_default_output_drops_partial() {
         default_output(Path::new("x.bin")),
         Path::new("x.bin.recovered.rrd")
     );
+}
+
+#[test]
+fn a_file_cut_before_its_first_data_chunk_is_refused() {
+    use re_log_encoding::DecoderApp;
+    let dir = temp_dir("recover-no-data");
+    let whole = dir.join("whole.rrd");
+    crate::common::record("scenes/paper_sim.toml", "0.1", &whole);
+    // The bytes up to the end of the first message (the store's info).
+    let bytes = std::fs::read(&whole).unwrap();
+    let mut decoder = DecoderApp::decode_lazy(std::io::Cursor::new(bytes.clone()));
+    let first = decoder.next().unwrap().unwrap();
+    assert!(
+        !matches!(first, re_log_types::LogMsg::ArrowMsg(..)),
+        "the first message is not data"
+    );
+    let cut_at = decoder.num_bytes_processed() as usize;
+    let partial = dir.join("cut.rrd.partial");
+    std::fs::write(&partial, &bytes[..cut_at]).unwrap();
+    let (code, stdout, stderr) = recover(&[&partial]);
+    assert_eq!(code, Some(2), "{stdout}{stderr}");
+    assert!(stderr.contains("no data before the cut"), "{stderr}");
+    assert!(!dir.join("cut.rrd").exists());
 }

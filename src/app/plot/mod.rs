@@ -19,9 +19,18 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum PlotError {
-    /// A file that cannot be read or written.
+    /// A file that cannot be read.
     #[error("{}: {message}", file.display())]
     Io {
+        /// The file.
+        file: PathBuf,
+        /// What failed.
+        message: String,
+    },
+    /// A figure or page that cannot be written (a full disk, a folder
+    /// without write permission): an output failure, not bad input.
+    #[error("{}: {message}", file.display())]
+    Write {
         /// The file.
         file: PathBuf,
         /// What failed.
@@ -72,7 +81,7 @@ impl PlotError {
 
 impl From<crate::files::WriteError> for PlotError {
     fn from(e: crate::files::WriteError) -> Self {
-        PlotError::Io {
+        PlotError::Write {
             file: e.path,
             message: e.message,
         }
@@ -136,6 +145,12 @@ impl PlotOptions {
 pub fn plot_recording(rrd: &Path, opts: &PlotOptions) -> Result<PlotReport, PlotError> {
     opts.check()?;
     let data = recording::read(rrd)?;
+    if data.run_info.is_none() && !data.series.keys().any(|k| k.starts_with("/signals/")) {
+        return Err(PlotError::Recording {
+            file: rrd.to_path_buf(),
+            message: "holds no coteleop series (nothing under /signals/ and no run description): give a recording written by `coteleop run`".into(),
+        });
+    }
     let info = |key: &str| {
         [&data.run_info, &data.summary]
             .iter()
