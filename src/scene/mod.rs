@@ -292,26 +292,118 @@ fn index_spans(
     out
 }
 
+/// The dotted key whose value holds byte `offset` of a TOML text, read
+/// from the text itself (a syntax error leaves no parsed document to ask):
+/// the last `key =` that starts a line at or before it, under the last
+/// `[table]` header above that.
+fn key_at(text: &str, offset: usize) -> Option<String> {
+    let mut offset = offset.min(text.len());
+    while !text.is_char_boundary(offset) {
+        offset -= 1;
+    }
+    let head = &text[..offset];
+    let line_start = head.rfind('\n').map_or(0, |i| i + 1);
+    let upto = &text[..text[offset..].find('\n').map_or(text.len(), |i| offset + i)];
+    let mut key = None;
+    let mut table = None;
+    for line in upto[..line_start]
+        .lines()
+        .chain([&upto[line_start..]])
+        .rev()
+    {
+        let t = line.trim_start();
+        let is_key = |k: &str| {
+            !k.is_empty()
+                && k.chars()
+                    .all(|c| c.is_ascii_alphanumeric() || "_-.\"' ".contains(c))
+        };
+        // A `[table]` or `[[array]]` header, not a line of a nested array.
+        if let Some(name) = t.strip_prefix('[')
+            && let Some(name) = name.trim_start_matches('[').split(']').next()
+            && is_key(name.trim())
+        {
+            table = Some(name.trim().to_string());
+            break;
+        }
+        if key.is_none() {
+            // A line inside a multi-line value: its key is above.
+            let Some((k, _)) = t.split_once('=') else {
+                continue;
+            };
+            let k = k.trim();
+            let valid = !k.is_empty()
+                && k.chars()
+                    .all(|c| c.is_ascii_alphanumeric() || "_-.\"' ".contains(c));
+            if !valid {
+                return None;
+            }
+            key = Some(k.replace(['"', '\''], "").replace(' ', ""));
+        }
+    }
+    let key = key?;
+    Some(match table {
+        Some(t) if !t.is_empty() => format!("{t}.{key}"),
+        _ => key,
+    })
+}
+
 /// Where each line of a text starts, to turn byte offsets into 1-based
-/// lines and columns (characters) without rescanning the text each time.
+/// lines and columns (characters) without rescanning the text each time:
+/// on an ASCII line the column is the byte offset; on another, counting
+/// goes on from the last query on the same line, so the items of a long
+/// one-line array cost linear time in all, not quadratic.
 struct LineIndex<'a> {
     text: &'a str,
     starts: Vec<usize>,
+    ascii: Vec<bool>,
+    /// The last non-ASCII query: its line, byte offset and column.
+    last: std::cell::Cell<(usize, usize, usize)>,
+    /// Characters counted so far (for the test of linear time).
+    scanned: std::cell::Cell<usize>,
 }
 
 impl<'a> LineIndex<'a> {
     fn new(text: &'a str) -> Self {
-        let starts = std::iter::once(0)
+        let starts: Vec<usize> = std::iter::once(0)
             .chain(text.match_indices('\n').map(|(i, _)| i + 1))
             .collect();
-        Self { text, starts }
+        let ascii = starts
+            .iter()
+            .enumerate()
+            .map(|(k, &a)| {
+                let b = starts.get(k + 1).copied().unwrap_or(text.len());
+                text.as_bytes()[a..b].is_ascii()
+            })
+            .collect();
+        Self {
+            text,
+            starts,
+            ascii,
+            last: std::cell::Cell::new((0, 0, 1)),
+            scanned: std::cell::Cell::new(0),
+        }
     }
 
     fn line_col(&self, offset: usize) -> (usize, usize) {
-        let offset = offset.min(self.text.len());
+        let mut offset = offset.min(self.text.len());
+        while !self.text.is_char_boundary(offset) {
+            offset -= 1;
+        }
         let line = self.starts.partition_point(|&s| s <= offset);
         let start = self.starts[line - 1];
-        let column = self.text[start..offset].chars().count() + 1;
+        if self.ascii[line - 1] {
+            return (line, offset - start + 1);
+        }
+        let (last_line, last_offset, last_column) = self.last.get();
+        let (from, column0) = if last_line == line && last_offset <= offset {
+            (last_offset, last_column)
+        } else {
+            (start, 1)
+        };
+        let counted = self.text[from..offset].chars().count();
+        self.scanned.set(self.scanned.get() + counted);
+        let column = column0 + counted;
+        self.last.set((line, offset, column));
         (line, column)
     }
 }
@@ -412,13 +504,13 @@ pub fn load_str(text: &str, path: &Path, overrides: &[String]) -> Result<LoadedS
             syntax
                 .iter()
                 .map(|e| {
-                    let (line, column) =
-                        e.span().map(|s| lines.line_col(s.start)).unwrap_or((1, 1));
+                    let offset = e.span().map_or(0, |s| s.start);
+                    let (line, column) = lines.line_col(offset);
                     SceneError::Invalid {
                         file: file.clone(),
                         line,
                         column,
-                        field: "-".into(),
+                        field: key_at(text, offset).unwrap_or_else(|| "-".into()),
                         message: e.message().trim().to_string(),
                     }
                 })
@@ -462,5 +554,57 @@ pub fn load_str(text: &str, path: &Path, overrides: &[String]) -> Result<LoadedS
             spans,
         }),
         _ => Err(all),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::LineIndex;
+
+    /// Line and column by counting from the start: the definition.
+    fn naive(text: &str, offset: usize) -> (usize, usize) {
+        let before = &text[..offset];
+        let line = before.matches('\n').count() + 1;
+        let start = before.rfind('\n').map_or(0, |i| i + 1);
+        (line, text[start..offset].chars().count() + 1)
+    }
+
+    #[test]
+    fn columns_are_characters_on_any_line_in_any_order() {
+        let text = "a = 1\nname = \"ünï\" # é\n\nb = [1, 2]\nc = \"ß\"";
+        let offsets: Vec<usize> = (0..=text.len())
+            .filter(|&o| text.is_char_boundary(o))
+            .collect();
+        let index = LineIndex::new(text);
+        for &o in offsets.iter().chain(offsets.iter().rev()) {
+            assert_eq!(index.line_col(o), naive(text, o), "offset {o}");
+        }
+    }
+
+    #[test]
+    fn the_items_of_a_long_non_ascii_line_are_located_in_linear_time() {
+        let items = 20_000;
+        let text = format!(
+            "é = [{}]",
+            (0..items)
+                .map(|i| i.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        let index = LineIndex::new(&text);
+        let offsets: Vec<usize> = text.match_indices(", ").map(|(i, _)| i + 2).collect();
+        for &o in &offsets {
+            assert_eq!(index.line_col(o).0, 1);
+        }
+        assert_eq!(
+            index.line_col(*offsets.last().unwrap()),
+            naive(&text, *offsets.last().unwrap())
+        );
+        // Each character counted once, not once per item after it.
+        assert!(
+            index.scanned.get() <= text.chars().count(),
+            "{}",
+            index.scanned.get()
+        );
     }
 }

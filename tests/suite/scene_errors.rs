@@ -428,3 +428,26 @@ fn values_outside_physics_are_refused_at_once_and_their_neighbours_run() {
         assert_eq!(code, Some(0), "{set}: {stderr}");
     }
 }
+
+/// A value nested deeper than the parser goes, on one line or over
+/// several: refused with its line and its key, not "-".
+#[test]
+fn a_value_nested_too_deep_is_named_by_its_key_and_line() {
+    let deep = format!("{}{}", "[".repeat(300), "]".repeat(300));
+    let p = scene_with("deep", |t| {
+        t.replacen("[sim]\n", &format!("[sim]\nnested = {deep}\n"), 1)
+    });
+    let (code, _, err) = run(&p, &[]);
+    assert_eq!(code, Some(2), "{err}");
+    let line = line_of(&p, "nested =");
+    assert!(err.contains(&format!("deep.toml:{line}:")), "{err}");
+    assert!(err.contains("sim.nested"), "{err}");
+    // Over several lines: the key is the one the value started under.
+    let deep = format!("[\n  {}{}\n]", "[".repeat(300), "]".repeat(300));
+    let p = scene_with("deep2", |t| {
+        t.replacen("[sim]\n", &format!("[sim]\nnested = {deep}\n"), 1)
+    });
+    let (code, _, err) = run(&p, &[]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("sim.nested"), "{err}");
+}
