@@ -58,10 +58,29 @@ pub fn write_atomically(
     let result = write(&mut file)
         .and_then(|()| file.sync_all())
         .and_then(|()| std::fs::rename(&tmp, path));
+    unfinished().retain(|t| t != &tmp);
     result.map_err(|e| {
         let _ = std::fs::remove_file(&tmp);
         fail(path, e)
     })
+}
+
+/// The temporaries being written now, so that a signal's handler can
+/// remove them before the process ends ([`remove_unfinished`]).
+static UNFINISHED: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+
+fn unfinished() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
+    UNFINISHED.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// Removes every temporary that [`write_atomically`] is writing now: what a
+/// command stopped by a signal calls before it exits, so that no hidden
+/// half-written file stays behind. A file renamed into place already is
+/// whole and stays.
+pub fn remove_unfinished() {
+    for tmp in unfinished().drain(..) {
+        let _ = std::fs::remove_file(tmp);
+    }
 }
 
 /// [`write_atomically`] of a text.
@@ -83,7 +102,10 @@ fn create_hidden_temp(dir: &Path, name: &str) -> std::io::Result<(PathBuf, std::
             .create_new(true)
             .open(&tmp)
         {
-            Ok(f) => return Ok((tmp, f)),
+            Ok(f) => {
+                unfinished().push(tmp.clone());
+                return Ok((tmp, f));
+            }
             Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
             Err(e) => return Err(e),
         }

@@ -645,6 +645,14 @@ const MAX_BENCH_REPEATS: usize = 1000;
 
 /// The signals that stop work gracefully: Ctrl-C, and what `timeout`,
 /// Slurm, Kubernetes and systemd send.
+fn signal_name(sig: i32) -> &'static str {
+    match sig {
+        signal_hook::consts::SIGTERM => "SIGTERM",
+        signal_hook::consts::SIGHUP => "SIGHUP",
+        _ => "SIGINT",
+    }
+}
+
 const STOP_SIGNALS: [i32; 3] = [
     signal_hook::consts::SIGINT,
     signal_hook::consts::SIGTERM,
@@ -672,14 +680,29 @@ impl Stop {
         Self { flag, signal }
     }
 
+    /// For a command that writes its outputs whole or not at all (plot,
+    /// recover, merge): a signal removes what is half-written and ends the
+    /// process at once with 128 + its number.
+    fn clean_exit_on_signals() {
+        let Ok(mut signals) = signal_hook::iterator::Signals::new(STOP_SIGNALS) else {
+            return;
+        };
+        std::thread::spawn(move || {
+            if let Some(sig) = signals.forever().next() {
+                coteleop::files::remove_unfinished();
+                eprintln!(
+                    "error: stopped by {}; no half-written file is left",
+                    signal_name(sig)
+                );
+                std::process::exit(128 + sig);
+            }
+        });
+    }
+
     /// The failure of work a signal stopped: exit 128 + its number.
     fn failure(&self, what: String) -> Failure {
         let sig = self.signal.load(Ordering::Relaxed) as i32;
-        let name = match sig {
-            signal_hook::consts::SIGTERM => "SIGTERM",
-            signal_hook::consts::SIGHUP => "SIGHUP",
-            _ => "SIGINT",
-        };
+        let name = signal_name(sig);
         Failure {
             code: (128
                 + if sig > 0 {
@@ -706,6 +729,7 @@ fn run_sweep(args: SweepArgs) -> std::result::Result<(), Failure> {
     };
     match args.command {
         Some(SweepCommand::Merge { dir, out, csv }) => {
+            Stop::clean_exit_on_signals();
             let out = match out {
                 Some(o) => o,
                 None => {
@@ -1241,7 +1265,10 @@ fn main() -> ExitCode {
             out,
             format,
             size,
-        } => run_plot(rrd, out, format, size),
+        } => {
+            Stop::clean_exit_on_signals();
+            run_plot(rrd, out, format, size)
+        }
         Command::Check {
             scene,
             expect,
@@ -1280,7 +1307,10 @@ fn main() -> ExitCode {
             }
         }
         Command::Sweep(args) => run_sweep(args),
-        Command::Recover { partial, out } => run_recover(partial, out),
+        Command::Recover { partial, out } => {
+            Stop::clean_exit_on_signals();
+            run_recover(partial, out)
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -237,3 +237,54 @@ fn a_file_cut_before_its_first_data_chunk_is_refused() {
     assert!(stderr.contains("no data before the cut"), "{stderr}");
     assert!(!dir.join("cut.rrd").exists());
 }
+
+/// SIGTERM while `recover` writes its output: the hidden temporary is
+/// removed, nothing is at the output path, and the exit status is 143.
+#[test]
+fn a_signal_during_recover_leaves_no_hidden_file() {
+    let dir = temp_dir("recover-signal");
+    let partial = killed_run(&dir, 15_000_000);
+    let hidden = |d: &Path| {
+        std::fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+            .filter(|n| n.starts_with('.') && n.ends_with(".partial"))
+            .count()
+    };
+    let out = dir.join("out.rrd");
+    let mut stopped = false;
+    for _ in 0..5 {
+        let mut child = coteleop()
+            .arg("recover")
+            .arg(&partial)
+            .arg("-o")
+            .arg(&out)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        // Once the output's temporary exists, stop it.
+        while hidden(&dir) == 0 && child.try_wait().unwrap().is_none() {
+            std::thread::sleep(Duration::from_micros(200));
+        }
+        if child.try_wait().unwrap().is_none() {
+            unsafe {
+                libc::kill(child.id() as i32, libc::SIGTERM);
+            }
+        }
+        let status = child.wait_with_output().unwrap();
+        if status.status.code() == Some(143) {
+            stopped = true;
+            assert!(
+                String::from_utf8_lossy(&status.stderr).contains("SIGTERM"),
+                "{status:?}"
+            );
+            break;
+        }
+        // It finished first: try again from scratch.
+        let _ = std::fs::remove_file(&out);
+    }
+    assert!(stopped, "recover always finished before the signal");
+    assert_eq!(hidden(&dir), 0, "a hidden half-written file is left");
+    assert!(!out.exists());
+}
