@@ -483,6 +483,14 @@ fn run_scene(args: RunArgs) -> std::result::Result<(), Failure> {
                 }),
             )
         }
+        // Nobody to drive the run: its own status, so that a script can
+        // start the device and try again.
+        Err(e @ RunError::Device(coteleop::device::DeviceError::NoDevice { .. })) => {
+            return Err(Failure {
+                code: 3,
+                error: e.into(),
+            });
+        }
         Err(e) => {
             return Err(Failure {
                 code: 1,

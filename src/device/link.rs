@@ -22,8 +22,12 @@ pub const MAX_DATAGRAMS_PER_POLL: usize = 256;
 pub struct DeviceLink {
     model: DeviceModel,
     socket: UdpSocket,
-    /// Where replies go: the scene's peer, else the last sender.
+    /// Where replies go: the scene's peer, else the session's sender.
     peer: Option<SocketAddr>,
+    /// The session's sender: the first valid record's address. Records
+    /// from any other are dropped until the session has been silent for
+    /// `timeout_s`; then the next valid sender starts a new one.
+    sender: Option<SocketAddr>,
     opened: Instant,
     newest: Option<Taken>,
     /// Mean time between records taken, s (for velocity extrapolation).
@@ -57,6 +61,7 @@ impl DeviceLink {
             })?;
         Ok(Self {
             peer: model.peer,
+            sender: None,
             model: model.clone(),
             socket,
             opened: Instant::now(),
@@ -146,6 +151,12 @@ impl DeviceLink {
             let session_over = self
                 .newest
                 .is_some_and(|n| now.duration_since(n.at).as_secs_f64() > self.model.timeout_s);
+            // One device: another sender cannot take the session over
+            // while it lasts.
+            if !session_over && self.sender.is_some_and(|s| s != from) {
+                self.report.drop(DropReason::ForeignSender);
+                continue;
+            }
             if !session_over
                 && self
                     .newest
@@ -154,6 +165,7 @@ impl DeviceLink {
                 self.report.drop(DropReason::Reordered);
                 continue;
             }
+            self.sender = Some(from);
             if self.model.peer.is_none() {
                 self.peer = Some(from);
             }

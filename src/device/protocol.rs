@@ -93,21 +93,28 @@ pub enum DropReason {
     /// velocity beyond [`MAX_VELOCITY_M_S`], a force beyond
     /// [`MAX_FORCE_N`].
     OutOfRange,
+    /// A device record whose flags are not 0 (flags belong to replies).
+    BadFlags,
     /// A sequence number not above the last one taken (late or repeated).
     Reordered,
+    /// From another address than the session's sender, while the session
+    /// lasts (until `timeout_ms` of its silence).
+    ForeignSender,
 }
 
 impl DropReason {
     /// Every reason, in the order the summary lists them.
-    pub const ALL: [DropReason; 8] = [
+    pub const ALL: [DropReason; 10] = [
         Self::BadMagic,
         Self::BadVersion,
         Self::BadKind,
         Self::BadLength,
         Self::BadAxes,
+        Self::BadFlags,
         Self::NonFinite,
         Self::OutOfRange,
         Self::Reordered,
+        Self::ForeignSender,
     ];
 
     /// The summary's key.
@@ -120,7 +127,9 @@ impl DropReason {
             Self::BadAxes => "bad_axes",
             Self::NonFinite => "non_finite",
             Self::OutOfRange => "out_of_range",
+            Self::BadFlags => "bad_flags",
             Self::Reordered => "reordered",
+            Self::ForeignSender => "foreign_sender",
         }
     }
 }
@@ -191,6 +200,9 @@ pub fn decode_device(bytes: &[u8], kind: Kind, axes: usize) -> Result<DeviceReco
     let n = kind.values_per_axis() * axes;
     if bytes.len() != HEADER_BYTES + 8 * n {
         return Err(DropReason::BadLength);
+    }
+    if header.flags != 0 {
+        return Err(DropReason::BadFlags);
     }
     let mut values = [0.0; 2 * MAX_AXES];
     let mut at = HEADER_BYTES;

@@ -136,6 +136,10 @@ fn a_device_master_drives_the_grasp_and_feels_the_master_law() {
 
     let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
     sock.set_nonblocking(true).unwrap();
+    // Another local process that tries to take the master over.
+    let intruder = UdpSocket::bind("127.0.0.1:0").unwrap();
+    intruder.set_nonblocking(true).unwrap();
+    let mut intruder_sent = 0u64;
     let sim = format!("127.0.0.1:{port}");
     let mut sent: std::collections::HashMap<u64, ([f64; 3], [f64; 3], Instant)> =
         Default::default();
@@ -184,7 +188,10 @@ fn a_device_master_drives_the_grasp_and_feels_the_master_law() {
             let mut force_kind = header(2, seq + 1, t, 3);
             force_kind.extend_from_slice(&[0u8; 24]);
             let late = state(seq - 5, t, x, xd);
+            let mut flagged = state(seq + 1, t, x, xd);
+            flagged[28] = 1;
             for d in [
+                &flagged,
                 &bad_magic,
                 &bad_version,
                 &short,
@@ -194,6 +201,14 @@ fn a_device_master_drives_the_grasp_and_feels_the_master_law() {
                 &late,
             ] {
                 sock.send_to(d, &sim).unwrap();
+            }
+        }
+        // From 1.2 to 1.6 s the intruder sends valid records far away,
+        // with a sequence number far ahead.
+        if (1.2..1.6).contains(&t) {
+            let far = state(1_000_000_000 + intruder_sent, t, [0.3, 0.3, 0.6], [0.0; 3]);
+            if intruder.send_to(&far, &sim).is_ok() {
+                intruder_sent += 1;
             }
         }
         // A flood at 3.0 s: 3000 datagrams of garbage as fast as possible.
@@ -251,10 +266,20 @@ fn a_device_master_drives_the_grasp_and_feels_the_master_law() {
         "non_finite",
         "bad_axes",
         "bad_kind",
+        "bad_flags",
         "reordered",
     ] {
         assert_eq!(dev["dropped"][key], 1, "{key}: {dev}");
     }
+    // The intruder took nothing and was answered nothing: every one of its
+    // records is counted as another sender's.
+    assert!(intruder_sent > 100, "{intruder_sent}");
+    assert_eq!(dev["dropped"]["foreign_sender"], intruder_sent, "{dev}");
+    let mut b = [0u8; 1024];
+    assert!(
+        intruder.recv_from(&mut b).is_err(),
+        "a reply to the intruder"
+    );
     let bad_magic = dev["dropped"]["bad_magic"].as_u64().unwrap();
     assert!(
         bad_magic > 1 && bad_magic <= 1 + flood_sent,
@@ -407,4 +432,22 @@ fn the_reference_emulator_drives_a_force_input() {
     assert!(dev["dropped"]["reordered"].as_u64().unwrap() > 50, "{dev}");
     assert_eq!(dev["timeouts"], 0, "{dev}");
     assert_eq!(summary["sponge_dropped"], false);
+}
+
+/// Nobody sends: the run waits `wait_s`, says nobody answered, and exits
+/// 3, a status of its own (not a diverged run's 1).
+#[test]
+fn no_device_within_wait_s_exits_3() {
+    let port = free_udp_port();
+    let out = coteleop()
+        .arg("run")
+        .arg(crate_path("scenes/device_master.toml"))
+        .args(["--no-record", "--set"])
+        .arg(format!("device.bind=\"127.0.0.1:{port}\""))
+        .args(["--set", "device.wait_s=0.3"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(3), "{stderr}");
+    assert!(stderr.contains(&port.to_string()), "{stderr}");
 }
