@@ -766,10 +766,15 @@ fn run_sweep(args: SweepArgs) -> std::result::Result<(), Failure> {
         }
         Some(SweepCommand::Compare { a, b }) => {
             use coteleop::app::study::table::Table;
-            let (ta, tb) = (
-                Table::read_parquet(&a).map_err(fail)?,
-                Table::read_parquet(&b).map_err(fail)?,
-            );
+            // A file that is not a table is bad input (2), whatever the
+            // error type says: 1 means "the tables differ".
+            let read = |p: &Path| {
+                Table::read_parquet(p).map_err(|e| Failure {
+                    code: 2,
+                    error: e.into(),
+                })
+            };
+            let (ta, tb) = (read(&a)?, read(&b)?);
             let differences = coteleop::app::study::compare(&ta, &tb, 20);
             if differences.is_empty() {
                 println!(
@@ -800,16 +805,6 @@ fn run_sweep(args: SweepArgs) -> std::result::Result<(), Failure> {
         Some(n) => n,
         None => std::thread::available_parallelism().map_or(1, |n| n.get()),
     };
-    let shard = match args.shard.as_deref() {
-        None => Shard::ALL,
-        Some("auto") => {
-            let (shard, engine) = Shard::from_env(|k| std::env::var(k).ok(), args.shard_count)
-                .map_err(anyhow::Error::msg)?;
-            eprintln!("--shard auto: {engine} array task, shard {shard}");
-            shard
-        }
-        Some(s) => Shard::parse(s).map_err(anyhow::Error::msg)?,
-    };
     let study = Study::load(&study_path)?;
     let out = args.out.unwrap_or_else(|| {
         PathBuf::from("out").join(
@@ -818,6 +813,32 @@ fn run_sweep(args: SweepArgs) -> std::result::Result<(), Failure> {
                 .map_or("study".into(), |n| n.to_string_lossy().to_string()),
         )
     });
+    // A folder that exists already says how it is sharded.
+    let existing = coteleop::app::study::folder_sharding(&out).map_err(fail)?;
+    let (shard, slurm_array) = match args.shard.as_deref() {
+        None => (Shard::ALL, None),
+        Some("auto") => {
+            let task = Shard::from_env_in(|k| std::env::var(k).ok(), args.shard_count, existing)
+                .map_err(anyhow::Error::msg)?;
+            eprintln!(
+                "--shard auto: {} array task, shard {}",
+                task.engine, task.shard
+            );
+            (task.shard, task.slurm_array)
+        }
+        Some(s) => {
+            let shard = Shard::parse(s).map_err(anyhow::Error::msg)?;
+            if let Some(n) = args.shard_count
+                && n != shard.count
+            {
+                return Err(anyhow::anyhow!(
+                    "--shard {s} and --shard-count {n} disagree; --shard-count is for --shard auto, leave it out"
+                )
+                .into());
+            }
+            (shard, None)
+        }
+    };
     let stop = Stop::on_signals();
     let t0 = std::time::Instant::now();
     let prepared = Prepared::new(study, jobs)?;
@@ -843,6 +864,7 @@ fn run_sweep(args: SweepArgs) -> std::result::Result<(), Failure> {
                 coteleop::app::study::ProgressMode::Lines
             },
             interrupt: stop.flag.clone(),
+            slurm_array,
         })
         .map_err(fail)?;
     println!(
@@ -857,15 +879,16 @@ fn run_sweep(args: SweepArgs) -> std::result::Result<(), Failure> {
     let left = outcome.runs_total - outcome.runs_done;
     if outcome.interrupted && left > 0 {
         return Err(stop.failure(format!(
-            "{left} runs were not executed; run the same command with --resume to finish them"
+            "{left} {} not executed; run the same command with --resume to finish them",
+            if left == 1 { "run was" } else { "runs were" }
         )));
     }
     if left > 0 {
         return Err(Failure {
             code: 1,
             error: anyhow::anyhow!(
-                "{} runs were not executed{}; run the same command with --resume to finish them",
-                outcome.runs_total - outcome.runs_done,
+                "{left} {} not executed{}; run the same command with --resume to finish them",
+                if left == 1 { "run was" } else { "runs were" },
                 if outcome.interrupted {
                     " (interrupted)"
                 } else {

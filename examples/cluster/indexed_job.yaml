@@ -24,6 +24,19 @@ spec:
   # A retried pod starts only once the old one has stopped (a shard runs
   # in one process at a time; coteleop also locks the shard's folder).
   podReplacementPolicy: Failed
+  podFailurePolicy:
+    rules:
+      # Preemption, eviction, a node drained: retried without counting
+      # against backoffLimitPerIndex (--resume keeps the finished runs).
+      - action: Ignore
+        onPodConditions:
+          - type: DisruptionTarget
+      # Exit 2 is a bad study or scene: a retry cannot help, fail the index.
+      - action: FailIndex
+        onExitCodes:
+          containerName: sweep
+          operator: In
+          values: [2]
   template:
     spec:
       restartPolicy: Never

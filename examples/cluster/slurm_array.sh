@@ -9,10 +9,16 @@
 # restarted task skip the runs it already has; a task that finds nothing to
 # resume starts from the beginning. Slurm's SIGTERM at a time limit or a
 # preemption stops the shard gracefully (finished runs stay on disk).
+# Resubmitting some tasks (sbatch --array=3,5 ...) runs the shards they
+# ran the first time: the folder records the array that made it.
 # When every task is done: coteleop sweep merge OUT_DIR
 #SBATCH --job-name=coteleop-study
 #SBATCH --cpus-per-task=2
 #SBATCH --output=coteleop-study-%A_%a.out
+# A requeued task appends to its log instead of truncating the first run's.
+#SBATCH --open-mode=append
+# Requeued on a node failure or a preemption; --resume skips what it has.
+#SBATCH --requeue
 set -euo pipefail
 study=${1:?usage: sbatch --array=0-N slurm_array.sh STUDY.toml OUT_DIR}
 out=${2:?usage: sbatch --array=0-N slurm_array.sh STUDY.toml OUT_DIR}

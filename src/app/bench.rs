@@ -853,6 +853,7 @@ pub fn study_table(
             resume: false,
             progress: ProgressMode::Quiet,
             interrupt: stop_flag().unwrap_or_default(),
+            slurm_array: None,
         });
         let wall = t0.elapsed().as_secs_f64();
         let _ = std::fs::remove_dir_all(&out);

@@ -318,6 +318,7 @@ fn a_study_folder_gives_heatmaps_bands_lines_and_box_plots() {
             resume: false,
             progress: ProgressMode::Quiet,
             interrupt: Default::default(),
+            slurm_array: None,
         })
         .unwrap();
     let figs = dir.join("figs");

@@ -47,6 +47,7 @@ fn options(out: &Path, jobs: usize, shard: Shard, resume: bool) -> SweepOptions 
         resume,
         progress: ProgressMode::Quiet,
         interrupt: Arc::new(AtomicBool::new(false)),
+        slurm_array: None,
     }
 }
 
@@ -239,7 +240,7 @@ fn a_study_folder_is_not_overwritten_without_resume() {
         .run_shard(&options(&out, 1, Shard::ALL, true))
         .unwrap_err()
         .to_string();
-    assert!(err.contains("the study file changed"), "{err}");
+    assert!(err.contains("holds another study"), "{err}");
 }
 
 #[test]
@@ -484,7 +485,8 @@ fn a_recorded_study_keeps_the_first_run_and_its_metrics_are_chosen() {
     let t = merged(&out);
     let names: Vec<&str> = t.columns.iter().map(|(n, _)| n.as_str()).collect();
     assert_eq!(&names[8..], ["sponge_dropped", "steps"]);
-    assert_eq!(t.rows[0][9], Cell::Float(300.0));
+    // A count is an integer column.
+    assert_eq!(t.rows[0][9], Cell::UInt(300));
     // Unknown, repeated and fixed metric names are refused, naming the field.
     for (metrics, says) in [
         ("[\"lockd_error\"]", "not a numeric or boolean summary key"),
@@ -501,18 +503,63 @@ fn a_recorded_study_keeps_the_first_run_and_its_metrics_are_chosen() {
 
 #[test]
 fn summary_columns_have_the_types_of_a_real_summary() {
-    // Every column the summary offers is a number or null (Float) or a
-    // boolean (Bool) in a run's summary: a new text key would be caught.
+    // Every column the summary offers is a number or null (Float), a
+    // count (UInt) or a boolean (Bool) in a run's summary: a new text key
+    // would be caught.
     let s = serde_json::to_value(crate::common::run_scene("scenes/paper_sim.toml", &[])).unwrap();
     for (key, kind) in coteleop::app::study::exec::summary_columns() {
         let v = &s[&key];
         let fits = match kind {
             coteleop::app::study::table::ColumnKind::Float => v.is_number() || v.is_null(),
+            coteleop::app::study::table::ColumnKind::UInt => v.is_u64(),
             coteleop::app::study::table::ColumnKind::Bool => v.is_boolean(),
             _ => false,
         };
         assert!(fits, "{key}: {v} is not a {kind:?}");
     }
+    let kind_of = |k: &str| {
+        coteleop::app::study::exec::summary_columns()
+            .into_iter()
+            .find(|(n, _)| n == k)
+            .unwrap()
+            .1
+    };
+    for count in ["steps", "contact_steps", "held_steps", "sponge_substeps"] {
+        assert_eq!(
+            kind_of(count),
+            coteleop::app::study::table::ColumnKind::UInt,
+            "{count}"
+        );
+    }
+}
+
+/// One type per axis key: a duration given as `values = [1, 2]` is Float64
+/// as its linspace is; encoder bits, integers in the scene, stay Int64.
+#[test]
+fn an_axis_key_has_one_column_type_however_its_values_are_written() {
+    use coteleop::app::study::table::ColumnKind;
+    let dir = temp_dir("study-axis-types");
+    let kinds = |extra: &str| {
+        let p = dir.join("t.toml");
+        std::fs::write(
+            &p,
+            format!(
+                "scene = \"{}\"\nset = [\"sensors.encoder_bits=20\"]\n{extra}",
+                crate_path("scenes/paper_sim.toml").display()
+            ),
+        )
+        .unwrap();
+        let prepared = Prepared::new(Study::load(&p).unwrap(), 1).unwrap();
+        prepared.columns()
+    };
+    let kind =
+        |cols: &[(String, ColumnKind)], k: &str| cols.iter().find(|(n, _)| n == k).unwrap().1;
+    let ints = kinds("[[axis]]\nkey = \"sim.duration_s\"\nvalues = [1, 2]\n");
+    let lin = kinds("[[axis]]\nkey = \"sim.duration_s\"\nlinspace = [1.0, 2.0, 2]\n");
+    assert_eq!(kind(&ints, "sim.duration_s"), ColumnKind::Float);
+    assert_eq!(kind(&lin, "sim.duration_s"), ColumnKind::Float);
+    let bits = kinds("[[axis]]\nkey = \"sensors.encoder_bits\"\nvalues = [16, 20]\n");
+    assert_eq!(kind(&bits, "sensors.encoder_bits"), ColumnKind::Int);
 }
 
 #[test]
@@ -621,4 +668,196 @@ fn the_cli_shards_by_the_engines_variables_and_compares_tables() {
         .output()
         .unwrap();
     assert_eq!(reuse.status.code(), Some(2), "{reuse:?}");
+    // ... and leaves nothing in it: no shard folder (with its lock) of
+    // its own.
+    let mut shards: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .filter(|n| n.starts_with("shard="))
+        .collect();
+    shards.sort();
+    assert_eq!(shards, ["shard=0000-of-0002", "shard=0001-of-0002"]);
+}
+
+/// A Slurm array resubmitted in part runs the shards it ran the first time
+/// (the folder's record decides, not the new array's numbering); a shard of
+/// another count, or a task outside the array, is refused before any run.
+#[test]
+fn a_resubmitted_array_task_runs_its_own_shard_and_mixed_counts_are_refused() {
+    let dir = temp_dir("study-resubmit");
+    let study = small_study(&dir, "s.toml", 0.2, "");
+    let bin = env!("CARGO_BIN_EXE_coteleop");
+    let out = dir.join("out");
+    let sweep = |env: &[(&str, &str)], extra: &[&str]| {
+        let mut c = Command::new(bin);
+        c.args([
+            "sweep",
+            study.to_str().unwrap(),
+            "--jobs",
+            "1",
+            "--resume",
+            "--out",
+        ])
+        .arg(&out)
+        .args(extra);
+        for (k, v) in env {
+            c.env(k, v);
+        }
+        c.output().unwrap()
+    };
+    // The first submission, --array=0-3: task 0.
+    let first = sweep(
+        &[
+            ("SLURM_ARRAY_TASK_ID", "0"),
+            ("SLURM_ARRAY_TASK_MIN", "0"),
+            ("SLURM_ARRAY_TASK_COUNT", "4"),
+        ],
+        &["--shard", "auto"],
+    );
+    assert!(first.status.success(), "{first:?}");
+    // Resubmitted as --array=3,5: task 3 is shard 3 of 4, not 0 of 2.
+    let again = sweep(
+        &[
+            ("SLURM_ARRAY_TASK_ID", "3"),
+            ("SLURM_ARRAY_TASK_MIN", "3"),
+            ("SLURM_ARRAY_TASK_COUNT", "2"),
+        ],
+        &["--shard", "auto"],
+    );
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert!(again.status.success(), "{err}");
+    assert!(err.contains("shard 3/4"), "{err}");
+    assert!(out.join("shard=0003-of-0004").exists());
+    let folders = |d: &Path| {
+        std::fs::read_dir(d)
+            .unwrap()
+            .filter(|e| {
+                e.as_ref()
+                    .unwrap()
+                    .file_name()
+                    .to_string_lossy()
+                    .starts_with("shard=")
+            })
+            .count()
+    };
+    assert_eq!(folders(&out), 2);
+    // Task 5 is outside the array of 4: refused, nothing run.
+    let outside = sweep(
+        &[
+            ("SLURM_ARRAY_TASK_ID", "5"),
+            ("SLURM_ARRAY_TASK_MIN", "3"),
+            ("SLURM_ARRAY_TASK_COUNT", "2"),
+        ],
+        &["--shard", "auto"],
+    );
+    assert_eq!(outside.status.code(), Some(2), "{outside:?}");
+    // By hand: a shard of another count is refused before any run.
+    let other_count = sweep(&[], &["--shard", "0/2"]);
+    let err = String::from_utf8_lossy(&other_count.stderr);
+    assert_eq!(other_count.status.code(), Some(2), "{err}");
+    assert!(err.contains("made with 4 shards"), "{err}");
+    assert_eq!(folders(&out), 2);
+    // --shard-count beside a manual shard must agree.
+    let mixed = sweep(&[], &["--shard", "1/4", "--shard-count", "2"]);
+    assert_eq!(mixed.status.code(), Some(2), "{mixed:?}");
+    assert!(String::from_utf8_lossy(&mixed.stderr).contains("disagree"));
+}
+
+/// merge refuses a table inside the dataset; a folder whose shards never
+/// wrote a state says what its journals hold; compare on a file that is not
+/// Parquet is bad input (2, not "differ"); the seeds bound is the one the
+/// message gives.
+#[test]
+fn merge_and_compare_refuse_what_would_mislead() {
+    let dir = temp_dir("study-merge-refusals");
+    let study = small_study(&dir, "s.toml", 0.2, "");
+    let bin = env!("CARGO_BIN_EXE_coteleop");
+    let out = dir.join("out");
+    run_study(&study, &out, 1, Shard::ALL, false);
+    let inside = Command::new(bin)
+        .args(["sweep", "merge"])
+        .arg(&out)
+        .arg("--out")
+        .arg(out.join("all.parquet"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&inside.stderr);
+    assert_eq!(inside.status.code(), Some(2), "{err}");
+    assert!(err.contains("inside the study folder"), "{err}");
+    assert!(!out.join("all.parquet").exists());
+    // As a SIGKILL leaves it: journals, but no shard state.
+    std::fs::remove_file(out.join("shard=0000-of-0001/_state.json")).unwrap();
+    let killed = Command::new(bin)
+        .args(["sweep", "merge"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&killed.stderr);
+    assert_eq!(killed.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("journals hold 12 of 12 runs") && err.contains("--resume"),
+        "{err}"
+    );
+    let not_parquet = dir.join("t.parquet");
+    std::fs::write(&not_parquet, b"a,b\n1,2\n").unwrap();
+    let cmp = Command::new(bin)
+        .args(["sweep", "compare"])
+        .arg(&not_parquet)
+        .arg(&not_parquet)
+        .output()
+        .unwrap();
+    assert_eq!(cmp.status.code(), Some(2), "{cmp:?}");
+    // The seeds bound: the study's most runs, as the message says.
+    let max = coteleop::app::study::spec::MAX_RUNS;
+    let err = sweep_error(
+        &dir,
+        &format!(
+            "scene = \"{}\"\nseeds = {}\n[[axis]]\nkey = \"uncertainty.fraction\"\nvalues = [0.0]\n",
+            crate_path("scenes/paper_sim.toml").display(),
+            max + 1
+        ),
+    );
+    assert!(
+        err.contains(&format!("between 1 and {max} runs per point")),
+        "{err}"
+    );
+}
+
+/// The README's forms for reading a study folder with pandas and Polars
+/// give every run once, where those libraries are installed.
+#[test]
+fn pandas_and_polars_read_a_study_folder_as_the_readme_says() {
+    let dir = temp_dir("study-readers");
+    let study = small_study(&dir, "s.toml", 0.2, "");
+    let out = dir.join("out");
+    run_study(&study, &out, 2, Shard { index: 0, count: 2 }, false);
+    run_study(&study, &out, 2, Shard { index: 1, count: 2 }, false);
+    for (lib, read) in [
+        (
+            "pandas",
+            format!(
+                "import pandas as pd; print(len(pd.read_parquet('{}')))",
+                out.display()
+            ),
+        ),
+        (
+            "polars",
+            format!(
+                "import polars as pl; print(len(pl.read_parquet('{}/*/*.parquet')))",
+                out.display()
+            ),
+        ),
+    ] {
+        let o = Command::new("python3").args(["-c", &read]).output();
+        match o {
+            Ok(o) if o.status.success() => {
+                assert_eq!(String::from_utf8_lossy(&o.stdout).trim(), "12", "{lib}");
+            }
+            Ok(o) if String::from_utf8_lossy(&o.stderr).contains("No module named") => {
+                eprintln!("{lib} not installed: not checked");
+            }
+            Ok(o) => panic!("{lib}: {}", String::from_utf8_lossy(&o.stderr)),
+            Err(_) => eprintln!("no python3: {lib} not checked"),
+        }
+    }
 }

@@ -78,6 +78,9 @@ pub struct SweepOptions {
     pub progress: ProgressMode,
     /// Set (by a signal) to stop: runs in flight are abandoned.
     pub interrupt: Arc<AtomicBool>,
+    /// The Slurm array this shard came from (its first task id and step),
+    /// recorded in a new folder's manifest for resubmitted tasks.
+    pub slurm_array: Option<(usize, usize)>,
 }
 
 /// How a shard ended.
@@ -121,6 +124,8 @@ pub fn summary_columns() -> Vec<(String, ColumnKind)> {
         for (k, x) in m {
             let kind = match x {
                 serde_json::Value::Bool(_) => ColumnKind::Bool,
+                // Counts (steps, held_steps...) stay integers.
+                serde_json::Value::Number(n) if n.is_u64() && !n.is_f64() => ColumnKind::UInt,
                 serde_json::Value::Number(_) => ColumnKind::Float,
                 serde_json::Value::Null if !OPTIONAL_NON_NUMBERS.contains(&k.as_str()) => {
                     ColumnKind::Float
@@ -396,6 +401,14 @@ impl Prepared {
                 },
             };
             for k in &a.keys {
+                // One type per key, however the values are spelled: a
+                // number is Int64 only where the scene's own value is an
+                // integer (encoder bits), else Float64 (`values = [0, 1]`
+                // of a fraction is the same column as its linspace).
+                let kind = match kind {
+                    ColumnKind::Int if !self.scene_value_is_integer(k) => ColumnKind::Float,
+                    other => other,
+                };
                 c.push((k.clone(), kind));
             }
         }
@@ -404,6 +417,33 @@ impl Prepared {
         c.push(("wall_time_s".into(), ColumnKind::Float));
         c.extend(self.metrics.iter().cloned());
         c
+    }
+
+    /// Whether the base scene (with the study's `set`) holds an integer at
+    /// the dotted `key`; a key the scene leaves to its default is not.
+    fn scene_value_is_integer(&self, key: &str) -> bool {
+        let Ok(mut table) = toml::from_str::<toml::Table>(&self.scene_text) else {
+            return false;
+        };
+        for set in &self.study.set {
+            if let Ok((k, Some(v))) = crate::scene::parse_override(set)
+                && k == key
+            {
+                return v.is_integer();
+            }
+        }
+        let mut parts = key.split('.').peekable();
+        while let Some(part) = parts.next() {
+            let Some(v) = table.remove(part) else {
+                return false;
+            };
+            match (v, parts.peek()) {
+                (toml::Value::Table(t), Some(_)) => table = t,
+                (v, None) => return v.is_integer(),
+                _ => return false,
+            }
+        }
+        false
     }
 
     fn row(&self, columns: &[(String, ColumnKind)], r: &RunRecord) -> Vec<Cell> {
@@ -431,6 +471,9 @@ impl Prepared {
                 (ColumnKind::Bool, serde_json::Value::Bool(b)) => Cell::Bool(*b),
                 (ColumnKind::Float, serde_json::Value::Number(n)) => {
                     n.as_f64().map_or(Cell::Null, Cell::Float)
+                }
+                (ColumnKind::UInt, serde_json::Value::Number(n)) => {
+                    n.as_u64().map_or(Cell::Null, Cell::UInt)
                 }
                 _ => Cell::Null,
             });
@@ -533,6 +576,7 @@ impl Prepared {
             scene_file: self.study.scene.display().to_string(),
             scene_sha256: sha256_hex(&self.scene_text),
             total_runs: self.plan.runs(),
+            sharding: None,
             shards: BTreeMap::new(),
         }
     }
@@ -558,6 +602,21 @@ impl Prepared {
                 file: self.study.file.clone(),
                 what: "--jobs".into(),
                 message: format!("must be between 1 and {MAX_JOBS}, got {}", opts.jobs),
+            });
+        }
+        // Before anything is created: the folder is this study's, and
+        // sharded the same way.
+        self.manifest().check_compatible(&opts.out)?;
+        if let Some(existing) = Manifest::sharding_of(&opts.out)?
+            && existing.count != shard.count
+        {
+            return Err(StudyError::Invalid {
+                file: opts.out.clone(),
+                what: "--shard".into(),
+                message: format!(
+                    "this folder was made with {} shards, and this is shard {shard}; run its shards as I/{} (or the same array, resubmitted), or use another --out",
+                    existing.count, existing.count
+                ),
             });
         }
         let dir = opts.out.join(shard.folder());
@@ -592,7 +651,12 @@ impl Prepared {
         self.check_runs(&other_seeds, opts.jobs, Some(&opts.interrupt))?;
         std::fs::create_dir_all(&dir).map_err(|e| StudyError::io(&dir, e))?;
         let _lock = ShardLock::take(&dir)?;
-        self.manifest().write(&opts.out)?;
+        let mut manifest = self.manifest();
+        manifest.sharding = Some(super::manifest::Sharding {
+            count: shard.count,
+            slurm_array: opts.slurm_array,
+        });
+        manifest.write(&opts.out)?;
         let earlier_wall_s = ShardState::read(&dir).map_or(0.0, |s| s.wall_time_s);
         let mut journal = Journal::create(&journal_path, &head, done.values().cloned())?;
         let resumed = done.len();

@@ -45,8 +45,44 @@ pub struct Manifest {
     pub scene_sha256: String,
     /// Runs in the study.
     pub total_runs: usize,
+    /// How the folder is sharded: fixed by the first shard that wrote it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sharding: Option<Sharding>,
     /// The states of the shards found, by folder name.
     pub shards: BTreeMap<String, ShardState>,
+}
+
+/// How a study folder is sharded, as its first shard wrote it: every later
+/// shard (a resubmitted array task too) takes its count and array from here.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Sharding {
+    /// Shards.
+    pub count: usize,
+    /// A Slurm array's first task id and step, when Slurm made the folder:
+    /// a task's shard is (id - first) / step whatever array it is
+    /// resubmitted in.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub slurm_array: Option<(usize, usize)>,
+}
+
+/// The `shard=*` folders under `out`: their names and paths.
+pub fn shard_folders(out: &Path) -> Vec<(String, std::path::PathBuf)> {
+    let Ok(entries) = std::fs::read_dir(out) else {
+        return Vec::new();
+    };
+    entries
+        .flatten()
+        .map(|e| (e.file_name().to_string_lossy().to_string(), e.path()))
+        .filter(|(name, _)| name.starts_with("shard="))
+        .collect()
+}
+
+/// The shard counts of the `shard=IIII-of-NNNN` folders under `out`.
+pub fn shard_counts(out: &Path) -> std::collections::BTreeSet<usize> {
+    shard_folders(out)
+        .iter()
+        .filter_map(|(name, _)| name.split_once("-of-")?.1.parse::<usize>().ok())
+        .collect()
 }
 
 /// The manifest's name in a study folder.
@@ -71,10 +107,28 @@ impl Manifest {
         }
     }
 
-    /// Writes it into `out` with every shard state found there. Refused if
-    /// `out` holds another study or another base scene.
-    pub fn write(mut self, out: &Path) -> Result<(), StudyError> {
-        if let Some(old) = Self::read(out)?
+    /// The sharding `out` already has: its manifest's record, else the
+    /// count its shard folders carry (None: a new folder).
+    pub fn sharding_of(out: &Path) -> Result<Option<Sharding>, StudyError> {
+        if let Some(s) = Self::read(out)?.and_then(|m| m.sharding) {
+            return Ok(Some(s));
+        }
+        let counts = shard_counts(out);
+        Ok(counts.first().map(|&count| Sharding {
+            count,
+            slurm_array: None,
+        }))
+    }
+
+    /// Refuses `out` if it holds another study or another base scene (read
+    /// only: checked before anything is created in it).
+    pub fn check_compatible(&self, out: &Path) -> Result<(), StudyError> {
+        self.clone().refuse_other(out).map(|_| ())
+    }
+
+    fn refuse_other(self, out: &Path) -> Result<(Self, Option<Self>), StudyError> {
+        let old = Self::read(out)?;
+        if let Some(old) = &old
             && (old.study_sha256 != self.study_sha256 || old.scene_sha256 != self.scene_sha256)
         {
             return Err(StudyError::Invalid {
@@ -91,8 +145,21 @@ impl Manifest {
                 ),
             });
         }
-        self.shards = read_states(out);
-        let text = serde_json::to_string_pretty(&self).unwrap_or_default();
+        Ok((self, old))
+    }
+
+    /// Writes it into `out` with every shard state found there, keeping
+    /// the sharding an earlier shard recorded. Refused if `out` holds
+    /// another study or another base scene.
+    pub fn write(self, out: &Path) -> Result<(), StudyError> {
+        let (mut this, old) = self.refuse_other(out)?;
+        if let Some(old) = old
+            && old.sharding.is_some()
+        {
+            this.sharding = old.sharding;
+        }
+        this.shards = read_states(out);
+        let text = serde_json::to_string_pretty(&this).unwrap_or_default();
         Ok(write_text_atomically(&out.join(MANIFEST), &text)?)
     }
 }
@@ -113,16 +180,8 @@ impl ShardState {
 
 /// The states of every `shard=*` folder under `out`.
 pub fn read_states(out: &Path) -> BTreeMap<String, ShardState> {
-    let mut states = BTreeMap::new();
-    if let Ok(entries) = std::fs::read_dir(out) {
-        for e in entries.flatten() {
-            let name = e.file_name().to_string_lossy().to_string();
-            if name.starts_with("shard=")
-                && let Some(s) = ShardState::read(&e.path())
-            {
-                states.insert(name, s);
-            }
-        }
-    }
-    states
+    shard_folders(out)
+        .into_iter()
+        .filter_map(|(name, path)| Some((name, ShardState::read(&path)?)))
+        .collect()
 }

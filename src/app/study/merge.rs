@@ -28,14 +28,48 @@ pub fn merge(dir: &Path, parquet: &Path, csv: Option<&Path>) -> Result<MergeRepo
     };
     let manifest = Manifest::read(dir)?
         .ok_or_else(|| not_a_study("no _manifest.json: give the --out folder of a study".into()))?;
+    // A table inside the dataset would be read again with it.
+    let inside = |p: &Path| {
+        let parent = p
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        match (parent.canonicalize(), dir.canonicalize()) {
+            (Ok(parent), Ok(dir)) => parent.starts_with(dir),
+            _ => false,
+        }
+    };
+    for out in std::iter::once(parquet).chain(csv) {
+        if inside(out) {
+            return Err(StudyError::Invalid {
+                file: out.to_path_buf(),
+                what: "sweep merge --out".into(),
+                message: format!(
+                    "is inside the study folder {}, whose readers would count every run twice; write it beside the folder",
+                    dir.display()
+                ),
+            });
+        }
+    }
     let states = read_states(dir);
     let counts: std::collections::BTreeSet<usize> = states.values().map(|s| s.count).collect();
     let count = match counts.len() {
         0 => {
-            return Err(StudyError::Incomplete(format!(
-                "{}: no shard has finished here yet (no shard=*/_state.json)",
-                dir.display()
-            )));
+            // Killed before any shard wrote its state: say what the
+            // journals hold.
+            let journaled: usize = journal_runs(dir).values().sum();
+            return Err(StudyError::Incomplete(if journaled > 0 {
+                format!(
+                    "{}: no shard has finished yet, but the shards' journals hold {journaled} of {} runs; run the same sweep with --resume to continue",
+                    dir.display(),
+                    manifest.total_runs
+                )
+            } else {
+                format!(
+                    "{}: no shard has finished here yet (no shard=*/_state.json) and no run is journaled",
+                    dir.display()
+                )
+            }));
         }
         1 => counts.first().copied().unwrap_or(1),
         _ => {
@@ -150,4 +184,17 @@ pub fn compare(a: &Table, b: &Table, limit: usize) -> Vec<String> {
         }
     }
     out
+}
+
+/// The runs each shard's journal (`shard=*/_runs.jsonl`) holds, by folder:
+/// its lines after the header.
+fn journal_runs(dir: &Path) -> std::collections::BTreeMap<String, usize> {
+    super::manifest::shard_folders(dir)
+        .into_iter()
+        .filter_map(|(name, path)| {
+            let text = std::fs::read_to_string(path.join("_runs.jsonl")).ok()?;
+            let lines = text.lines().filter(|l| !l.trim().is_empty()).count();
+            Some((name, lines.saturating_sub(1)))
+        })
+        .collect()
 }

@@ -18,12 +18,19 @@ pub mod spec;
 pub mod table;
 
 pub use exec::{Prepared, ShardOutcome, SweepOptions};
+pub use manifest::Sharding;
 pub use merge::{compare, merge};
 pub use plan::{Plan, Shard};
 pub use progress::ProgressMode;
 pub use spec::Study;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+
+/// How the study folder `out` is sharded, if it exists: what its first
+/// shard recorded, else the count its shard folders carry.
+pub fn folder_sharding(out: &Path) -> Result<Option<Sharding>, StudyError> {
+    manifest::Manifest::sharding_of(out)
+}
 
 /// Why a study cannot run (or a shard's files cannot be used).
 #[derive(Debug, thiserror::Error)]

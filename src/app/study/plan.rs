@@ -170,6 +170,17 @@ impl Shard {
     }
 }
 
+/// A batch engine's array task, as its environment gives it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ArrayTask {
+    /// The shard it runs.
+    pub shard: Shard,
+    /// The engine's name ("Slurm", "Kubernetes"...).
+    pub engine: &'static str,
+    /// A Slurm array's first task id and step.
+    pub slurm_array: Option<(usize, usize)>,
+}
+
 impl std::fmt::Display for Shard {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "{}/{}", self.index, self.count)
@@ -216,6 +227,31 @@ impl Shard {
         var: impl Fn(&str) -> Option<String>,
         count: Option<usize>,
     ) -> Result<(Self, &'static str), String> {
+        Self::from_env_in(var, count, None).map(|t| (t.shard, t.engine))
+    }
+
+    /// [`Self::from_env`] for a study folder that may exist already: its
+    /// sharding decides the count, and a Slurm task's shard is its id
+    /// against the array that made the folder, so that a task resubmitted
+    /// alone (`--array=3,5`) runs the shard it ran the first time. Also the
+    /// Slurm array's first id and step, for a new folder's record.
+    pub fn from_env_in(
+        var: impl Fn(&str) -> Option<String>,
+        count: Option<usize>,
+        existing: Option<super::manifest::Sharding>,
+    ) -> Result<ArrayTask, String> {
+        let task = |shard, engine, slurm_array| ArrayTask {
+            shard,
+            engine,
+            slurm_array,
+        };
+        let from_folder = |engine: &'static str, (shard, _): (Self, &'static str)| match existing {
+            Some(e) if e.count != shard.count => Err(format!(
+                "--shard auto: {engine} says {} shards, but the folder was made with {}; submit the same array again",
+                shard.count, e.count
+            )),
+            _ => Ok(task(shard, engine, None)),
+        };
         let num = |name: &str| -> Result<Option<usize>, String> {
             match var(name) {
                 None => Ok(None),
@@ -246,9 +282,22 @@ impl Shard {
         };
         if let Some(id) = num("SLURM_ARRAY_TASK_ID")? {
             no_count("Slurm")?;
-            let min = num("SLURM_ARRAY_TASK_MIN")?.unwrap_or(0);
-            let step = num("SLURM_ARRAY_TASK_STEP")?.unwrap_or(1).max(1);
-            let n = need("SLURM_ARRAY_TASK_COUNT", "Slurm")?;
+            let env_min = num("SLURM_ARRAY_TASK_MIN")?.unwrap_or(0);
+            let env_step = num("SLURM_ARRAY_TASK_STEP")?.unwrap_or(1).max(1);
+            let env_n = need("SLURM_ARRAY_TASK_COUNT", "Slurm")?;
+            // A folder that exists decides: its array (or, for a folder
+            // another engine or a hand made, indices from 0) and its count.
+            let (min, step, n) = match existing {
+                None => (env_min, env_step, env_n),
+                Some(e) => {
+                    let (min, step) = e.slurm_array.unwrap_or(if env_n == e.count {
+                        (env_min, env_step)
+                    } else {
+                        (0, 1)
+                    });
+                    (min, step, e.count)
+                }
+            };
             let offset = id.checked_sub(min).ok_or_else(|| {
                 format!("--shard auto: Slurm: SLURM_ARRAY_TASK_ID {id} is below SLURM_ARRAY_TASK_MIN {min}")
             })?;
@@ -263,7 +312,8 @@ impl Shard {
                 n,
                 "Slurm",
                 "SLURM_ARRAY_TASK_ID - SLURM_ARRAY_TASK_MIN of SLURM_ARRAY_TASK_COUNT",
-            );
+            )
+            .map(|(s, e)| task(s, e, Some((min, step))));
         }
         if let Some(index) = num("JOB_COMPLETION_INDEX")? {
             let n = match count {
@@ -272,31 +322,40 @@ impl Shard {
                     "--shard auto: a Kubernetes Indexed Job (JOB_COMPLETION_INDEX) does not say how many shards there are: pass --shard-count N or set COTELEOP_SHARD_COUNT to the Job's completions".to_string()
                 })?,
             };
-            return shard(
-                index,
-                n,
+            return from_folder(
                 "Kubernetes",
-                "JOB_COMPLETION_INDEX of the shard count",
+                shard(
+                    index,
+                    n,
+                    "Kubernetes",
+                    "JOB_COMPLETION_INDEX of the shard count",
+                )?,
             );
         }
         if let Some(index) = num("AWS_BATCH_JOB_ARRAY_INDEX")? {
             no_count("AWS Batch")?;
             let n = need("AWS_BATCH_JOB_ARRAY_SIZE", "AWS Batch")?;
-            return shard(
-                index,
-                n,
+            return from_folder(
                 "AWS Batch",
-                "AWS_BATCH_JOB_ARRAY_INDEX of AWS_BATCH_JOB_ARRAY_SIZE",
+                shard(
+                    index,
+                    n,
+                    "AWS Batch",
+                    "AWS_BATCH_JOB_ARRAY_INDEX of AWS_BATCH_JOB_ARRAY_SIZE",
+                )?,
             );
         }
         if let Some(index) = num("BATCH_TASK_INDEX")? {
             no_count("Google Batch")?;
             let n = need("BATCH_TASK_COUNT", "Google Batch")?;
-            return shard(
-                index,
-                n,
+            return from_folder(
                 "Google Batch",
-                "BATCH_TASK_INDEX of BATCH_TASK_COUNT",
+                shard(
+                    index,
+                    n,
+                    "Google Batch",
+                    "BATCH_TASK_INDEX of BATCH_TASK_COUNT",
+                )?,
             );
         }
         Err("--shard auto: no batch engine's array index in the environment (SLURM_ARRAY_TASK_ID, JOB_COMPLETION_INDEX, AWS_BATCH_JOB_ARRAY_INDEX or BATCH_TASK_INDEX); give --shard I/N".into())

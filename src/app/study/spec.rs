@@ -272,7 +272,7 @@ impl Study {
             return Err(bad(
                 "seeds",
                 format!(
-                    "must be between 1 and 100000 runs per point, got {}",
+                    "must be between 1 and {MAX_RUNS} runs per point (a study's most runs), got {}",
                     raw.seeds
                 ),
             ));
