@@ -13,6 +13,31 @@ pub struct WriteError {
     pub message: String,
 }
 
+/// `path` with `.` and `dir/..` taken out, without touching the disk
+/// (`scenes/../out/a.rrd` is `out/a.rrd`): the path a message shows. A
+/// leading `..` stays.
+pub fn normalize_lexically(path: &Path) -> PathBuf {
+    use std::path::Component;
+    let mut out: Vec<Component<'_>> = Vec::new();
+    for c in path.components() {
+        match c {
+            Component::CurDir => {}
+            Component::ParentDir => match out.last() {
+                Some(Component::Normal(_)) => {
+                    out.pop();
+                }
+                Some(Component::RootDir | Component::Prefix(_)) => {}
+                _ => out.push(c),
+            },
+            _ => out.push(c),
+        }
+    }
+    if out.is_empty() {
+        return PathBuf::from(".");
+    }
+    out.iter().collect()
+}
+
 /// A file name's bytes without `suffix`, if it ends with it: names are
 /// built from the bytes, so a name that is not UTF-8 stays as it was.
 pub fn strip_name_suffix<'a>(
@@ -109,5 +134,20 @@ fn create_hidden_temp(dir: &Path, name: &str) -> std::io::Result<(PathBuf, std::
             Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
             Err(e) => return Err(e),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::normalize_lexically as n;
+    use std::path::Path;
+
+    #[test]
+    fn dot_and_dot_dot_are_taken_out_lexically() {
+        assert_eq!(n(Path::new("scenes/../out/a.rrd")), Path::new("out/a.rrd"));
+        assert_eq!(n(Path::new("./a/./b")), Path::new("a/b"));
+        assert_eq!(n(Path::new("../a/../../b")), Path::new("../../b"));
+        assert_eq!(n(Path::new("/../a")), Path::new("/a"));
+        assert_eq!(n(Path::new("a/..")), Path::new("."));
     }
 }

@@ -411,7 +411,9 @@ fn run_scene(args: RunArgs) -> std::result::Result<(), Failure> {
     } else {
         Some(match (rrd, &loaded.scene.record.rrd) {
             (Some(p), _) => p,
-            (None, Some(p)) => loaded.resolve("record.rrd", p),
+            (None, Some(p)) => {
+                coteleop::files::normalize_lexically(&loaded.resolve("record.rrd", p))
+            }
             (None, None) => PathBuf::from(format!(
                 "{}.rrd",
                 scene

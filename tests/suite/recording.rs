@@ -485,3 +485,31 @@ fn a_recording_carries_its_summary() {
     }
     assert!(logged["steps"].as_u64() == Some(2500));
 }
+
+/// The recording's path is shown normalized: `scenes/../out/x.rrd` is
+/// `out/x.rrd`.
+#[test]
+fn the_recording_path_is_shown_without_dot_dot() {
+    let dir = crate::common::temp_dir("record-normalized");
+    std::fs::create_dir_all(dir.join("scenes")).unwrap();
+    let text = std::fs::read_to_string(crate::common::crate_path("scenes/paper_sim.toml"))
+        .unwrap()
+        .replace(
+            "../robots/",
+            &format!("{}/", crate::common::crate_path("robots").display()),
+        );
+    assert!(text.contains("rrd = \"../out/paper_sim.rrd\""));
+    std::fs::write(dir.join("scenes/p.toml"), text).unwrap();
+    let out = crate::common::coteleop()
+        .current_dir(&dir)
+        .args(["run", "scenes/p.toml", "--duration", "0.05"])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{out:?}");
+    assert!(
+        stdout.contains("recording          out/paper_sim.rrd"),
+        "{stdout}"
+    );
+    assert!(dir.join("out/paper_sim.rrd").exists());
+}
