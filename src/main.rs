@@ -189,6 +189,12 @@ struct RunArgs {
     /// writes no file; with --rrd it writes the file too.
     #[arg(long, value_name = "URL", num_args = 0..=1, default_missing_value = rerun::DEFAULT_CONNECT_URL)]
     connect: Option<String>,
+    /// Fail (exit 1) when the run has any warning: a start inside
+    /// something, an arm saturated at its effort limits, slaves that do not
+    /// track. For regression suites; the summary and recording are written
+    /// first.
+    #[arg(long)]
+    strict: bool,
 }
 
 #[derive(clap::Args)]
@@ -373,6 +379,7 @@ fn run_scene(args: RunArgs) -> std::result::Result<(), Failure> {
         figures,
         realtime,
         connect,
+        strict,
     } = args;
     if let Some(f) = realtime
         && !(f.is_finite() && f > 0.0 && f <= 1000.0)
@@ -501,6 +508,13 @@ fn run_scene(args: RunArgs) -> std::result::Result<(), Failure> {
         }
     };
     print_summary(&summary_value);
+    // What the run's own numbers say (the scene's warnings were printed at
+    // the start).
+    for w in &summary_value.warnings {
+        if !sim.model().warnings.contains(w) {
+            eprintln!("warning: {w}");
+        }
+    }
     if let Some(p) = summary {
         let json = serde_json::to_string_pretty(&summary_value).map_err(anyhow::Error::from)?;
         // An output that cannot be written is a failure (1), not bad input;
@@ -529,6 +543,16 @@ fn run_scene(args: RunArgs) -> std::result::Result<(), Failure> {
     }
     if interrupted {
         return Err(stop.failure("the recording and summary cover the run so far".into()));
+    }
+    if strict && !summary_value.warnings.is_empty() {
+        return Err(Failure {
+            code: 1,
+            error: anyhow::anyhow!(
+                "--strict: the run has {} warning(s):\n{}",
+                summary_value.warnings.len(),
+                summary_value.warnings.join("\n")
+            ),
+        });
     }
     Ok(())
 }

@@ -19,6 +19,7 @@
 //!   slave's pad: its content above `metrics.ripple_cutoff_hz` after
 //!   `metrics.settle_s` (see [`ripple`]).
 
+pub mod checks;
 mod force_tracking;
 mod posture;
 pub mod ripple;

@@ -7,6 +7,7 @@ pub mod convert;
 pub mod mesh;
 pub mod robot;
 pub mod sponge;
+pub mod start_check;
 
 use crate::field::FieldError;
 use contact::{Obstacle, ObstacleWrench, ShapeBounds};

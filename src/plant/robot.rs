@@ -51,6 +51,8 @@ pub struct PlantRobot {
     pub effort_limits: Vec<Option<f64>>,
     /// All colliders.
     pub colliders: Vec<RobotCollider>,
+    /// URDF link names, by link index (what a collider's `link` names).
+    pub link_names: Vec<String>,
     /// How many steps each joint's command was clamped to its effort limit.
     pub clamp_counts: Vec<u64>,
     /// The URDF's joint damping, N m s/rad or N s/m, chain order.
@@ -379,6 +381,7 @@ impl PlantRobot {
         }
         Ok(Self {
             name: b.name.to_string(),
+            link_names: model.links.iter().map(|l| l.name.clone()).collect(),
             base,
             bodies,
             joints,

@@ -70,6 +70,10 @@ pub enum StepError {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ObserverId(usize);
 
+/// The deepest a robot may start inside the sponge, an object or another
+/// robot without a warning, m.
+pub const START_OVERLAP_TOLERANCE_M: f64 = 1e-3;
+
 /// A simulation: its model, its data, and the observers that watch it.
 pub struct Simulation {
     model: SimModel,
@@ -83,7 +87,7 @@ pub struct Simulation {
 impl Simulation {
     /// The simulation of a compiled model at t = 0: the plant built, every
     /// robot observed, the scene's controller instantiated and initialized.
-    pub fn new(model: SimModel) -> Result<Self, SimError> {
+    pub fn new(mut model: SimModel) -> Result<Self, SimError> {
         let plant_err = |source| SimError::Plant {
             file: model.scene.clone(),
             source,
@@ -107,6 +111,12 @@ impl Simulation {
             plant
                 .add_box(&o.name, o.size_m, o.mass_kg, o.pose, o.friction, o.fixed)
                 .map_err(plant_err)?;
+        }
+        // A start inside something runs, but measures nothing it should.
+        for overlap in plant.interpenetrations(START_OVERLAP_TOLERANCE_M) {
+            model.warnings.push(format!(
+                "at the start, {overlap}: move the robot's base or its start (q0, ee_start) so that it starts outside"
+            ));
         }
         let n = model.robots.len();
         let sponge_shape = plant
@@ -591,6 +601,14 @@ impl Simulation {
                 s.ee_start.insert(r.name().to_string(), ik.clone());
             }
         }
+        let grasp_width_m = self
+            .model
+            .task
+            .as_ref()
+            .and_then(|t| t.grasp.as_ref())
+            .map(|g| g.grasp_width_m);
+        let checks = crate::metrics::checks::run_warnings(&s, grasp_width_m);
+        s.warnings.extend(checks);
         s
     }
 }

@@ -55,6 +55,7 @@ mod smooth_torques_in_paper_scenes;
 mod solver_tone;
 mod split_step;
 mod sponge_lattice;
+mod start_checks;
 mod studies;
 mod swap_scenes;
 mod task_space;
