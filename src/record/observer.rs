@@ -170,6 +170,8 @@ fn log_run_info(rec: &Recorder, model: &SimModel, data: &SimData) -> Result<(), 
         "scene": model.scene.display().to_string(),
         "controller": data.controller.name(),
         "robots": robots,
+        // When the errors' steady state starts (the figures' second panel).
+        "settle_s": model.metrics.settle_s,
     });
     let json =
         serde_json::to_string_pretty(&info).map_err(|e| RecordError::Summary(e.to_string()))?;

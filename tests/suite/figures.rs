@@ -65,13 +65,14 @@ fn the_papers_figures_are_drawn_from_a_teleoperation_recording() {
     let out = dir.join("figs");
     let log = plot(&rrd, &out, "both");
     // Panels per figure: Fig. 5 one per task axis (x, z), Fig. 6 one per
-    // pair and axis, the others one.
+    // pair and axis, Figs. 7 and 8 the whole run and after settle, the
+    // others one.
     for (stem, panels) in [
         ("fig04_operator_force", 1),
         ("fig05_master_locked", 2),
         ("fig06_shape", 2),
-        ("fig07_locked_error", 1),
-        ("fig08_shape_error", 1),
+        ("fig07_locked_error", 2),
+        ("fig08_shape_error", 2),
         ("fig09_master_torques", 1),
         ("fig10_slave1_torques", 1),
         ("fig11_slave2_torques", 1),
@@ -85,6 +86,17 @@ fn the_papers_figures_are_drawn_from_a_teleoperation_recording() {
         for (p, n) in curve_pixels_per_panel(&png, panels).into_iter().enumerate() {
             assert!(n > 500, "{stem} panel {p}: only {n} curve pixels");
         }
+        // Nothing drawn off the plot: the strip below the last x axis's
+        // labels holds no line colour.
+        let (_, _, rgb) = decode_png(&png);
+        let stray = (h - 20..h)
+            .flat_map(|y| (0..w).map(move |x| ((y * w + x) * 3) as usize))
+            .filter(|&i| {
+                let (r, g, b) = (rgb[i] as i32, rgb[i + 1] as i32, rgb[i + 2] as i32);
+                (r - g).abs() > 60 || (g - b).abs() > 60 || (r - b).abs() > 60
+            })
+            .count();
+        assert_eq!(stray, 0, "{stem}: line pixels below the plot");
         let svg = std::fs::read_to_string(out.join(format!("{stem}.svg"))).unwrap();
         assert!(
             svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"),
@@ -106,10 +118,26 @@ fn the_papers_figures_are_drawn_from_a_teleoperation_recording() {
     // Legends carry the recording's names: the joints, the task axes.
     let torques = std::fs::read_to_string(out.join("fig10_slave1_torques.svg")).unwrap();
     assert!(torques.contains("joint1") && torques.contains("joint2"));
+    let fig5 = std::fs::read_to_string(out.join("fig05_master_locked.svg")).unwrap();
+    assert!(fig5.contains("z (m)"));
+    // The scene's axis names, and which of the paper's axes each is.
     assert!(
-        std::fs::read_to_string(out.join("fig05_master_locked.svg"))
-            .unwrap()
-            .contains("z (m)")
+        fig5.contains("task axis z (the paper&apos;s Y)")
+            || fig5.contains("task axis z (the paper's Y)"),
+        "captions"
+    );
+    // X_d dashed: drawn as many short paths, not one polyline.
+    assert!(
+        fig5.matches("stroke=\"#2CA02C\"").count() > 50,
+        "X_d dashed"
+    );
+    // Fig. 6 in mm; Figs. 7 and 8 without rotation axes say no mrad.
+    let fig6 = std::fs::read_to_string(out.join("fig06_shape.svg")).unwrap();
+    assert!(fig6.contains("z (mm)"), "fig06 in mm");
+    let fig7 = std::fs::read_to_string(out.join("fig07_locked_error.svg")).unwrap();
+    assert!(
+        !fig7.contains("mrad") && fig7.contains("e_L (um)"),
+        "fig07 units"
     );
 }
 

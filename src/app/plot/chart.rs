@@ -14,8 +14,8 @@ pub struct Line {
     pub name: String,
     /// (t, value) points in time order.
     pub points: Vec<(f64, f64)>,
-    /// Drawn thin, over the others (a reference it should cover).
-    pub thin: bool,
+    /// Drawn dashed (a reference another line may cover).
+    pub dashed: bool,
 }
 
 impl Line {
@@ -24,14 +24,15 @@ impl Line {
         Self {
             name: name.into(),
             points,
-            thin: false,
+            dashed: false,
         }
     }
 
-    /// A thin line, drawn over the others.
-    pub fn thin(name: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
+    /// A dashed line, drawn over the others: a reference that shows where
+    /// another line covers it.
+    pub fn dashed(name: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
         Self {
-            thin: true,
+            dashed: true,
             ..Self::new(name, points)
         }
     }
@@ -188,7 +189,7 @@ fn draw<DB: DrawingBackend>(
         let columns = (w as usize).max(2);
         for (k, line) in panel.lines.iter().enumerate() {
             let c = color(k);
-            let stroke = c.stroke_width(if line.thin { 1 } else { px(2.0).max(1) });
+            let stroke = c.stroke_width(px(2.0).max(1));
             if line.points.len() == 1 {
                 // One sample: a dot (a line of one point draws nothing).
                 chart
@@ -199,13 +200,44 @@ fn draw<DB: DrawingBackend>(
                     )
                     .map_err(err)?;
             }
-            chart
-                .draw_series(LineSeries::new(thin(&line.points, t0, t1, columns), stroke))
-                .map_err(err)?
-                .label(line.name.as_str())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3))
-                });
+            let (area_w, area_h) = area.dim_in_pixel();
+            let y_per_px = (y1 - y0) / area_h.max(1) as f64;
+            let t_per_px = (t1 - t0) / area_w.max(1) as f64;
+            let points = distinct_pixels(
+                thin(&line.points, t0, t1, columns, y_per_px),
+                t_per_px,
+                y_per_px,
+            );
+            if line.dashed {
+                let (dash, gap) = (px(9.0).max(2), px(6.0).max(2));
+                chart
+                    .draw_series(DashedLineSeries::new(points, dash, gap, stroke))
+                    .map_err(err)?
+                    .label(line.name.as_str())
+                    .legend(move |(x, y)| {
+                        plotters::element::DashedPathElement::new(
+                            vec![(x, y), (x + 24, y)],
+                            6,
+                            4,
+                            c.stroke_width(3),
+                        )
+                    });
+            } else {
+                // Segment by segment: the bitmap backend joins a wide
+                // polyline's segments with mitres, which at a spike (a
+                // step up and back within a pixel) reach far off the plot.
+                chart
+                    .draw_series(
+                        points
+                            .windows(2)
+                            .map(|w| PathElement::new(vec![w[0], w[1]], stroke)),
+                    )
+                    .map_err(err)?
+                    .label(line.name.as_str())
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3))
+                    });
+            }
         }
         chart
             .configure_series_labels()
@@ -264,9 +296,34 @@ pub fn value_range(panel: &Panel) -> Option<(f64, f64)> {
     padded(lo, hi, 3.0)
 }
 
+/// `points` without those that land on the pixel of the point before: the
+/// bitmap backend draws a wide zero-length segment as a stroke off the
+/// plot (a vertical line below the axis).
+fn distinct_pixels(points: Vec<(f64, f64)>, t_per_px: f64, y_per_px: f64) -> Vec<(f64, f64)> {
+    let mut out: Vec<(f64, f64)> = Vec::with_capacity(points.len());
+    for p in points {
+        if let Some(last) = out.last()
+            && (p.0 - last.0).abs() < 0.5 * t_per_px
+            && (p.1 - last.1).abs() < 0.5 * y_per_px
+        {
+            continue;
+        }
+        out.push(p);
+    }
+    out
+}
+
 /// At most the first, the minimum, the maximum and the last point of each
-/// of `columns` time bins, in time order.
-pub fn thin(points: &[(f64, f64)], t0: f64, t1: f64, columns: usize) -> Vec<(f64, f64)> {
+/// of `columns` time bins, in time order; a bin whose values span less
+/// than `y_per_px` (one pixel) gives its mean alone, so a smooth curve
+/// draws smooth instead of as a staircase of pixel-rounded corners.
+pub fn thin(
+    points: &[(f64, f64)],
+    t0: f64,
+    t1: f64,
+    columns: usize,
+    y_per_px: f64,
+) -> Vec<(f64, f64)> {
     if points.len() <= 4 * columns {
         return points.to_vec();
     }
@@ -288,6 +345,15 @@ pub fn thin(points: &[(f64, f64)], t0: f64, t1: f64, columns: usize) -> Vec<(f64
             if p.1 > slice[imax].1 {
                 imax = i;
             }
+        }
+        if slice[imax].1 - slice[imin].1 < y_per_px {
+            let n = slice.len() as f64;
+            let (ts, vs) = slice
+                .iter()
+                .fold((0.0, 0.0), |(a, b), p| (a + p.0, b + p.1));
+            out.push((ts / n, vs / n));
+            start = end;
+            continue;
         }
         let mut keep = [0, imin.min(imax), imin.max(imax), slice.len() - 1];
         keep.sort_unstable();

@@ -69,6 +69,57 @@ fn axis_unit<'a>(axis: &str, linear: &'a str, angular: &'a str) -> &'a str {
     }
 }
 
+/// The caption of task axis `name`, the `k`th of `count`: on a planar
+/// task the scene's two axes are the paper's X and Y (its plane).
+fn axis_caption(name: &str, k: usize, count: usize) -> String {
+    match (count, k) {
+        (2, 0) => format!("task axis {name} (the paper's X)"),
+        (2, 1) => format!("task axis {name} (the paper's Y)"),
+        _ => format!("task axis {name}"),
+    }
+}
+
+/// `points` with every value times `scale`.
+fn scaled(points: Vec<(f64, f64)>, scale: f64) -> Vec<(f64, f64)> {
+    points.into_iter().map(|(t, v)| (t, v * scale)).collect()
+}
+
+/// An error's panels: the whole run in mm (the start-up transient sets the
+/// scale), then, when the run goes past `settle_s`, the steady state after
+/// it in um on a scale of its own.
+fn error_panels(title: &str, symbol: &str, s: &Series, settle_s: Option<f64>) -> Vec<Panel> {
+    let rotations = (0..s.width()).any(|k| axis_unit(&s.name(k), "", "r") == "r");
+    let unit = |lin: &str, ang: &str| {
+        if rotations {
+            format!("{lin}; {ang} on rotation axes")
+        } else {
+            lin.to_string()
+        }
+    };
+    let mut panels = vec![Panel {
+        title: title.to_string(),
+        y_label: format!("{symbol} ({})", unit("mm", "mrad")),
+        lines: lines_of(s, &format!("{symbol} "), 1e3),
+    }];
+    if let Some(t0) = settle_s {
+        let after: Vec<Line> = lines_of(s, &format!("{symbol} "), 1e6)
+            .into_iter()
+            .map(|mut l| {
+                l.points.retain(|p| p.0 >= t0);
+                l
+            })
+            .collect();
+        if after.iter().any(|l| l.points.len() > 1) {
+            panels.push(Panel {
+                title: format!("{title}, after settle (t >= {t0} s)"),
+                y_label: format!("{symbol} ({})", unit("um", "urad")),
+                lines: after,
+            });
+        }
+    }
+    panels
+}
+
 /// A file stem from a name of the recording (a robot's): letters, digits
 /// and `_` only, so it cannot leave the output folder.
 fn clean(name: &str) -> String {
@@ -120,6 +171,11 @@ pub fn figures(data: &RecordingData, title: &str) -> (Vec<Figure>, Vec<Skipped>)
         panels,
     };
     let no_teleop = "not a teleoperation run";
+    let settle_s = data
+        .run_info
+        .as_ref()
+        .and_then(|i| i.get("settle_s"))
+        .and_then(|v| v.as_f64());
     // Fig. 4: the operator's force.
     let f4 = "Fig. 4, operator force F_h";
     match get(&layout::teleop(layout::OPERATOR, "force_n")) {
@@ -154,13 +210,14 @@ pub fn figures(data: &RecordingData, title: &str) -> (Vec<Figure>, Vec<Skipped>)
         (Some(xm), Some(xd), Some(xl)) => {
             let panels = (0..xm.width())
                 .map(|k| Panel {
-                    title: format!("task axis {}", xm.name(k)),
+                    title: axis_caption(&xm.name(k), k, xm.width()),
                     y_label: format!("{} ({})", xm.name(k), axis_unit(&xm.name(k), "m", "rad")),
-                    // X_d last and thin: X_L tracks it to micrometres.
+                    // X_d last and dashed: X_L tracks it to micrometres,
+                    // and shows through its gaps.
                     lines: vec![
                         Line::new("X_m", xm.line(k)),
                         Line::new("X_L", xl.line(k)),
-                        Line::thin("X_d = X_m(t - T_f) + workspace offset", xd.line(k)),
+                        Line::dashed("X_d = X_m(t - T_f) + workspace offset", xd.line(k)),
                     ],
                 })
                 .collect();
@@ -181,11 +238,11 @@ pub fn figures(data: &RecordingData, title: &str) -> (Vec<Figure>, Vec<Skipped>)
         ) {
             let panels = (0..xs.width())
                 .map(|k| Panel {
-                    title: format!("pair {pair}, axis {}", xs.name(k)),
-                    y_label: format!("{} ({})", xs.name(k), axis_unit(&xs.name(k), "m", "rad")),
+                    title: format!("pair {pair}, {}", axis_caption(&xs.name(k), k, xs.width())),
+                    y_label: format!("{} ({})", xs.name(k), axis_unit(&xs.name(k), "mm", "mrad")),
                     lines: vec![
-                        Line::new("X_S", xs.line(k)),
-                        Line::thin("X_S^d", xsd.line(k)),
+                        Line::new("X_S", scaled(xs.line(k), 1e3)),
+                        Line::dashed("X_S^d", scaled(xsd.line(k), 1e3)),
                     ],
                 })
                 .collect();
@@ -210,11 +267,7 @@ pub fn figures(data: &RecordingData, title: &str) -> (Vec<Figure>, Vec<Skipped>)
         Some(s) => figs.push(fig(
             "fig07_locked_error",
             f7,
-            vec![Panel {
-                title: "e_L = X_L - X_d".into(),
-                y_label: "e_L (mm; mrad on rotation axes)".into(),
-                lines: lines_of(s, "e_L ", 1e3),
-            }],
+            error_panels("e_L = X_L - X_d", "e_L", s, settle_s),
         )),
         None => skip(f7, format!("no locked error ({no_teleop})")),
     }
@@ -224,12 +277,9 @@ pub fn figures(data: &RecordingData, title: &str) -> (Vec<Figure>, Vec<Skipped>)
         .iter()
         .filter_map(|pair| {
             let s = get(&layout::teleop_pair(layout::ERRORS, "shape", pair))?;
-            Some(Panel {
-                title: format!("pair {pair}"),
-                y_label: "e_S (mm; mrad on rotation axes)".into(),
-                lines: lines_of(s, "e_S ", 1e3),
-            })
+            Some(error_panels(&format!("pair {pair}"), "e_S", s, settle_s))
         })
+        .flatten()
         .collect();
     if panels.is_empty() {
         skip(f8, format!("no shape error ({no_teleop})"));
@@ -333,6 +383,11 @@ pub fn figures(data: &RecordingData, title: &str) -> (Vec<Figure>, Vec<Skipped>)
     let mut drawn = Vec::new();
     for mut f in figs {
         for p in &mut f.panels {
+            // A non-finite value (a force before the first contact) is a
+            // gap, not a line drawn off the plot.
+            for l in &mut p.lines {
+                l.points.retain(|q| q.0.is_finite() && q.1.is_finite());
+            }
             p.lines.retain(|l| !l.points.is_empty());
         }
         f.panels
