@@ -37,7 +37,7 @@ enum Command {
     Inspect {
         /// URDF file.
         urdf: PathBuf,
-        /// End-effector link (default: the last link of the longest chain).
+        /// End-effector link (default: the last link before the gripper, or where the tree splits).
         #[arg(long)]
         ee: Option<String>,
         /// Joint positions, comma-separated, chain order (default zeros).

@@ -86,7 +86,7 @@ pub fn render_table(model: &RobotModel, values: &InspectJson, ee_was_picked: boo
         "ee link  {}{}",
         model.ee_link_name(),
         if ee_was_picked {
-            "  (picked: last link of the longest chain; choose with --ee)"
+            "  (picked: the last link before the gripper, or where the tree splits; choose with --ee)"
         } else {
             ""
         }

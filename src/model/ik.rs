@@ -110,8 +110,8 @@ pub struct IkSolution {
 pub enum IkError {
     /// The best start still misses the target.
     #[error(
-        "the target is out of reach: the closest posture misses it by {:.3} mm and {:.2} deg (q = {q:?}); move the base closer, or the target into the arm's workspace",
-        position_residual_m * 1e3, angle_residual_rad.to_degrees()
+        "the target is out of reach: the closest posture misses it by {:.3} mm and {:.2} deg (q = [{}]); {fix}",
+        position_residual_m * 1e3, angle_residual_rad.to_degrees(), rounded(q)
     )]
     Unreachable {
         /// The best miss, m.
@@ -120,10 +120,14 @@ pub enum IkError {
         angle_residual_rad: f64,
         /// Its posture.
         q: Vec<f64>,
+        /// What to change, from trying the target without its orientation
+        /// parts and with other approach axes.
+        fix: String,
     },
     /// The target is reached only at a singular posture.
     #[error(
-        "the target is reached only at a singularity (condition number {condition_number:.3e} above {limit:.0e}, q = {q:?}): the arm would be stretched or folded there; move the base so the target is well inside the workspace"
+        "the target is reached only at a singularity (condition number {condition_number:.3e} above {limit:.0e}, q = [{}]): the arm would be stretched or folded there; move the base so the target is well inside the workspace",
+        rounded(q)
     )]
     Singular {
         /// The condition number there.
@@ -141,12 +145,34 @@ pub enum IkError {
 /// Seed of the random starts (fixed: the solution is deterministic).
 const START_SEED: u64 = 0x1c0_7e1e;
 
-/// Solves the target on `model` (its base pose included).
+/// Solves the target on `model` (its base pose included); a target out of
+/// reach says what to change.
 pub fn solve(
     model: &RobotModel,
     target: &IkTarget,
     opts: &IkOptions,
 ) -> Result<IkSolution, IkError> {
+    match search(model, target, opts) {
+        Err(IkError::Unreachable {
+            position_residual_m,
+            angle_residual_rad,
+            q,
+            ..
+        }) => {
+            let fix = diagnose(model, target, opts, &q);
+            Err(IkError::Unreachable {
+                position_residual_m,
+                angle_residual_rad,
+                q,
+                fix,
+            })
+        }
+        other => other,
+    }
+}
+
+/// The search itself: every start, the best solution or the best miss.
+fn search(model: &RobotModel, target: &IkTarget, opts: &IkOptions) -> Result<IkSolution, IkError> {
     let n = model.dof();
     check(model, target, opts)?;
     let (lo, hi) = bounds(model, opts.limit_margin);
@@ -234,7 +260,81 @@ pub fn solve(
         position_residual_m,
         angle_residual_rad,
         q,
+        fix: "move the base, or the target into the arm's workspace".into(),
     })
+}
+
+/// Joint positions to 4 decimals, for messages.
+fn rounded(q: &[f64]) -> String {
+    q.iter()
+        .map(|v| format!("{v:.4}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// What would make a missed target reachable: solved again without the
+/// roll (`up`), then with each other approach axis, then by position
+/// alone; else where the base must move, from the best posture's miss.
+fn diagnose(model: &RobotModel, target: &IkTarget, opts: &IkOptions, q_best: &[f64]) -> String {
+    let reaches = |t: &IkTarget| search(model, t, opts).is_ok();
+    let n = model.dof();
+    if target.up.is_some() {
+        let no_up = IkTarget {
+            up: None,
+            ..target.clone()
+        };
+        if reaches(&no_up) {
+            return format!(
+                "it is reached without the roll: a {n}-joint arm cannot also turn its roll axis toward `up`; leave ee_start.up out"
+            );
+        }
+    }
+    if let Some((axis, direction)) = target.approach {
+        for name in ["z", "-z", "x", "-x", "y", "-y"] {
+            let Some(other) = axis_by_name(name) else {
+                continue;
+            };
+            if (other - axis).norm() < 1e-9 {
+                continue;
+            }
+            let t = IkTarget {
+                approach: Some((other, direction)),
+                up: target.up.map(|(_, u)| (roll_axis(&other), u)),
+                ..target.clone()
+            };
+            if reaches(&t) {
+                return format!(
+                    "it is reached with approach_axis = \"{name}\": the end effector's tool axis is likely {name} in its own frame (see `coteleop inspect --json`, its frames)"
+                );
+            }
+        }
+        let position_only = IkTarget {
+            approach: None,
+            up: None,
+            ..target.clone()
+        };
+        if reaches(&position_only) {
+            return "the position alone is reached, not with this approach direction: change ee_start.approach, or move the base so the arm can point that way there".into();
+        }
+    }
+    // The position is out of reach: say where the best posture stops.
+    let mut data = model.make_data();
+    if kinematics::forward_kinematics(model, &mut data, q_best).is_err() {
+        return "move the base, or the target into the arm's workspace".into();
+    }
+    let short = target.position_m - data.world_from_ee.translation.vector;
+    let vertical = short.z.abs() > 0.7 * short.norm();
+    let way = match (vertical, short.z > 0.0) {
+        (true, true) => "raise the base".to_string(),
+        (true, false) => "lower the base".to_string(),
+        _ => "move the base toward the target".to_string(),
+    };
+    format!(
+        "the closest posture stops ({:.0}, {:.0}, {:.0}) mm from the target, world: {way} by about that much, or move the target into the arm's workspace",
+        short.x * 1e3,
+        short.y * 1e3,
+        short.z * 1e3
+    )
 }
 
 fn check(model: &RobotModel, target: &IkTarget, opts: &IkOptions) -> Result<(), IkError> {

@@ -129,8 +129,9 @@ pub struct RobotModel {
 
 impl RobotModel {
     /// Loads a URDF file and builds the chain to `ee_link` (or, if `None`, to
-    /// the last link of the longest chain: most movable joints, then most
-    /// fixed joints).
+    /// the last link before the gripper: down the one moving branch,
+    /// stopping before links named like fingers or where moving branches
+    /// split, then along a single fixed child such as `tool0`).
     pub fn from_urdf_file(
         path: impl Into<PathBuf>,
         ee_link: Option<&str>,

@@ -209,7 +209,7 @@ pub(crate) fn build(
                     .collect::<Vec<_>>()
                     .join(", "),
             })?,
-        None => default_ee(&order, &children, &depth_movable, &depth_all),
+        None => default_ee(&robot, &link_index, root, &children),
     };
     let mut chain_joints_rev = Vec::new(); // URDF joint indices, ee -> root
     let mut on_chain = vec![false; robot.joints.len()];
@@ -419,25 +419,57 @@ fn one_line(s: &str) -> String {
     }
 }
 
-/// The leaf with the most movable joints above it; ties go to the deeper leaf
-/// (more fixed joints, e.g. a `tool0` flange), then to the first in DFS order.
+/// The default end effector. Down from the root along the one branch that
+/// moves; it stops where the tree splits into several moving branches (a
+/// hand's fingers) and before a gripper (a joint or link named like a
+/// finger, gripper, jaw or knuckle), then follows a single fixed child (a
+/// flange, a `tool0` or a tool-centre frame) to its end.
 fn default_ee(
-    order: &[usize],
+    robot: &urdf_rs::Robot,
+    link_index: &HashMap<&str, usize>,
+    root: usize,
     children: &[Vec<usize>],
-    depth_movable: &[usize],
-    depth_all: &[usize],
 ) -> usize {
-    let mut best = order[0];
-    for &l in order {
-        if !children[l].is_empty() {
-            continue;
-        }
-        let key = (depth_movable[l], depth_all[l]);
-        if key > (depth_movable[best], depth_all[best]) || !children[best].is_empty() {
-            best = l;
+    let child = |j: usize| link_index[robot.joints[j].child.link.as_str()];
+    let movable = |j: usize| robot.joints[j].joint_type != urdf_rs::JointType::Fixed;
+    let gripper = |j: usize| {
+        let names = [
+            robot.joints[j].name.to_ascii_lowercase(),
+            robot.joints[j].child.link.to_ascii_lowercase(),
+        ];
+        ["finger", "gripper", "jaw", "knuckle"]
+            .iter()
+            .any(|w| names.iter().any(|n| n.contains(w)))
+    };
+    // Whether a link's subtree holds a movable joint.
+    fn moves(
+        l: usize,
+        children: &[Vec<usize>],
+        child: &dyn Fn(usize) -> usize,
+        movable: &dyn Fn(usize) -> bool,
+    ) -> bool {
+        children[l]
+            .iter()
+            .any(|&j| movable(j) || moves(child(j), children, child, movable))
+    }
+    let mut l = root;
+    loop {
+        let kids: Vec<usize> = children[l]
+            .iter()
+            .copied()
+            .filter(|&j| !gripper(j))
+            .collect();
+        let moving: Vec<usize> = kids
+            .iter()
+            .copied()
+            .filter(|&j| movable(j) || moves(child(j), children, &child, &movable))
+            .collect();
+        match (moving.as_slice(), kids.as_slice()) {
+            ([j], _) => l = child(*j),
+            ([], [j]) => l = child(*j),
+            _ => return l,
         }
     }
-    best
 }
 
 fn bad_joint(file: &Path, joint: &urdf_rs::Joint, message: &str) -> ModelError {

@@ -215,7 +215,7 @@ pub struct RobotSpec {
     /// when set with `--set`); none for a device.
     #[serde(default)]
     pub urdf: Option<PathBuf>,
-    /// End-effector link (default: the last link of the longest chain).
+    /// End-effector link (default: the last link before the gripper, or where the tree splits).
     #[serde(default)]
     pub ee_link: Option<String>,
     /// Base position in the world, m.

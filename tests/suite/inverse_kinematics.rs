@@ -129,6 +129,29 @@ fn an_unreachable_target_says_by_how_much_it_is_missed() {
     );
 }
 
+/// A target above the arm's reach: the message says to raise the base (not
+/// to move it closer), by how much, and prints q rounded.
+#[test]
+fn a_target_too_high_says_raise_the_base() {
+    let model = robot("robots/ur_like.urdf");
+    let target = IkTarget {
+        position_m: Vector3::new(0.1, 0.0, 4.0),
+        approach: None,
+        up: None,
+    };
+    let e = solve(&model, &target, &IkOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("raise the base"), "{e}");
+    assert!(e.contains("mm from the target"), "{e}");
+    // q to 4 decimals: no long float in the message.
+    let q = e.split("q = [").nth(1).unwrap().split(']').next().unwrap();
+    for v in q.split(", ") {
+        let decimals = v.split('.').nth(1).map_or(0, str::len);
+        assert!(decimals <= 4, "{v} in {e}");
+    }
+}
+
 #[test]
 fn the_solution_is_deterministic_and_follows_the_hint() {
     let model = robot("robots/seven_dof.urdf");

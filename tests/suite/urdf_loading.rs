@@ -233,3 +233,67 @@ fn a_robot_without_joints_has_empty_dynamics() {
     assert_eq!(d.mass_matrix.shape(), (0, 0));
     assert_eq!(d.jacobian.shape(), (6, 0));
 }
+
+/// A URDF of revolute links `chain`, then `tail` (raw XML) under the last.
+fn tree_urdf(tail: &str) -> String {
+    let link = |n: &str| {
+        format!(
+            r#"<link name="{n}"><inertial><mass value="1"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>"#
+        )
+    };
+    let joint = |n: &str, kind: &str, parent: &str, child: &str| {
+        format!(
+            r#"<joint name="{n}" type="{kind}"><parent link="{parent}"/><child link="{child}"/><origin xyz="0 0 0.1"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="10" velocity="1"/></joint>"#
+        )
+    };
+    let mut s = String::from(r#"<robot name="t">"#);
+    for n in ["base", "l1", "l2", "hand"] {
+        s += &link(n);
+    }
+    s += &joint("j1", "revolute", "base", "l1");
+    s += &joint("j2", "revolute", "l1", "l2");
+    s += &joint("j_hand", "fixed", "l2", "hand");
+    // A camera fixed on l1: a side branch that does not move.
+    s += &link("camera");
+    s += &joint("j_cam", "fixed", "l1", "camera");
+    for (kind, name, parent) in tail.split(';').filter(|t| !t.is_empty()).map(|t| {
+        let v: Vec<&str> = t.split(',').collect();
+        (v[0], v[1], v[2])
+    }) {
+        s += &link(name);
+        s += &joint(&format!("j_{name}"), kind, parent, name);
+    }
+    s + "</robot>"
+}
+
+/// The default end effector of a branched tree is the last link before
+/// the gripper: not a finger, not a side branch.
+#[test]
+fn the_default_end_effector_is_the_link_before_the_fingers() {
+    let ee = |tail: &str| {
+        coteleop::model::RobotModel::from_urdf_str(&tree_urdf(tail), "t.urdf", None)
+            .unwrap()
+            .ee_link_name()
+            .to_string()
+    };
+    // Two prismatic fingers (a Panda): the hand.
+    assert_eq!(
+        ee("prismatic,leftfinger,hand;prismatic,rightfinger,hand"),
+        "hand"
+    );
+    // With a fixed tool-centre frame beside them: the frame.
+    assert_eq!(
+        ee("prismatic,leftfinger,hand;prismatic,rightfinger,hand;fixed,hand_tcp,hand"),
+        "hand_tcp"
+    );
+    // One moving jaw on a fixed stator (a Z1): the wrist link that
+    // carries the gripper.
+    assert_eq!(
+        ee("fixed,gripperStator,hand;revolute,gripperMover,gripperStator"),
+        "hand"
+    );
+    // Unnamed moving branches (two tools): the link where they split.
+    assert_eq!(ee("revolute,a,hand;revolute,b,hand"), "hand");
+    // A plain chain with a flange: its end, past the camera's branch.
+    assert_eq!(ee("fixed,tool0,hand"), "tool0");
+}
