@@ -98,14 +98,16 @@ fn unfinished() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
     UNFINISHED.lock().unwrap_or_else(|p| p.into_inner())
 }
 
-/// Removes every temporary that [`write_atomically`] is writing now: what a
-/// command stopped by a signal calls before it exits, so that no hidden
-/// half-written file stays behind. A file renamed into place already is
-/// whole and stays.
-pub fn remove_unfinished() {
-    for tmp in unfinished().drain(..) {
+/// Removes every temporary that [`write_atomically`] is writing now, then
+/// runs `then` (the process's exit) while no new one can start: what a
+/// command stopped by a signal calls, so that no hidden half-written file
+/// stays behind. A file renamed into place already is whole and stays.
+pub fn remove_unfinished_then<T>(then: impl FnOnce() -> T) -> T {
+    let mut open = unfinished();
+    for tmp in open.drain(..) {
         let _ = std::fs::remove_file(tmp);
     }
+    then()
 }
 
 /// [`write_atomically`] of a text.
@@ -122,13 +124,16 @@ fn create_hidden_temp(dir: &Path, name: &str) -> std::io::Result<(PathBuf, std::
         let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let nonce = crate::seed::study_draw(nanos, std::process::id() as u64, n);
         let tmp = dir.join(format!(".{name}.{nonce:016x}.partial"));
+        // Created and registered under the lock: a signal's cleanup sees
+        // every temporary that exists.
+        let mut open = unfinished();
         match std::fs::OpenOptions::new()
             .write(true)
             .create_new(true)
             .open(&tmp)
         {
             Ok(f) => {
-                unfinished().push(tmp.clone());
+                open.push(tmp.clone());
                 return Ok((tmp, f));
             }
             Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,

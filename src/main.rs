@@ -723,12 +723,13 @@ impl Stop {
         };
         std::thread::spawn(move || {
             if let Some(sig) = signals.forever().next() {
-                coteleop::files::remove_unfinished();
-                eprintln!(
-                    "error: stopped by {}; no half-written file is left",
-                    signal_name(sig)
-                );
-                std::process::exit(128 + sig);
+                coteleop::files::remove_unfinished_then(|| {
+                    eprintln!(
+                        "error: stopped by {}; no half-written file is left",
+                        signal_name(sig)
+                    );
+                    std::process::exit(128 + sig)
+                });
             }
         });
     }

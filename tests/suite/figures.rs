@@ -32,6 +32,26 @@ fn decode_png(path: &Path) -> (u32, u32, Vec<u8>) {
     (info.width, info.height, buf)
 }
 
+/// A PNG of any 8-bit colour type (a browser's screenshot has alpha), as
+/// RGB.
+fn decode_screenshot(path: &Path) -> (u32, u32, Vec<u8>) {
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    buf.truncate(info.buffer_size());
+    let channels = match info.color_type {
+        png::ColorType::Rgb => 3,
+        png::ColorType::Rgba => 4,
+        other => panic!("{}: {other:?}", path.display()),
+    };
+    let rgb = buf
+        .chunks(channels)
+        .flat_map(|p| [p[0], p[1], p[2]])
+        .collect();
+    (info.width, info.height, rgb)
+}
+
 /// Coloured pixels (a curve: the axes, grid and text are grey or black)
 /// in each of `panels` horizontal bands of the image's plot area.
 fn curve_pixels_per_panel(path: &Path, panels: usize) -> Vec<usize> {
@@ -443,5 +463,68 @@ fn plot_output_failures_exit_1_and_default_names_keep_their_bytes() {
             .join("index.html")
             .exists(),
         "the default folder keeps the name's bytes"
+    );
+}
+
+/// The page a person opens: Chromium, headless, renders index.html with its
+/// figures (their line colours on screen), where Chromium is installed.
+#[test]
+fn the_index_page_renders_in_a_real_browser() {
+    let Some(browser) = ["chromium", "chromium-browser", "google-chrome"]
+        .into_iter()
+        .find(|b| {
+            Command::new(b)
+                .arg("--version")
+                .output()
+                .is_ok_and(|o| o.status.success())
+        })
+    else {
+        eprintln!("no Chromium here: the page is not rendered");
+        return;
+    };
+    let dir = temp_dir("figures-browser");
+    let rrd = dir.join("r.rrd");
+    record("scenes/paper_sim.toml", "1", &rrd);
+    let figs = dir.join("figs");
+    plot(&rrd, &figs, "png");
+    let shot = dir.join("shot.png");
+    let mut child = Command::new(browser)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--hide-scrollbars",
+            "--window-size=1280,2400",
+        ])
+        .arg(format!("--screenshot={}", shot.display()))
+        .arg(format!("file://{}", figs.join("index.html").display()))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if t0.elapsed() > std::time::Duration::from_secs(90) {
+            let _ = child.kill();
+            panic!("{browser} did not finish its screenshot");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let (w, h, rgb) = decode_screenshot(&shot);
+    // The figures' lines: the palette's first two colours, near enough
+    // (the browser scales the images).
+    let near = |c: [i32; 3]| {
+        rgb.chunks(3)
+            .filter(|p| {
+                (p[0] as i32 - c[0]).abs() < 40
+                    && (p[1] as i32 - c[1]).abs() < 40
+                    && (p[2] as i32 - c[2]).abs() < 40
+            })
+            .count()
+    };
+    let (blue, red) = (near([31, 119, 180]), near([214, 39, 40]));
+    assert!(
+        blue > 500 && red > 500,
+        "{w}x{h} screenshot: {blue} blue, {red} red pixels: the figures did not render"
     );
 }
