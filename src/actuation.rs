@@ -7,6 +7,7 @@
 //! effort limits. `ideal` actuation is no stage: the command is applied.
 
 use crate::model::RobotData;
+use crate::sensing::{lowpass_factor, quantize};
 
 /// A robot's actuators, compiled.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -49,11 +50,7 @@ impl Actuators {
     pub fn new(model: &ActuatorModel, n: usize, h: f64) -> Self {
         Self {
             model: *model,
-            alpha: if model.bandwidth_hz > 0.0 {
-                1.0 - (-2.0 * std::f64::consts::PI * model.bandwidth_hz * h).exp()
-            } else {
-                1.0
-            },
+            alpha: lowpass_factor(model.bandwidth_hz, h),
             state: vec![0.0; n],
             started: false,
         }
@@ -78,7 +75,7 @@ impl Actuators {
         }
         if m.resolution > 0.0 {
             for t in applied.iter_mut() {
-                *t = (*t / m.resolution).round() * m.resolution;
+                *t = quantize(*t, m.resolution);
             }
         }
     }

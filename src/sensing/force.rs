@@ -77,11 +77,7 @@ impl ForceSensor {
     pub fn new(model: &ForceSensorModel, linear: &[bool], h: f64) -> Self {
         Self {
             model: *model,
-            alpha: if model.bandwidth_hz > 0.0 {
-                1.0 - (-2.0 * std::f64::consts::PI * model.bandwidth_hz * h).exp()
-            } else {
-                1.0
-            },
+            alpha: super::lowpass_factor(model.bandwidth_hz, h),
             filtered: vec![0.0; linear.len()],
             linear: linear.to_vec(),
             gain: if model.noise_n > 0.0 || model.resolution_n > 0.0 {
@@ -115,10 +111,7 @@ impl ForceSensor {
             } else {
                 0.0
             };
-            let mut r = *y + m.bias_n + m.noise_n * noise;
-            if m.resolution_n > 0.0 {
-                r = (r / m.resolution_n).round() * m.resolution_n;
-            }
+            let mut r = super::quantize(*y + m.bias_n + m.noise_n * noise, m.resolution_n);
             if m.saturation_n > 0.0 {
                 r = r.clamp(-m.saturation_n, m.saturation_n);
             }

@@ -18,8 +18,10 @@ pub mod velocity;
 
 pub use spec::{ActuatorsSpec, SensorsProfile, SensorsSpec, VelocityEstimator};
 
+use crate::model::task_space::{cholesky_in_place, cholesky_solve_in_place};
 use crate::model::{JointKind, RobotData, RobotModel};
 use force::{ForceSensor, ForceSensorModel};
+use nalgebra::DMatrix;
 use observer::{JointObserver, ObserverGains};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -42,12 +44,7 @@ impl EncoderModel {
     /// The reading of a true position `q` with noise `n` (N(0, 1) draw):
     /// the nearest count (mid-tread).
     pub fn read(&self, q: f64, n: f64) -> f64 {
-        let q = q + self.noise * n;
-        if self.step > 0.0 {
-            (q / self.step).round() * self.step
-        } else {
-            q
-        }
+        quantize(q + self.noise * n, self.step)
     }
 
     /// The variance of the reading's error: the noise's plus the uniform
@@ -256,9 +253,9 @@ impl RobotSensors {
         force.sample(&truth.force, rng, &mut self.ring[self.head].force);
         if !self.started {
             // Before the first update the sensors held this reading.
-            let (first, rest) = (self.head, self.ring.clone());
+            let first = self.ring[self.head].clone();
             for r in self.ring.iter_mut() {
-                r.clone_from(&rest[first]);
+                r.clone_from(&first);
             }
         }
         self.torques.rotate_right(1);
@@ -320,21 +317,23 @@ impl RobotSensors {
 }
 
 /// The controller model's joint dynamics at the last estimate, factored
-/// once per update: a = M^-1 (tau - (C qd + g) + J_v^T F), by an in-place
-/// Cholesky (no allocation).
+/// once per update: a = M^-1 (tau - (C qd + g) + J_v^T F), by the model's
+/// in-place Cholesky (no allocation after the first).
 struct ModelDynamics {
-    n: usize,
-    l: [[f64; observer::MAX_JOINTS]; observer::MAX_JOINTS],
+    /// The Cholesky factor of M.
+    chol: DMatrix<f64>,
     /// -(C qd + g) + J_v^T F.
-    offset: [f64; observer::MAX_JOINTS],
+    offset: Vec<f64>,
+    /// The right-hand side, then the acceleration.
+    rhs: DMatrix<f64>,
 }
 
 impl ModelDynamics {
     fn new(n: usize) -> Self {
         Self {
-            n,
-            l: [[0.0; observer::MAX_JOINTS]; observer::MAX_JOINTS],
-            offset: [0.0; observer::MAX_JOINTS],
+            chol: DMatrix::zeros(n, n),
+            offset: vec![0.0; n],
+            rhs: DMatrix::zeros(n, 1),
         }
     }
 
@@ -343,8 +342,8 @@ impl ModelDynamics {
     /// it); false when M is not positive definite (then the model's
     /// acceleration is taken as zero).
     fn factor(&mut self, kernels: &RobotData, rows: &[usize], force_n: &[f64]) -> bool {
-        let n = self.n;
-        if n > observer::MAX_JOINTS || kernels.mass_matrix.nrows() != n {
+        let n = self.offset.len();
+        if kernels.mass_matrix.shape() != (n, n) {
             return false;
         }
         for i in 0..n {
@@ -355,49 +354,41 @@ impl ModelDynamics {
                 }
             }
         }
-        let l = &mut self.l;
-        for i in 0..n {
-            for j in 0..=i {
-                let mut s = kernels.mass_matrix[(i, j)];
-                for k in 0..j {
-                    s -= l[i][k] * l[j][k];
-                }
-                if i == j {
-                    if s.is_nan() || s <= 0.0 {
-                        return false;
-                    }
-                    l[i][i] = s.sqrt();
-                } else {
-                    l[i][j] = s / l[j][j];
-                }
-            }
-        }
-        true
+        self.chol.copy_from(&kernels.mass_matrix);
+        cholesky_in_place(&mut self.chol)
     }
 
     /// The acceleration under `tau`, into `out`.
-    fn solve(&self, ok: bool, tau: &[f64], out: &mut [f64]) {
-        let n = self.n;
+    fn solve(&mut self, ok: bool, tau: &[f64], out: &mut [f64]) {
         if !ok {
             out.iter_mut().for_each(|a| *a = 0.0);
             return;
         }
-        let l = &self.l;
-        let mut y = [0.0f64; observer::MAX_JOINTS];
-        for i in 0..n {
-            let mut s = tau[i] + self.offset[i];
-            for k in 0..i {
-                s -= l[i][k] * y[k];
-            }
-            y[i] = s / l[i][i];
+        for (r, (t, o)) in self.rhs.iter_mut().zip(tau.iter().zip(&self.offset)) {
+            *r = t + o;
         }
-        for i in (0..n).rev() {
-            let mut s = y[i];
-            for k in i + 1..n {
-                s -= l[k][i] * out[k];
-            }
-            out[i] = s / l[i][i];
-        }
+        cholesky_solve_in_place(&self.chol, &mut self.rhs);
+        out.copy_from_slice(self.rhs.as_slice());
+    }
+}
+
+/// The factor per sample of a first-order low-pass of cutoff `hz` sampled
+/// every `h` s: y += factor (x - y); 1 (no filter) for `hz` = 0.
+pub fn lowpass_factor(hz: f64, h: f64) -> f64 {
+    if hz > 0.0 {
+        1.0 - (-2.0 * std::f64::consts::PI * hz * h).exp()
+    } else {
+        1.0
+    }
+}
+
+/// `x` rounded to the nearest multiple of `step` (mid-tread); `x` itself
+/// for `step` = 0.
+pub fn quantize(x: f64, step: f64) -> f64 {
+    if step > 0.0 {
+        (x / step).round() * step
+    } else {
+        x
     }
 }
 

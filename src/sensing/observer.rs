@@ -17,9 +17,6 @@
 
 use super::EncoderModel;
 
-/// The most joints the in-place dynamics solve handles.
-pub const MAX_JOINTS: usize = 16;
-
 /// The disturbance d's rate, as the spectral density of a white jerk,
 /// (rad/s^3)^2 / Hz (or (m/s^3)^2 / Hz): how fast what the model misses
 /// may change. With it a 20-bit encoder read at 1 kHz gets a filter whose

@@ -54,7 +54,7 @@ impl PositionDifferentiator {
             h,
             last: None,
             filtered: 0.0,
-            alpha: 1.0 - (-2.0 * std::f64::consts::PI * model.velocity_cutoff_hz * h).exp(),
+            alpha: super::lowpass_factor(model.velocity_cutoff_hz, h),
         }
     }
 
