@@ -4,7 +4,9 @@
 //! in time order), so a ripple keeps its envelope and a 20 s run at 1 kHz
 //! draws fast.
 
+use plotters::chart::SeriesAnno;
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 /// One line of a panel.
@@ -200,44 +202,13 @@ fn draw<DB: DrawingBackend>(
                     )
                     .map_err(err)?;
             }
-            let (area_w, area_h) = area.dim_in_pixel();
-            let y_per_px = (y1 - y0) / area_h.max(1) as f64;
-            let t_per_px = (t1 - t0) / area_w.max(1) as f64;
-            let points = distinct_pixels(
-                thin(&line.points, t0, t1, columns, y_per_px),
-                t_per_px,
-                y_per_px,
-            );
-            if line.dashed {
-                let (dash, gap) = (px(9.0).max(2), px(6.0).max(2));
-                chart
-                    .draw_series(DashedLineSeries::new(points, dash, gap, stroke))
-                    .map_err(err)?
-                    .label(line.name.as_str())
-                    .legend(move |(x, y)| {
-                        plotters::element::DashedPathElement::new(
-                            vec![(x, y), (x + 24, y)],
-                            6,
-                            4,
-                            c.stroke_width(3),
-                        )
-                    });
-            } else {
-                // Segment by segment: the bitmap backend joins a wide
-                // polyline's segments with mitres, which at a spike (a
-                // step up and back within a pixel) reach far off the plot.
-                chart
-                    .draw_series(
-                        points
-                            .windows(2)
-                            .map(|w| PathElement::new(vec![w[0], w[1]], stroke)),
-                    )
-                    .map_err(err)?
-                    .label(line.name.as_str())
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3))
-                    });
-            }
+            let y_per_px = (y1 - y0) / area.dim_in_pixel().1.max(1) as f64;
+            let points = thin(&line.points, t0, t1, columns, y_per_px);
+            let dash = line.dashed.then(|| (px(9.0).max(2), px(6.0).max(2)));
+            draw_path(&mut chart, points, stroke, dash)
+                .map_err(err)?
+                .label(line.name.as_str())
+                .legend(move |at| legend_sample(at, 24, c.stroke_width(3), dash.map(|_| (6, 4))));
         }
         chart
             .configure_series_labels()
@@ -296,21 +267,41 @@ pub fn value_range(panel: &Panel) -> Option<(f64, f64)> {
     padded(lo, hi, 3.0)
 }
 
-/// `points` without those that land on the pixel of the point before: the
-/// bitmap backend draws a wide zero-length segment as a stroke off the
-/// plot (a vertical line below the axis).
-fn distinct_pixels(points: Vec<(f64, f64)>, t_per_px: f64, y_per_px: f64) -> Vec<(f64, f64)> {
-    let mut out: Vec<(f64, f64)> = Vec::with_capacity(points.len());
-    for p in points {
-        if let Some(last) = out.last()
-            && (p.0 - last.0).abs() < 0.5 * t_per_px
-            && (p.1 - last.1).abs() < 0.5 * y_per_px
-        {
-            continue;
-        }
-        out.push(p);
+/// Draws `points` as one line: dashed as (dash, gap) pixels, or solid
+/// segment by segment (the bitmap backend joins a wide polyline's segments
+/// with mitres, which at a spike, a step up and back within a pixel, reach
+/// far off the plot).
+pub fn draw_path<'a, 'b, DB: DrawingBackend + 'a>(
+    chart: &'b mut ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    points: Vec<(f64, f64)>,
+    style: ShapeStyle,
+    dash: Option<(u32, u32)>,
+) -> Result<&'b mut SeriesAnno<'a, DB>, DrawingAreaErrorKind<DB::ErrorType>> {
+    match dash {
+        Some((dash, gap)) => chart.draw_series(DashedLineSeries::new(points, dash, gap, style)),
+        None => chart.draw_series(
+            points
+                .windows(2)
+                .map(move |w| PathElement::new(vec![w[0], w[1]], style)),
+        ),
     }
-    out
+}
+
+/// A legend's sample of a line from `at`, `length` pixels long: dashed as
+/// (dash, gap), or solid.
+pub fn legend_sample<DB: DrawingBackend>(
+    at: (i32, i32),
+    length: i32,
+    style: ShapeStyle,
+    dash: Option<(u32, u32)>,
+) -> DynElement<'static, DB, (i32, i32)> {
+    let ends = vec![at, (at.0 + length, at.1)];
+    match dash {
+        Some((dash, gap)) => {
+            plotters::element::DashedPathElement::new(ends, dash, gap, style).into_dyn()
+        }
+        None => PathElement::new(ends, style).into_dyn(),
+    }
 }
 
 /// At most the first, the minimum, the maximum and the last point of each

@@ -6,7 +6,7 @@
 //! median per combination of the other axes' values (at most 16 lines; a
 //! logarithmic scale when the values span more than two decades).
 
-use super::chart::{Draw, FONT, color, finite_extent, padded};
+use super::chart::{Draw, FONT, color, draw_path, finite_extent, legend_sample, padded};
 use super::{PlotError, PlotOptions};
 use crate::app::study::manifest::Manifest;
 use crate::app::study::spec::Study;
@@ -903,21 +903,9 @@ impl StudyFigure {
                 .zip(&line.medians)
                 .filter_map(|(&cx, m)| m.map(|(v, marked)| (cx, map(v), marked)))
                 .collect();
-            let path = pts.iter().map(|p| (p.0, p.1));
-            match dash_pattern(line.dash) {
-                None => {
-                    chart.draw_series(LineSeries::new(path, c.stroke_width(width)))?;
-                }
-                Some((dash, gap)) => {
-                    let (dash, gap) = (px(dash), px(gap));
-                    chart.draw_series(DashedLineSeries::new(
-                        path,
-                        dash,
-                        gap,
-                        c.stroke_width(width),
-                    ))?;
-                }
-            }
+            let path = pts.iter().map(|p| (p.0, p.1)).collect();
+            let dash = dash_pattern(line.dash).map(|(d, g)| (px(d), px(g)));
+            draw_path(&mut chart, path, c.stroke_width(width), dash)?;
             chart.draw_series(
                 pts.iter()
                     .filter(|p| !p.2)
@@ -939,13 +927,8 @@ impl StudyFigure {
         for line in lines {
             y += row;
             let c = color(line.colour).stroke_width(px(3.0));
-            let ends = vec![(left, y + row / 3), (left + sample, y + row / 3)];
-            match dash_pattern(line.dash) {
-                None => legend_area.draw(&PathElement::new(ends, c))?,
-                Some((dash, gap)) => legend_area.draw(
-                    &plotters::element::DashedPathElement::new(ends, px(dash), px(gap), c),
-                )?,
-            }
+            let dash = dash_pattern(line.dash).map(|(d, g)| (px(d), px(g)));
+            legend_area.draw(&legend_sample((left, y + row / 3), sample, c, dash))?;
             let at = (left + sample + px(8.0) as i32, y);
             legend_area.draw(&Text::new(line.label.clone(), at, font))?;
         }
