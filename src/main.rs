@@ -461,51 +461,27 @@ fn run_scene(args: RunArgs) -> std::result::Result<(), Failure> {
             interrupted = out.interrupted;
             (out.summary, None)
         }
-        Err(RunError::Diverged {
-            source,
-            summary: s,
-            rrd,
-        }) => {
-            let e = RunError::Diverged {
-                source,
-                summary: s.clone(),
-                rrd,
-            };
-            (
-                *s,
+        // A run that stopped partway still has its summary.
+        Err(e) => match e.partial_summary().cloned() {
+            Some(s) => (
+                s,
                 Some(Failure {
                     code: 1,
                     error: e.into(),
                 }),
-            )
-        }
-        Err(RunError::RecordFailed { source, summary: s }) => {
-            let e = RunError::RecordFailed {
-                source,
-                summary: s.clone(),
-            };
-            (
-                *s,
-                Some(Failure {
-                    code: 1,
+            ),
+            None => {
+                return Err(Failure {
+                    // Nobody to drive the run: its own status, so that a
+                    // script can start the device and try again.
+                    code: match e {
+                        RunError::Device(coteleop::device::DeviceError::NoDevice { .. }) => 3,
+                        _ => 1,
+                    },
                     error: e.into(),
-                }),
-            )
-        }
-        // Nobody to drive the run: its own status, so that a script can
-        // start the device and try again.
-        Err(e @ RunError::Device(coteleop::device::DeviceError::NoDevice { .. })) => {
-            return Err(Failure {
-                code: 3,
-                error: e.into(),
-            });
-        }
-        Err(e) => {
-            return Err(Failure {
-                code: 1,
-                error: e.into(),
-            });
-        }
+                });
+            }
+        },
     };
     print_summary(&summary_value);
     // What the run's own numbers say (the scene's warnings were printed at
@@ -611,7 +587,6 @@ fn run_plot(
     plot_into(&rrd, &out, format, size)
 }
 
-/// Draws the figures of `rrd` into `out` and says what it wrote and skipped.
 /// A figure that cannot be written is an output failure (1); anything
 /// else is the input's (2).
 fn plot_failure(e: coteleop::app::plot::PlotError) -> Failure {
@@ -624,6 +599,7 @@ fn plot_failure(e: coteleop::app::plot::PlotError) -> Failure {
     }
 }
 
+/// Draws the figures of `rrd` into `out` and says what it wrote and skipped.
 fn plot_into(
     rrd: &Path,
     out: &Path,
@@ -677,8 +653,7 @@ fn print_figures<'a>(
 /// is as good as it gets on a noisy machine).
 const MAX_BENCH_REPEATS: usize = 1000;
 
-/// The signals that stop work gracefully: Ctrl-C, and what `timeout`,
-/// Slurm, Kubernetes and systemd send.
+/// The name of a stop signal, for messages.
 fn signal_name(sig: i32) -> &'static str {
     match sig {
         signal_hook::consts::SIGTERM => "SIGTERM",
@@ -687,6 +662,8 @@ fn signal_name(sig: i32) -> &'static str {
     }
 }
 
+/// The signals that stop work gracefully: Ctrl-C, and what `timeout`,
+/// Slurm, Kubernetes and systemd send.
 const STOP_SIGNALS: [i32; 3] = [
     signal_hook::consts::SIGINT,
     signal_hook::consts::SIGTERM,
@@ -904,18 +881,20 @@ fn run_sweep(args: SweepArgs) -> std::result::Result<(), Failure> {
         outcome.part.display()
     );
     let left = outcome.runs_total - outcome.runs_done;
+    let not_run = format!(
+        "{left} {} not executed",
+        if left == 1 { "run was" } else { "runs were" }
+    );
     if outcome.interrupted && left > 0 {
         return Err(stop.failure(format!(
-            "{left} {} not executed; run the same command with --resume to finish them",
-            if left == 1 { "run was" } else { "runs were" }
+            "{not_run}; run the same command with --resume to finish them"
         )));
     }
     if left > 0 {
         return Err(Failure {
             code: 1,
             error: anyhow::anyhow!(
-                "{left} {} not executed{}; run the same command with --resume to finish them",
-                if left == 1 { "run was" } else { "runs were" },
+                "{not_run}{}; run the same command with --resume to finish them",
                 if outcome.interrupted {
                     " (interrupted)"
                 } else {
@@ -1007,45 +986,60 @@ fn run_check(
 }
 
 /// `bench --classics`: every teleoperation kind on the scenes (default
-/// paper_sim and paper_experiment) under the comparison's channels.
+/// paper_sim, paper_experiment and contact_wall) under the comparison's
+/// channels.
 fn run_comparison(
-    mut scenes: Vec<PathBuf>,
+    scenes: Vec<PathBuf>,
     duration: Option<f64>,
-    mut sets: Vec<String>,
+    sets: Vec<String>,
 ) -> std::result::Result<(), Failure> {
-    if scenes.is_empty() {
-        scenes = vec![
-            PathBuf::from("scenes/paper_sim.toml"),
-            PathBuf::from("scenes/paper_experiment.toml"),
-            PathBuf::from("scenes/contact_wall.toml"),
-        ];
-    }
-    sets.extend(duration.map(|d| format!("sim.duration_s={d}")));
-    println!(
-        "teleoperation kinds compared: rms errors after metrics.settle_s, in mm; E_max: the most energy the channel had generated, mJ (passive: <= 0); chatter: torque total variation per second over RMS, 1/s; while the sponge touches a fixed object: F rms, the rms of |F_h + F_L|, N, and F ratio, the mean |F_L| / |F_h| (1: the operator feels the wall at scale)"
-    );
-    coteleop::app::bench::comparison_table(&scenes, &sets)?;
-    Ok(())
+    run_table(
+        scenes,
+        &[
+            "scenes/paper_sim.toml",
+            "scenes/paper_experiment.toml",
+            "scenes/contact_wall.toml",
+        ],
+        duration,
+        sets,
+        "teleoperation kinds compared: rms errors after metrics.settle_s, in mm; E_max: the most energy the channel had generated, mJ (passive: <= 0); chatter: torque total variation per second over RMS, 1/s; while the sponge touches a fixed object: F rms, the rms of |F_h + F_L|, N, and F ratio, the mean |F_L| / |F_h| (1: the operator feels the wall at scale)",
+        coteleop::app::bench::comparison_table,
+    )
 }
 
 /// `bench --sensors`: every teleoperation kind under each sensors profile
 /// on the scenes (default paper_sim and paper_experiment).
 fn run_sensors_comparison(
+    scenes: Vec<PathBuf>,
+    duration: Option<f64>,
+    sets: Vec<String>,
+) -> std::result::Result<(), Failure> {
+    run_table(
+        scenes,
+        &["scenes/paper_sim.toml", "scenes/paper_experiment.toml"],
+        duration,
+        sets,
+        "teleoperation kinds under each sensors profile: ripple, the worst slave joint's torque ripple (peak to peak above 5 Hz) in % of its RMS, over the joints carrying at least 1 % of their arm's largest RMS; grasp, the worst grasp-force ripple, mN peak to peak; locked, shape: rms errors after metrics.settle_s on the true state, um; master: rms error, mm; E_max: the most energy the channel had generated, mJ (passive: <= 0)",
+        coteleop::app::bench::sensors_table,
+    )
+}
+
+/// A comparison table of `bench`: on `scenes` (else `defaults`), with the
+/// overrides and the duration, after a line saying what the columns are.
+fn run_table(
     mut scenes: Vec<PathBuf>,
+    defaults: &[&str],
     duration: Option<f64>,
     mut sets: Vec<String>,
+    legend: &str,
+    table: fn(&[PathBuf], &[String]) -> Result<(), RunError>,
 ) -> std::result::Result<(), Failure> {
     if scenes.is_empty() {
-        scenes = vec![
-            PathBuf::from("scenes/paper_sim.toml"),
-            PathBuf::from("scenes/paper_experiment.toml"),
-        ];
+        scenes = defaults.iter().map(PathBuf::from).collect();
     }
     sets.extend(duration.map(|d| format!("sim.duration_s={d}")));
-    println!(
-        "teleoperation kinds under each sensors profile: ripple, the worst slave joint's torque ripple (peak to peak above 5 Hz) in % of its RMS, over the joints carrying at least 1 % of their arm's largest RMS; grasp, the worst grasp-force ripple, mN peak to peak; locked, shape: rms errors after metrics.settle_s on the true state, um; master: rms error, mm; E_max: the most energy the channel had generated, mJ (passive: <= 0)"
-    );
-    coteleop::app::bench::sensors_table(&scenes, &sets)?;
+    println!("{legend}");
+    table(&scenes, &sets)?;
     Ok(())
 }
 

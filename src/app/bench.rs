@@ -708,14 +708,10 @@ pub fn comparison_table(scenes: &[PathBuf], base: &[String]) -> Result<(), RunEr
         let name = scene.file_stem().and_then(|s| s.to_str()).unwrap_or("?");
         for (channel, sets) in COMPARISON_CHANNELS {
             for kind in TELEOP_KINDS {
-                let mut all: Vec<String> = base.to_vec();
-                all.push(format!("control.kind=\"{kind}\""));
-                all.extend(sets.iter().map(|s| s.to_string()));
-                let all: Vec<&str> = all.iter().map(String::as_str).collect();
-                let row = match Simulation::from_scene_file(scene, &all) {
-                    Err(crate::scene::BuildError::Scene(e)) => {
-                        let first = e.to_string();
-                        let why = first.lines().next().unwrap_or("").to_string();
+                let mut extra = vec![format!("control.kind=\"{kind}\"")];
+                extra.extend(sets.iter().map(|s| s.to_string()));
+                let (s, diverged) = match run_row(scene, base, &extra)? {
+                    Row::Refused(why) => {
                         let short = if why.contains("P+d needs") {
                             "refused: breaks the P+d delay condition".to_string()
                         } else {
@@ -727,26 +723,11 @@ pub fn comparison_table(scenes: &[PathBuf], base: &[String]) -> Result<(), RunEr
                         );
                         continue;
                     }
-                    Err(e) => return Err(e.into()),
-                    Ok(mut sim) => match run_whole(&mut sim, RunOptions::default()) {
-                        Ok(out) => (out.summary, None),
-                        Err(RunError::Diverged {
-                            summary, source, ..
-                        }) => (*summary, Some(source.to_string())),
-                        Err(e) => return Err(e),
-                    },
+                    Row::Ran(s, diverged) => (s, diverged),
                 };
-                let (s, failed) = row;
                 let mm = |v: Option<f64>| v.map_or("-".into(), |x| format!("{:.3}", x * 1e3));
                 let num = |v: Option<f64>| v.map_or("-".into(), |x| format!("{x:.2}"));
-                let outcome = match (&failed, s.sponge_dropped) {
-                    (Some(_), _) => format!("diverged at {:.2} s", s.sim_time_s),
-                    (None, true) => format!(
-                        "dropped at {:.2} s",
-                        s.sponge_dropped_at_s.unwrap_or(s.sim_time_s)
-                    ),
-                    (None, false) => "held".into(),
-                };
+                let outcome = outcome(&s, diverged);
                 println!(
                     "{name:<18} {channel:<18} {kind:<9} {:>10} {:>10} {:>10} {:>12} {:>8} {:>8} {:>8}  {outcome}",
                     mm(s.locked_error_rms_m),
@@ -762,6 +743,44 @@ pub fn comparison_table(scenes: &[PathBuf], base: &[String]) -> Result<(), RunEr
         }
     }
     Ok(())
+}
+
+/// One row of a comparison table: the scene refused (its first error
+/// line), or the run's summary and whether it diverged.
+enum Row {
+    Refused(String),
+    Ran(Box<crate::metrics::Summary>, bool),
+}
+
+/// Runs `scene` whole and unrecorded with the overrides `base` plus
+/// `extra`; a divergence is a row, not an error.
+fn run_row(scene: &Path, base: &[String], extra: &[String]) -> Result<Row, RunError> {
+    let all: Vec<&str> = base.iter().chain(extra).map(String::as_str).collect();
+    let mut sim = match Simulation::from_scene_file(scene, &all) {
+        Err(crate::scene::BuildError::Scene(e)) => {
+            let first = e.to_string();
+            return Ok(Row::Refused(first.lines().next().unwrap_or("").to_string()));
+        }
+        Err(e) => return Err(e.into()),
+        Ok(sim) => sim,
+    };
+    match run_whole(&mut sim, RunOptions::default()) {
+        Ok(out) => Ok(Row::Ran(Box::new(out.summary), false)),
+        Err(RunError::Diverged { summary, .. }) => Ok(Row::Ran(summary, true)),
+        Err(e) => Err(e),
+    }
+}
+
+/// How a comparison's run ended: diverged, dropped or held.
+fn outcome(s: &crate::metrics::Summary, diverged: bool) -> String {
+    match (diverged, s.sponge_dropped) {
+        (true, _) => format!("diverged at {:.2} s", s.sim_time_s),
+        (false, true) => format!(
+            "dropped at {:.2} s",
+            s.sponge_dropped_at_s.unwrap_or(s.sim_time_s)
+        ),
+        (false, false) => "held".into(),
+    }
 }
 
 /// paper_sim unrecorded with the overrides `base` plus `extra`.
@@ -894,37 +913,21 @@ pub fn sensors_table(scenes: &[PathBuf], base: &[String]) -> Result<(), RunError
         let name = scene.file_stem().and_then(|s| s.to_str()).unwrap_or("?");
         for profile in SENSOR_PROFILES {
             for kind in TELEOP_KINDS {
-                let mut all: Vec<String> = base.to_vec();
-                all.push(format!("control.kind=\"{kind}\""));
-                all.push(format!("sensors.profile=\"{profile}\""));
-                let all: Vec<&str> = all.iter().map(String::as_str).collect();
-                let (s, failed) = match Simulation::from_scene_file(scene, &all) {
-                    Err(crate::scene::BuildError::Scene(e)) => {
-                        let first = e.to_string();
-                        let why = first.lines().next().unwrap_or("").to_string();
+                let extra = [
+                    format!("control.kind=\"{kind}\""),
+                    format!("sensors.profile=\"{profile}\""),
+                ];
+                let (s, diverged) = match run_row(scene, base, &extra)? {
+                    Row::Refused(why) => {
                         println!("{name:<18} {profile:<11} {kind:<9} refused: {why}");
                         continue;
                     }
-                    Err(e) => return Err(e.into()),
-                    Ok(mut sim) => match run_whole(&mut sim, RunOptions::default()) {
-                        Ok(out) => (out.summary, None),
-                        Err(RunError::Diverged {
-                            summary, source, ..
-                        }) => (*summary, Some(source.to_string())),
-                        Err(e) => return Err(e),
-                    },
+                    Row::Ran(s, diverged) => (s, diverged),
                 };
                 let fmt = |v: Option<f64>, scale: f64, digits: usize| {
                     v.map_or("-".into(), |x| format!("{:.*}", digits, x * scale))
                 };
-                let outcome = match (&failed, s.sponge_dropped) {
-                    (Some(_), _) => format!("diverged at {:.2} s", s.sim_time_s),
-                    (None, true) => format!(
-                        "dropped at {:.2} s",
-                        s.sponge_dropped_at_s.unwrap_or(s.sim_time_s)
-                    ),
-                    (None, false) => "held".into(),
-                };
+                let outcome = outcome(&s, diverged);
                 println!(
                     "{name:<18} {profile:<11} {kind:<9} {:>9} {:>9} {:>10} {:>10} {:>10} {:>10}  {outcome}",
                     fmt(s.slave_torque_ripple_ratio_loaded_max, 100.0, 1),

@@ -76,6 +76,19 @@ pub enum RunError {
     },
 }
 
+impl RunError {
+    /// The summary of a run that stopped partway (it diverged, or its
+    /// recording failed): what it measured up to there.
+    pub fn partial_summary(&self) -> Option<&Summary> {
+        match self {
+            RunError::Diverged { summary, .. } | RunError::RecordFailed { summary, .. } => {
+                Some(summary)
+            }
+            _ => None,
+        }
+    }
+}
+
 impl From<crate::scene::SceneErrors> for RunError {
     fn from(e: crate::scene::SceneErrors) -> Self {
         RunError::Build(BuildError::Scene(e))
