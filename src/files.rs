@@ -91,7 +91,7 @@ pub fn write_atomically(
 }
 
 /// The temporaries being written now, so that a signal's handler can
-/// remove them before the process ends ([`remove_unfinished`]).
+/// remove them before the process ends ([`remove_unfinished_then`]).
 static UNFINISHED: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
 
 fn unfinished() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {

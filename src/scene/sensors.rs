@@ -86,12 +86,16 @@ fn profile_spec(profile: SensorsProfile, role: Role) -> (SensorsSpec, ActuatorsS
     }
 }
 
+/// Each of `fields` that `over` gives replaces `base`'s.
+macro_rules! take {
+    ($base:expr, $over:expr, $($f:ident),*) => { $( if $over.$f.is_some() { $base.$f = $over.$f; } )* };
+}
+
 /// `over`'s keys on top of `base`'s.
 fn overlay_sensors(base: &mut SensorsSpec, over: &SensorsSpec) {
-    macro_rules! take {
-        ($($f:ident),*) => { $( if over.$f.is_some() { base.$f = over.$f; } )* };
-    }
     take!(
+        base,
+        over,
         encoder_bits,
         encoder_counts_per_rev,
         encoder_resolution_m,
@@ -118,15 +122,7 @@ fn overlay_sensors(base: &mut SensorsSpec, over: &SensorsSpec) {
 }
 
 fn overlay_actuators(base: &mut ActuatorsSpec, over: &ActuatorsSpec) {
-    if over.bandwidth_hz.is_some() {
-        base.bandwidth_hz = over.bandwidth_hz;
-    }
-    if over.resolution.is_some() {
-        base.resolution = over.resolution;
-    }
-    if over.max_task_force_n.is_some() {
-        base.max_task_force_n = over.max_task_force_n;
-    }
+    take!(base, over, bandwidth_hz, resolution, max_task_force_n);
 }
 
 /// What compiling one robot's sensors needs.

@@ -121,12 +121,9 @@ impl Manifest {
     }
 
     /// Refuses `out` if it holds another study or another base scene (read
-    /// only: checked before anything is created in it).
-    pub fn check_compatible(&self, out: &Path) -> Result<(), StudyError> {
-        self.clone().refuse_other(out).map(|_| ())
-    }
-
-    fn refuse_other(self, out: &Path) -> Result<(Self, Option<Self>), StudyError> {
+    /// only: checked before anything is created in it); the manifest it
+    /// holds, if any.
+    pub fn check_compatible(&self, out: &Path) -> Result<Option<Self>, StudyError> {
         let old = Self::read(out)?;
         if let Some(old) = &old
             && (old.study_sha256 != self.study_sha256 || old.scene_sha256 != self.scene_sha256)
@@ -145,21 +142,18 @@ impl Manifest {
                 ),
             });
         }
-        Ok((self, old))
+        Ok(old)
     }
 
     /// Writes it into `out` with every shard state found there, keeping
     /// the sharding an earlier shard recorded. Refused if `out` holds
     /// another study or another base scene.
-    pub fn write(self, out: &Path) -> Result<(), StudyError> {
-        let (mut this, old) = self.refuse_other(out)?;
-        if let Some(old) = old
-            && old.sharding.is_some()
-        {
-            this.sharding = old.sharding;
+    pub fn write(mut self, out: &Path) -> Result<(), StudyError> {
+        if let Some(sharding) = self.check_compatible(out)?.and_then(|old| old.sharding) {
+            self.sharding = Some(sharding);
         }
-        this.shards = read_states(out);
-        let text = serde_json::to_string_pretty(&this).unwrap_or_default();
+        self.shards = read_states(out);
+        let text = serde_json::to_string_pretty(&self).unwrap_or_default();
         Ok(write_text_atomically(&out.join(MANIFEST), &text)?)
     }
 }

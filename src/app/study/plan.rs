@@ -240,18 +240,6 @@ impl Shard {
         count: Option<usize>,
         existing: Option<super::manifest::Sharding>,
     ) -> Result<ArrayTask, String> {
-        let task = |shard, engine, slurm_array| ArrayTask {
-            shard,
-            engine,
-            slurm_array,
-        };
-        let from_folder = |engine: &'static str, (shard, _): (Self, &'static str)| match existing {
-            Some(e) if e.count != shard.count => Err(format!(
-                "--shard auto: {engine} says {} shards, but the folder was made with {}; submit the same array again",
-                shard.count, e.count
-            )),
-            _ => Ok(task(shard, engine, None)),
-        };
         let num = |name: &str| -> Result<Option<usize>, String> {
             match var(name) {
                 None => Ok(None),
@@ -269,7 +257,11 @@ impl Shard {
         };
         let shard = |index: usize, count: usize, engine: &'static str, vars: &str| {
             Self::checked(index, count)
-                .map(|s| (s, engine))
+                .map(|shard| ArrayTask {
+                    shard,
+                    engine,
+                    slurm_array: None,
+                })
                 .map_err(|m| format!("--shard auto: {engine} ({vars}): {m}"))
         };
         let no_count = |engine: &str| -> Result<(), String> {
@@ -313,7 +305,10 @@ impl Shard {
                 "Slurm",
                 "SLURM_ARRAY_TASK_ID - SLURM_ARRAY_TASK_MIN of SLURM_ARRAY_TASK_COUNT",
             )
-            .map(|(s, e)| task(s, e, Some((min, step))));
+            .map(|t| ArrayTask {
+                slurm_array: Some((min, step)),
+                ..t
+            });
         }
         if let Some(index) = num("JOB_COMPLETION_INDEX")? {
             let n = match count {
@@ -322,40 +317,31 @@ impl Shard {
                     "--shard auto: a Kubernetes Indexed Job (JOB_COMPLETION_INDEX) does not say how many shards there are: pass --shard-count N or set COTELEOP_SHARD_COUNT to the Job's completions".to_string()
                 })?,
             };
-            return from_folder(
+            return shard(
+                index,
+                n,
                 "Kubernetes",
-                shard(
-                    index,
-                    n,
-                    "Kubernetes",
-                    "JOB_COMPLETION_INDEX of the shard count",
-                )?,
+                "JOB_COMPLETION_INDEX of the shard count",
             );
         }
         if let Some(index) = num("AWS_BATCH_JOB_ARRAY_INDEX")? {
             no_count("AWS Batch")?;
             let n = need("AWS_BATCH_JOB_ARRAY_SIZE", "AWS Batch")?;
-            return from_folder(
+            return shard(
+                index,
+                n,
                 "AWS Batch",
-                shard(
-                    index,
-                    n,
-                    "AWS Batch",
-                    "AWS_BATCH_JOB_ARRAY_INDEX of AWS_BATCH_JOB_ARRAY_SIZE",
-                )?,
+                "AWS_BATCH_JOB_ARRAY_INDEX of AWS_BATCH_JOB_ARRAY_SIZE",
             );
         }
         if let Some(index) = num("BATCH_TASK_INDEX")? {
             no_count("Google Batch")?;
             let n = need("BATCH_TASK_COUNT", "Google Batch")?;
-            return from_folder(
+            return shard(
+                index,
+                n,
                 "Google Batch",
-                shard(
-                    index,
-                    n,
-                    "Google Batch",
-                    "BATCH_TASK_INDEX of BATCH_TASK_COUNT",
-                )?,
+                "BATCH_TASK_INDEX of BATCH_TASK_COUNT",
             );
         }
         Err("--shard auto: no batch engine's array index in the environment (SLURM_ARRAY_TASK_ID, JOB_COMPLETION_INDEX, AWS_BATCH_JOB_ARRAY_INDEX or BATCH_TASK_INDEX); give --shard I/N".into())
