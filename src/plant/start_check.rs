@@ -1,7 +1,9 @@
 //! What overlaps at the start: a robot's colliders inside the sponge, a
 //! rigid object or another robot deeper than a tolerance. A scene whose
 //! pads start inside something runs, but nothing it measures means what it
-//! should, so the scene's compile turns these into warnings.
+//! should, so the scene's compile turns these into warnings. And what a
+//! robot's links touch at the end, which names what a saturated arm was
+//! pushing against.
 
 use super::Plant;
 use super::convert::vec_to_glam;
@@ -32,6 +34,56 @@ impl std::fmt::Display for Interpenetration {
 }
 
 impl Plant {
+    /// The rigid objects and other robots' links that robot `id`'s links
+    /// touch now (closer than `gap_m`, or inside), each once:
+    /// `link 'pad' on object 'pedestal' (fixed)`.
+    pub fn touching(&self, id: super::RobotId, gap_m: f64) -> Vec<String> {
+        let Some(robot) = self.robots.get(id.index()) else {
+            return Vec::new();
+        };
+        let link_name = |r: &super::robot::PlantRobot, ci: usize| {
+            r.link_names
+                .get(r.colliders[ci].link)
+                .map_or("?", String::as_str)
+                .to_string()
+        };
+        let mut found: Vec<String> = Vec::new();
+        for (ci, c) in robot.colliders.iter().enumerate() {
+            let col = &self.world.colliders[c.handle];
+            let near = |handle: rapier3d_f64::prelude::ColliderHandle| {
+                let o = &self.world.colliders[handle];
+                matches!(
+                    query::contact(col.position(), col.shape(), o.position(), o.shape(), gap_m),
+                    Ok(Some(contact)) if contact.dist < gap_m
+                )
+            };
+            let mut add = |what: String| {
+                let entry = format!("link '{}' on {what}", link_name(robot, ci));
+                if !found.contains(&entry) {
+                    found.push(entry);
+                }
+            };
+            for object in &self.objects {
+                if near(object.collider) {
+                    let fixed = if object.fixed { " (fixed)" } else { "" };
+                    add(format!("object '{}'{fixed}", object.name));
+                }
+            }
+            for other in self.robots.iter().filter(|o| o.name != robot.name) {
+                for (cj, oc) in other.colliders.iter().enumerate() {
+                    if near(oc.handle) {
+                        add(format!(
+                            "robot '{}' link '{}'",
+                            other.name,
+                            link_name(other, cj)
+                        ));
+                    }
+                }
+            }
+        }
+        found
+    }
+
     /// Every overlap deeper than `tolerance_m` now, between a robot's links
     /// and the sponge (its nodes: a lattice coarser than the overlap may
     /// miss it), a rigid object, or another robot's links (a robot's own

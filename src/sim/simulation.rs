@@ -74,6 +74,10 @@ pub struct ObserverId(usize);
 /// robot without a warning, m.
 pub const START_OVERLAP_TOLERANCE_M: f64 = 1e-3;
 
+/// Closer than this, a saturated robot's link is reported as resting on
+/// what it touches at the end of a run, m.
+pub const TOUCH_GAP_M: f64 = 1e-3;
+
 /// A simulation: its model, its data, and the observers that watch it.
 pub struct Simulation {
     model: SimModel,
@@ -607,7 +611,14 @@ impl Simulation {
             .as_ref()
             .and_then(|t| t.grasp.as_ref())
             .map(|g| g.grasp_width_m);
-        let checks = crate::metrics::checks::run_warnings(&s, grasp_width_m);
+        // What a saturated arm's links rest on at the end.
+        let touching = crate::metrics::checks::saturated_robots(&s)
+            .filter_map(|name| {
+                let id = self.model.robot_id(name)?;
+                Some((name.to_string(), self.data.plant.touching(id, TOUCH_GAP_M)))
+            })
+            .collect();
+        let checks = crate::metrics::checks::run_warnings(&s, grasp_width_m, &touching);
         s.warnings.extend(checks);
         s
     }

@@ -97,4 +97,10 @@ fn an_arm_saturated_at_its_effort_limits_is_reported() {
         err.contains("warning: robot '"),
         "printed at the end too: {err}"
     );
+    // And it names what they push against: the posture and the scene are
+    // at fault, not the model.
+    assert!(
+        warnings.contains("on object 'plate' (fixed)") && warnings.contains("not of its model"),
+        "{warnings}"
+    );
 }
