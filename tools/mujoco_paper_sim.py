@@ -177,7 +177,9 @@ def time_coteleop(repeats):
     out = subprocess.run(["./target/release/coteleop", "bench", "scenes/paper_sim.toml",
                           "--repeats", str(repeats)], check=True, capture_output=True, text=True).stdout
     rows = {}
-    for line in out.splitlines():
+    # The closed-loop table only: it ends at the first blank line (the
+    # recording-size table after it has paper_sim rows too).
+    for line in out.split("\n\n")[0].splitlines():
         if line.startswith("paper_sim"):
             label, rest = line.split("  ", 1)
             rows[label.strip()] = float(rest.split()[0])
