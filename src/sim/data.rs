@@ -214,8 +214,9 @@ impl SimRobotData {
         }
     }
 
-    /// The controller's view of this robot.
-    pub(super) fn view<'a>(&'a self, r: &'a SimRobotModel) -> RobotState<'a> {
+    /// The controller's view of this robot (`r` is its model): what a
+    /// controller reads of it at an update.
+    pub fn view<'a>(&'a self, r: &'a SimRobotModel) -> RobotState<'a> {
         RobotState {
             id: r.info.id,
             name: &r.info.name,
