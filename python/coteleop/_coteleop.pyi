@@ -125,7 +125,10 @@ class RobotState:
         """The end effector's pose in the world, 4 x 4 homogeneous."""
     @property
     def M_x(self) -> Optional[_Matrix]:
-        """Task inertia (J M^-1 J^T)^-1, (k, k); None where J is singular."""
+        """Task inertia (J M^-1 J^T)^-1, (k, k). None where J is singular
+        (``Simulation.state``; in a controller's input a singular J stops
+        the run unless the controller says ``needs_task_dynamics = False``)
+        and in the input of a controller that needs none."""
     @property
     def C_x(self) -> Optional[_Matrix]:
         """Task Coriolis matrix, (k, k); None where J is singular."""
@@ -242,9 +245,11 @@ class Simulation:
     values like ``--set``: ``{"sim.duration_s": 2.0, "control.kind": "pd"}``
     (None removes a key). ``rrd`` records the run to that ``.rrd`` file
     (written as ``<rrd>.partial`` and renamed when finished: by ``run()``,
-    ``close()``, leaving a ``with`` block, or when the object is freed).
-    Raises SceneError for a scene that cannot be used, OSError when the
-    recording cannot be created.
+    ``close()``, leaving a ``with`` block, or when the object is freed; a
+    controller that keeps a reference to its Simulation keeps it alive, so
+    call ``close()``). Steps after ``close()`` are not recorded. Raises
+    SceneError for a scene that cannot be used, OSError when the recording
+    cannot be created (a folder, a device, an unwritable place).
 
     The interpreter is released while Rust steps (unless the controller is
     Python code), so simulations on several threads run in parallel. One
@@ -305,8 +310,10 @@ class Simulation:
     def step(self, n: int = 1) -> None:
         """Advances ``n`` physics steps (fewer at the end of the run). Raises
         the Python controller's own exception if it raised one, else
-        SimulationError if the run cannot go on; Ctrl-C raises
-        KeyboardInterrupt between steps."""
+        SimulationError if the run cannot go on. Ctrl-C raises
+        KeyboardInterrupt between steps and the simulation can go on; with a
+        Python controller it usually lands inside ``control`` and, like any
+        exception there, ends the run."""
     def step_control(self) -> None:
         """The first half of a step: reads the plant and, at a control
         update, runs the channel, the controller and the operator's hand.
@@ -317,9 +324,10 @@ class Simulation:
     @property
     def commands(self) -> Dict[str, _Vector]:
         """Joint commands by robot name (N m or N, URDF order). Between
-        ``step_control()`` and ``step_apply()`` the dict and its arrays are
-        live: what you write into them is applied. Assigning a dict replaces
-        the commands of the robots it names (held until the next update)."""
+        ``step_control()`` and ``step_apply()`` every read gives the same
+        dict and arrays, and what you write into them is applied. Assigning
+        a dict replaces the commands of the robots it names (held until the
+        next update)."""
     @commands.setter
     def commands(self, value: Mapping[str, _Torques]) -> None: ...
     @property
@@ -344,7 +352,7 @@ class Simulation:
     def set_controller(self, controller: Controller) -> None:
         """Installs a Python controller (see ``Controller``). It is
         initialized on the state now and runs from the next control update;
-        an exception in ``init`` is raised here."""
+        an exception in ``init`` is raised here, and the run cannot go on."""
     def close(self) -> None:
         """Finishes the recording; the simulation stays readable."""
     def __enter__(self) -> Simulation: ...

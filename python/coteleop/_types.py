@@ -25,9 +25,13 @@ class Controller(Protocol):
       ``coteleop plot``'s figures read it;
     - ``name: str`` (default: the class name), the summary's ``controller``;
     - ``needs_task_dynamics: bool`` (default True): M_x, C_x, G_x and Jbar
-      computed at each update (False: a joint-space law saves the work);
+      computed at each update, and a singular task Jacobian stops the run
+      (False: a joint-space law saves the work; they are None in ``inp``);
     - ``reads_channel: bool`` (default True): the scene's channel runs and
       ``inp.channel`` holds its delayed samples.
+
+    Values returned (torques, signals) must be finite; a robot left out of
+    the torques gets none.
     """
 
     def control(self, inp: "ControlInput") -> Mapping[str, "Torques"]:

@@ -361,11 +361,22 @@ impl PyController {
                         values.len()
                     )));
                 }
+                if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+                    return Err(PyValueError::new_err(format!(
+                        "signals()['{key}'] is {} at {i}; signals must be finite",
+                        values[i]
+                    )));
+                }
                 *field = values;
             } else if SIGNAL_SCALARS.contains(&key.as_str()) {
                 let x: f64 = v.extract().map_err(|_| {
                     PyTypeError::new_err(format!("signals()['{key}'] must be a number"))
                 })?;
+                if !x.is_finite() {
+                    return Err(PyValueError::new_err(format!(
+                        "signals()['{key}'] is {x}; signals must be finite"
+                    )));
+                }
                 match key.as_str() {
                     "delay_forward_s" => s.delay_forward_s = x,
                     "delay_backward_s" => s.delay_backward_s = x,

@@ -9,7 +9,7 @@ use coteleop::control::Role;
 use coteleop::record::RecordTarget;
 use coteleop::record::observer::RecordingObserver;
 use coteleop::sim::{ObserverId, Simulation, StepError};
-use numpy::{PyArray1, PyArrayMethods, PyUntypedArrayMethods};
+use numpy::PyArray1;
 use pyo3::exceptions::{PyKeyError, PyOSError, PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -56,13 +56,17 @@ pub struct PySimulation {
     task: Option<Py<PyTask>>,
 }
 
-/// A `set` dict as `--set KEY=VALUE` strings (values written as TOML).
-fn overrides(set: Option<&Bound<'_, PyDict>>) -> PyResult<Vec<String>> {
-    let Some(set) = set else {
+/// A `set` mapping as `--set KEY=VALUE` strings (values written as TOML).
+fn overrides(set: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<String>> {
+    let Some(set) = set.filter(|s| !s.is_none()) else {
         return Ok(Vec::new());
     };
-    let mut out = Vec::with_capacity(set.len());
-    for (k, v) in set.iter() {
+    let items = set
+        .call_method0("items")
+        .map_err(|_| PyTypeError::new_err("set: give a mapping of dotted scene key -> value"))?;
+    let mut out = Vec::new();
+    for item in items.try_iter()? {
+        let (k, v): (Bound<'_, PyAny>, Bound<'_, PyAny>) = item?.extract()?;
         let key: String = k
             .extract()
             .map_err(|_| PyTypeError::new_err("set: every key must be a dotted scene key (str)"))?;
@@ -131,34 +135,15 @@ impl Inner {
         py: Python<'py>,
         names: &[String],
     ) -> PyResult<Bound<'py, PyDict>> {
-        let d = match &self.commands {
-            Some(d) => d.bind(py).clone(),
-            None => {
-                let d = PyDict::new(py);
-                self.commands = Some(d.clone().unbind());
-                d
-            }
-        };
+        // Filled once per control half: later reads give the same dict and
+        // arrays, with what the caller wrote into them.
+        if let Some(d) = &self.commands {
+            return Ok(d.bind(py).clone());
+        }
+        let d = PyDict::new(py);
+        self.commands = Some(d.clone().unbind());
         for (name, cmd) in names.iter().zip(self.sim.commands()) {
-            // The same array when it is still one of the right size, so a
-            // reference the caller kept stays the live one.
-            let reused = d
-                .get_item(name)?
-                .and_then(|a| a.cast_into::<PyArray1<f64>>().ok())
-                .filter(|a| PyUntypedArrayMethods::len(a) == cmd.len());
-            let written = reused
-                .as_ref()
-                .and_then(|a| a.try_readwrite().ok())
-                .is_some_and(|mut rw| match rw.as_slice_mut() {
-                    Ok(s) => {
-                        s.copy_from_slice(cmd);
-                        true
-                    }
-                    Err(_) => false,
-                });
-            if !written {
-                d.set_item(name, PyArray1::from_slice(py, cmd))?;
-            }
+            d.set_item(name, PyArray1::from_slice(py, cmd))?;
         }
         Ok(d)
     }
@@ -168,6 +153,19 @@ impl Inner {
         let Some(d) = self.commands.as_ref().map(|d| d.bind(py).clone()) else {
             return Ok(());
         };
+        for (i, v) in self.checked_commands(&d, names)? {
+            self.sim.commands_mut()[i].copy_from_slice(&v);
+        }
+        Ok(())
+    }
+
+    /// The commands in `d`, each checked (a robot of the scene, a finite
+    /// value per joint): (robot index, values).
+    fn checked_commands(
+        &self,
+        d: &Bound<'_, PyDict>,
+        names: &[String],
+    ) -> PyResult<Vec<(usize, Vec<f64>)>> {
         let mut values = Vec::with_capacity(names.len());
         for (key, v) in d.iter() {
             let name: String = key.extract().map_err(|_| {
@@ -185,10 +183,7 @@ impl Inner {
                 .map_err(PyValueError::new_err)?;
             values.push((i, v));
         }
-        for (i, v) in values {
-            self.sim.commands_mut()[i].copy_from_slice(&v);
-        }
-        Ok(())
+        Ok(values)
     }
 }
 
@@ -292,7 +287,7 @@ impl PySimulation {
     fn new(
         py: Python<'_>,
         scene_path: PathBuf,
-        set: Option<&Bound<'_, PyDict>>,
+        set: Option<&Bound<'_, PyAny>>,
         rrd: Option<PathBuf>,
     ) -> PyResult<Self> {
         let overrides = overrides(set)?;
@@ -518,13 +513,14 @@ impl PySimulation {
     #[setter]
     fn set_commands(&self, py: Python<'_>, value: &Bound<'_, PyDict>) -> PyResult<()> {
         let mut g = self.lock()?;
-        let d = g.commands_dict(py, &self.robots)?;
-        for (k, v) in value.iter() {
-            d.set_item(k, v)?;
-        }
-        g.read_back_commands(py, &self.robots)?;
-        if !g.between_halves {
-            g.commands = None;
+        let values = g.checked_commands(value, &self.robots)?;
+        for (i, v) in values {
+            g.sim.commands_mut()[i].copy_from_slice(&v);
+            // Between the halves the dict handed out shows them too.
+            if let Some(d) = &g.commands {
+                d.bind(py)
+                    .set_item(&self.robots[i], PyArray1::from_vec(py, v))?;
+            }
         }
         Ok(())
     }
@@ -628,7 +624,10 @@ impl PySimulation {
                 g.python_controller = true;
                 Ok(())
             }
+            // It is installed but never started: nothing may step it.
             Err(e) => {
+                g.python_controller = true;
+                g.stopped = Some(format!("the controller's init failed: {e}"));
                 let err = g
                     .sim
                     .controller_as::<PyController>()

@@ -103,12 +103,14 @@ pub fn role_name(role: Role) -> &'static str {
 
 impl StateData {
     /// From the controller's view of a robot at a control update, whose
-    /// kernels (and task dynamics, when `task_fresh`) are those of its q, qd.
-    pub fn from_view(r: &RustRobotState<'_>, time_s: f64, task_fresh: bool) -> Self {
-        let task = if task_fresh {
+    /// kernels are those of its q, qd; with the task dynamics the
+    /// simulation computed when `with_task_dynamics` (else none: the
+    /// controller said it needs none).
+    pub fn from_view(r: &RustRobotState<'_>, time_s: f64, with_task_dynamics: bool) -> Self {
+        let task = if with_task_dynamics {
             Ok(task_dynamics(r.task))
         } else {
-            fresh_task(r.model, r.data, r.task)
+            Err("not computed: the controller says needs_task_dynamics = False".to_string())
         };
         Self::with(r, r.data, time_s, task)
     }

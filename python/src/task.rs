@@ -124,9 +124,12 @@ impl PyTask {
         Ok(PyArray1::from_vec(py, share))
     }
     fn __repr__(&self) -> String {
+        let master = self
+            .master
+            .as_ref()
+            .map_or("None".to_string(), |m| format!("{m:?}"));
         format!(
-            "Task(master={:?}, slaves={:?}, task_dim={})",
-            self.master,
+            "Task(master={master}, slaves={:?}, task_dim={})",
             self.slaves,
             self.task.task_dim()
         )

@@ -146,7 +146,7 @@ def test_an_exception_in_init_is_raised_by_set_controller():
     with pytest.raises(KeyError, match="no such gain"):
         sim.set_controller(BadInit())
     with pytest.raises(TypeError, match="control"):
-        sim.set_controller(object())
+        coteleop.Simulation(PAPER_SIM).set_controller(object())
 
 
 def test_bad_signals_are_named():
@@ -179,3 +179,47 @@ def test_python_controller_on_paper_experiment():
     s = decentralized_pd.run(PAPER_EXPERIMENT, set={"sim.duration_s": 3.0})
     assert s["controller"] == "delayed_pd" and s["warnings"] == []
     assert 0.0 < s["locked_error_rms_m"] < 0.01
+
+
+def test_a_failed_init_ends_the_run():
+    class BadInit:
+        def init(self, inp):
+            raise RuntimeError("bad start")
+
+        def control(self, inp):
+            raise AssertionError("never called")
+
+    sim = coteleop.Simulation(PAPER_SIM, set={"sim.duration_s": 0.1})
+    with pytest.raises(RuntimeError, match="bad start"):
+        sim.set_controller(BadInit())
+    with pytest.raises(coteleop.SimulationError, match="init failed"):
+        sim.step()
+
+
+def test_non_finite_signals_are_refused():
+    class NanSignals(JointPd):
+        def signals(self):
+            return {"e_l": [float("nan"), 0.0]}
+
+    sim = coteleop.Simulation(PAPER_SIM, set={"sim.duration_s": 0.1})
+    sim.set_controller(NanSignals())
+    with pytest.raises(ValueError, match=r"signals\(\)\['e_l'\] is NaN at 0"):
+        sim.step()
+
+
+def test_a_joint_space_law_gets_no_task_dynamics():
+    seen = {}
+
+    class Joint(JointPd):
+        needs_task_dynamics = False
+
+        def control(self, inp):
+            seen["r"] = inp.robots["slave1"]
+            return super().control(inp)
+
+    sim = coteleop.Simulation(PAPER_SIM, set={"sim.duration_s": 0.1})
+    sim.set_controller(Joint())
+    sim.step()
+    r = seen["r"]
+    assert r.M_x is None and r.Jbar is None and "needs_task_dynamics" in r.task_error
+    assert r.J.shape == (2, 2) and r.g.shape == (2,)

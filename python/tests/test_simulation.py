@@ -4,6 +4,8 @@ recording."""
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
@@ -162,3 +164,21 @@ def test_read_recording_refuses_a_non_recording(tmp_path):
         coteleop.read_recording(bad)
     with pytest.raises(OSError):
         coteleop.read_recording(tmp_path / "missing.rrd")
+
+
+def test_writes_into_several_robots_commands_all_apply():
+    sim = short()
+    sim.step_control()
+    sim.commands["slave1"][:] = 1.0
+    sim.commands["slave2"][:] = 2.0  # a second read keeps the first write
+    sim.step_apply()
+    assert np.array_equal(sim.applied["slave1"], [1.0, 1.0])
+    assert np.array_equal(sim.applied["slave2"], [2.0, 2.0])
+
+
+@pytest.mark.parametrize("where", ["folder", "device"])
+def test_a_recording_path_that_is_no_file_is_refused_at_once(tmp_path, where):
+    path = tmp_path if where == "folder" else "/dev/null"
+    with pytest.raises(OSError, match="folder|not a regular file"):
+        short(rrd=path)
+    assert os.path.exists("/dev/null") and not os.path.isfile("/dev/null")

@@ -241,6 +241,22 @@ impl Recorder {
         };
         let file = match &target.file {
             Some(path) => {
+                // Refused before a step runs: the rename at the end would
+                // fail on a folder, or replace a device such as /dev/null.
+                let refuse = |why: &str| RecordError::Sdk {
+                    path: path.clone(),
+                    message: format!("{why}; give the path of an .rrd file"),
+                };
+                if path.file_name().is_none() || path.as_os_str().to_string_lossy().ends_with('/') {
+                    return Err(refuse("names no file"));
+                }
+                match std::fs::metadata(path) {
+                    Ok(m) if m.is_dir() => return Err(refuse("is a folder")),
+                    Ok(m) if !m.is_file() => {
+                        return Err(refuse("exists and is not a regular file (a device?)"));
+                    }
+                    _ => {}
+                }
                 if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
                     std::fs::create_dir_all(dir).map_err(|e| sdk_err(path, e))?;
                 }
