@@ -4,8 +4,8 @@
 //! joint torques of each robot by name. A Python exception, or a return
 //! value that cannot be used, stops the run; the step raises it.
 
-use crate::state::{PyRobotState, StateData};
-use crate::task::PyTask;
+use crate::state::{PyRobotState, StateData, arrays_by_name};
+use crate::task::{PyTask, shape_target_at};
 use coteleop::control::{
     ChannelSamples, ControlError, ControlInput, ControlOutput, Controller, LoopSignals,
 };
@@ -13,13 +13,13 @@ use numpy::{AllowTypeChange, PyArray1, PyArrayLike1};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 
 /// The channel's delayed samples at one update.
 #[pyclass(frozen, module = "coteleop._coteleop", name = "ChannelSamples")]
 pub struct PyChannelSamples {
     samples: ChannelSamples,
-    slave_names: Vec<String>,
+    slave_names: Arc<[String]>,
 }
 
 #[pymethods]
@@ -47,28 +47,18 @@ impl PyChannelSamples {
     /// X_i(t - T_b(t)) of each slave as the master receives it, by name, m.
     #[getter]
     fn slaves_x<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        self.by_slave(py, &self.samples.slaves_x)
+        arrays_by_name(py, &self.slave_names, &self.samples.slaves_x)
     }
     /// Xdot_i(t - T_b(t)) of each slave, by name, m/s.
     #[getter]
     fn slaves_xd<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        self.by_slave(py, &self.samples.slaves_xd)
+        arrays_by_name(py, &self.slave_names, &self.samples.slaves_xd)
     }
     fn __repr__(&self) -> String {
         format!(
             "ChannelSamples(forward_delay={}, backward_delay={}, master_x={:?})",
             self.samples.forward_delay_s, self.samples.backward_delay_s, self.samples.master_x
         )
-    }
-}
-
-impl PyChannelSamples {
-    fn by_slave<'py>(&self, py: Python<'py>, v: &[Vec<f64>]) -> PyResult<Bound<'py, PyDict>> {
-        let d = PyDict::new(py);
-        for (name, x) in self.slave_names.iter().zip(v) {
-            d.set_item(name, PyArray1::from_slice(py, x))?;
-        }
-        Ok(d)
     }
 }
 
@@ -122,61 +112,47 @@ impl PyControlInput {
     }
 }
 
-/// The keys a controller's `signals()` may return, as `LoopSignals` fields.
-pub const SIGNAL_VECTORS: [&str; 15] = [
-    "x_m",
-    "x_l_received",
-    "xd_l_received",
-    "e_m",
-    "x_l",
-    "xd_l",
-    "x_d",
-    "e_l",
-    "s_l",
-    "f_l",
-    "locked_weights",
-    "x_s",
-    "x_s_desired",
-    "e_s",
-    "s_s",
-];
+/// The signal port's vectors, each with its key (the `LoopSignals` field
+/// a controller's `signals()` names).
+pub fn signal_vectors_mut(s: &mut LoopSignals) -> [(&'static str, &mut Vec<f64>); 15] {
+    [
+        ("x_m", &mut s.x_m),
+        ("x_l_received", &mut s.x_l_received),
+        ("xd_l_received", &mut s.xd_l_received),
+        ("e_m", &mut s.e_m),
+        ("x_l", &mut s.x_l),
+        ("xd_l", &mut s.xd_l),
+        ("x_d", &mut s.x_d),
+        ("e_l", &mut s.e_l),
+        ("s_l", &mut s.s_l),
+        ("f_l", &mut s.f_l),
+        ("locked_weights", &mut s.locked_weights),
+        ("x_s", &mut s.x_s),
+        ("x_s_desired", &mut s.x_s_desired),
+        ("e_s", &mut s.e_s),
+        ("s_s", &mut s.s_s),
+    ]
+}
 
-/// The scalar keys of the signal port.
-pub const SIGNAL_SCALARS: [&str; 3] = ["delay_forward_s", "delay_backward_s", "channel_energy_j"];
-
-/// The field of `s` named `key`.
-pub fn signal_vector_mut<'a>(s: &'a mut LoopSignals, key: &str) -> Option<&'a mut Vec<f64>> {
-    Some(match key {
-        "x_m" => &mut s.x_m,
-        "x_l_received" => &mut s.x_l_received,
-        "xd_l_received" => &mut s.xd_l_received,
-        "e_m" => &mut s.e_m,
-        "x_l" => &mut s.x_l,
-        "xd_l" => &mut s.xd_l,
-        "x_d" => &mut s.x_d,
-        "e_l" => &mut s.e_l,
-        "s_l" => &mut s.s_l,
-        "f_l" => &mut s.f_l,
-        "locked_weights" => &mut s.locked_weights,
-        "x_s" => &mut s.x_s,
-        "x_s_desired" => &mut s.x_s_desired,
-        "e_s" => &mut s.e_s,
-        "s_s" => &mut s.s_s,
-        _ => return None,
-    })
+/// The signal port's scalars, each with its key.
+fn signal_scalars_mut(s: &mut LoopSignals) -> [(&'static str, &mut f64); 3] {
+    [
+        ("delay_forward_s", &mut s.delay_forward_s),
+        ("delay_backward_s", &mut s.delay_backward_s),
+        ("channel_energy_j", &mut s.channel_energy_j),
+    ]
 }
 
 /// The signal port as a dict of numpy arrays and floats.
 pub fn signals_dict<'py>(py: Python<'py>, s: &LoopSignals) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     let mut s = s.clone();
-    for key in SIGNAL_VECTORS {
-        let v = signal_vector_mut(&mut s, key).expect("every listed key is a field");
+    for (key, v) in signal_vectors_mut(&mut s) {
         d.set_item(key, PyArray1::from_slice(py, v))?;
     }
-    d.set_item("delay_forward_s", s.delay_forward_s)?;
-    d.set_item("delay_backward_s", s.delay_backward_s)?;
-    d.set_item("channel_energy_j", s.channel_energy_j)?;
+    for (key, x) in signal_scalars_mut(&mut s) {
+        d.set_item(key, *x)?;
+    }
     Ok(d)
 }
 
@@ -224,13 +200,12 @@ pub struct PyController {
     reads_channel: bool,
     has_signals: bool,
     task: Option<Py<PyTask>>,
-    slave_names: Vec<String>,
+    /// The task's slaves, shared with every update's channel samples.
+    slave_names: Arc<[String]>,
     /// What the Python side raised (or what was wrong with its return
     /// value) at the update that stopped the run.
     error: Mutex<Option<PyErr>>,
     signals: Option<LoopSignals>,
-    x_s: Vec<f64>,
-    xd_s: Vec<f64>,
 }
 
 /// An optional boolean attribute of the controller object.
@@ -243,11 +218,7 @@ fn flag(obj: &Bound<'_, PyAny>, name: &str, default: bool) -> PyResult<bool> {
 
 impl PyController {
     /// Wraps `obj`, which must have a callable `control`.
-    pub fn new(
-        obj: &Bound<'_, PyAny>,
-        task: Option<Py<PyTask>>,
-        slave_names: Vec<String>,
-    ) -> PyResult<Self> {
+    pub fn new(obj: &Bound<'_, PyAny>, task: Option<Py<PyTask>>) -> PyResult<Self> {
         let callable = |name: &str| -> PyResult<bool> {
             Ok(obj.getattr_opt(name)?.is_some_and(|f| f.is_callable()))
         };
@@ -266,12 +237,12 @@ impl PyController {
             needs_task_dynamics: flag(obj, "needs_task_dynamics", true)?,
             reads_channel: flag(obj, "reads_channel", true)?,
             has_signals: callable("signals")?,
+            slave_names: task
+                .as_ref()
+                .map_or_else(|| Arc::from([]), |t| Arc::from(t.get().slaves.as_slice())),
             task,
-            slave_names,
             error: Mutex::new(None),
             signals: None,
-            x_s: Vec::new(),
-            xd_s: Vec::new(),
         })
     }
 
@@ -300,19 +271,16 @@ impl PyController {
             let data = StateData::from_view(r, input.t_s, self.needs_task_dynamics);
             robots.set_item(r.name, Py::new(py, PyRobotState { data })?)?;
         }
-        if let Some(task) = input.task {
-            let k = task.shape_dim();
-            self.x_s.resize(k, 0.0);
-            self.xd_s.resize(k, 0.0);
-            task.shape_target
-                .sample(input.t_s, &mut self.x_s, &mut self.xd_s);
-        }
+        let (x_s_desired, xd_s_desired) = input
+            .task
+            .map(|t| shape_target_at(t, input.t_s))
+            .unwrap_or_default();
         let channel = match input.channel {
             Some(c) => Some(Py::new(
                 py,
                 PyChannelSamples {
                     samples: c.clone(),
-                    slave_names: self.slave_names.clone(),
+                    slave_names: Arc::clone(&self.slave_names),
                 },
             )?),
             None => None,
@@ -325,8 +293,8 @@ impl PyController {
                 robots: robots.unbind(),
                 task: self.task.as_ref().map(|t| t.clone_ref(py)),
                 channel,
-                x_s_desired: self.x_s.clone(),
-                xd_s_desired: self.xd_s.clone(),
+                x_s_desired,
+                xd_s_desired,
             },
         )
     }
@@ -347,7 +315,7 @@ impl PyController {
             let key: String = key.extract().map_err(|_| {
                 PyTypeError::new_err("signals(): every key must be a signal name (str)")
             })?;
-            if let Some(field) = signal_vector_mut(s, &key) {
+            if let Some((_, field)) = signal_vectors_mut(s).into_iter().find(|(k, _)| *k == key) {
                 let values = float_vector(&v)
                     .map_err(|e| PyTypeError::new_err(format!("signals()['{key}'] {e}")))?;
                 let want = match key.as_str() {
@@ -368,7 +336,9 @@ impl PyController {
                     )));
                 }
                 *field = values;
-            } else if SIGNAL_SCALARS.contains(&key.as_str()) {
+            } else if let Some((_, field)) =
+                signal_scalars_mut(s).into_iter().find(|(k, _)| *k == key)
+            {
                 let x: f64 = v.extract().map_err(|_| {
                     PyTypeError::new_err(format!("signals()['{key}'] must be a number"))
                 })?;
@@ -377,20 +347,14 @@ impl PyController {
                         "signals()['{key}'] is {x}; signals must be finite"
                     )));
                 }
-                match key.as_str() {
-                    "delay_forward_s" => s.delay_forward_s = x,
-                    "delay_backward_s" => s.delay_backward_s = x,
-                    _ => s.channel_energy_j = x,
-                }
+                *field = x;
             } else {
+                let mut all = LoopSignals::default();
+                let mut keys: Vec<&str> = signal_vectors_mut(&mut all).map(|(k, _)| k).to_vec();
+                keys.extend(signal_scalars_mut(&mut all).map(|(k, _)| k));
                 return Err(PyValueError::new_err(format!(
                     "signals() has the key '{key}', which is not a signal; the keys are {}",
-                    SIGNAL_VECTORS
-                        .iter()
-                        .chain(SIGNAL_SCALARS.iter())
-                        .copied()
-                        .collect::<Vec<_>>()
-                        .join(", ")
+                    keys.join(", ")
                 )));
             }
         }

@@ -3,7 +3,7 @@
 
 use crate::controller::{PyController, check_torques, float_vector, signals_dict};
 use crate::errors::{SceneError, SimulationError, json_to_py};
-use crate::state::{PyRobotState, StateData};
+use crate::state::{PyRobotState, StateData, arrays_by_name};
 use crate::task::PyTask;
 use coteleop::control::Role;
 use coteleop::record::RecordTarget;
@@ -30,8 +30,6 @@ struct Inner {
     rrd: Option<PathBuf>,
     /// Its final path, once finished.
     rrd_written: Option<PathBuf>,
-    /// The controller is Python code: steps keep the interpreter.
-    python_controller: bool,
     /// `step_control` was called and `step_apply` not yet.
     between_halves: bool,
     /// The commands as Python holds them between the halves.
@@ -81,19 +79,29 @@ fn overrides(set: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<String>> {
     Ok(out)
 }
 
-/// Why a step failed, as a Python exception: the Python controller's own
-/// error when it raised one, else a `SimulationError`.
-fn step_error(inner: &mut Inner, e: StepError) -> PyErr {
-    let py_err = inner
-        .sim
-        .controller_as::<PyController>()
-        .and_then(PyController::take_error);
-    let why = e.to_string();
-    inner.stopped = Some(why.clone());
-    py_err.unwrap_or_else(|| SimulationError::new_err(why))
-}
-
 impl Inner {
+    /// Why a step failed, as a Python exception: the Python controller's
+    /// own error when it raised one, else a `SimulationError`. The run
+    /// cannot go on.
+    fn step_error(&mut self, e: StepError) -> PyErr {
+        let why = e.to_string();
+        self.stopped = Some(why.clone());
+        self.python_error()
+            .unwrap_or_else(|| SimulationError::new_err(why))
+    }
+
+    /// What the Python controller raised at the update that failed.
+    fn python_error(&self) -> Option<PyErr> {
+        self.sim
+            .controller_as::<PyController>()
+            .and_then(PyController::take_error)
+    }
+
+    /// The controller is Python code: steps keep the interpreter.
+    fn python_controller(&self) -> bool {
+        self.sim.controller_as::<PyController>().is_some()
+    }
+
     fn check_can_step(&self) -> PyResult<()> {
         if let Some(why) = &self.stopped {
             return Err(SimulationError::new_err(format!(
@@ -140,11 +148,8 @@ impl Inner {
         if let Some(d) = &self.commands {
             return Ok(d.bind(py).clone());
         }
-        let d = PyDict::new(py);
+        let d = arrays_by_name(py, names, self.sim.commands())?;
         self.commands = Some(d.clone().unbind());
-        for (name, cmd) in names.iter().zip(self.sim.commands()) {
-            d.set_item(name, PyArray1::from_slice(py, cmd))?;
-        }
         Ok(d)
     }
 
@@ -217,7 +222,7 @@ impl PySimulation {
         py: Python<'_>,
         inner: &mut Inner,
         n: u64,
-        bar: Option<&indicatif_bar::Bar>,
+        bar: Option<&indicatif::ProgressBar>,
     ) -> PyResult<()> {
         inner.check_can_step()?;
         if inner.between_halves {
@@ -229,17 +234,17 @@ impl PySimulation {
         while left > 0 && !inner.sim.is_finished() {
             let chunk = left.min(STEPS_PER_CHECK);
             let t0 = Instant::now();
-            let stepped = if inner.python_controller {
+            let stepped = if inner.python_controller() {
                 step_n(&mut inner.sim, chunk)
             } else {
                 let sim = &mut inner.sim;
                 py.detach(|| step_n(sim, chunk))
             };
             inner.wall_s += t0.elapsed().as_secs_f64();
-            stepped.map_err(|e| step_error(inner, e))?;
+            stepped.map_err(|e| inner.step_error(e))?;
             left -= chunk;
             if let Some(b) = bar {
-                b.set(inner.sim.data().step);
+                b.set_position(inner.sim.data().step);
             }
             py.check_signals()?;
         }
@@ -256,28 +261,6 @@ fn step_n(sim: &mut Simulation, n: u64) -> Result<(), StepError> {
         sim.step()?;
     }
     Ok(())
-}
-
-mod indicatif_bar {
-    //! The progress bar of `run(progress=True)`, on stderr like the CLI's.
-    pub struct Bar(indicatif::ProgressBar);
-    impl Bar {
-        pub fn new(total: u64) -> Self {
-            let b = indicatif::ProgressBar::new(total);
-            if let Ok(style) =
-                indicatif::ProgressStyle::with_template("{bar:40} {percent:>3}% eta {eta}")
-            {
-                b.set_style(style);
-            }
-            Self(b)
-        }
-        pub fn set(&self, step: u64) {
-            self.0.set_position(step);
-        }
-        pub fn finish(&self) {
-            self.0.finish_and_clear();
-        }
-    }
 }
 
 #[pymethods]
@@ -336,7 +319,6 @@ impl PySimulation {
                 recording,
                 rrd,
                 rrd_written: None,
-                python_controller: false,
                 between_halves: false,
                 commands: None,
                 stopped: None,
@@ -466,7 +448,7 @@ impl PySimulation {
         let t0 = Instant::now();
         let r = g.sim.step_control();
         g.wall_s += t0.elapsed().as_secs_f64();
-        r.map_err(|e| step_error(&mut g, e))?;
+        r.map_err(|e| g.step_error(e))?;
         g.between_halves = true;
         g.commands = None;
         Ok(())
@@ -489,7 +471,7 @@ impl PySimulation {
         g.wall_s += t0.elapsed().as_secs_f64();
         g.between_halves = false;
         g.commands = None;
-        r.map_err(|e| step_error(&mut g, e))
+        r.map_err(|e| g.step_error(e))
     }
 
     /// The joint commands by robot name (N m or N per joint, URDF order).
@@ -501,11 +483,7 @@ impl PySimulation {
         if g.between_halves {
             return g.commands_dict(py, &self.robots);
         }
-        let d = PyDict::new(py);
-        for (name, cmd) in self.robots.iter().zip(g.sim.commands()) {
-            d.set_item(name, PyArray1::from_slice(py, cmd))?;
-        }
-        Ok(d)
+        arrays_by_name(py, &self.robots, g.sim.commands())
     }
 
     /// Replaces the commands of the robots named in `value` (held like
@@ -529,12 +507,7 @@ impl PySimulation {
     /// the commands through the actuators, clamped to the effort limits.
     #[getter]
     fn applied<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let g = self.lock()?;
-        let d = PyDict::new(py);
-        for (name, tau) in self.robots.iter().zip(g.sim.applied()) {
-            d.set_item(name, PyArray1::from_slice(py, tau))?;
-        }
-        Ok(d)
+        arrays_by_name(py, &self.robots, self.lock()?.sim.applied())
     }
 
     /// A robot's state as its controller model sees it now: the last
@@ -575,10 +548,11 @@ impl PySimulation {
     #[pyo3(signature = (progress=false))]
     fn run(&self, py: Python<'_>, progress: bool) -> PyResult<Py<PyAny>> {
         let mut g = self.lock()?;
-        let bar = progress.then(|| indicatif_bar::Bar::new(self.total_steps));
+        // On stderr, like the CLI's.
+        let bar = progress.then(|| indicatif::ProgressBar::new(self.total_steps));
         let stepped = self.advance(py, &mut g, u64::MAX, bar.as_ref());
         if let Some(b) = &bar {
-            b.finish();
+            b.finish_and_clear();
         }
         stepped?;
         g.finish_recording().map_err(PyOSError::new_err)?;
@@ -608,35 +582,15 @@ impl PySimulation {
                 "set_controller() between step_control() and step_apply(): call step_apply() first",
             ));
         }
-        let py = controller.py();
-        let slaves = self
-            .task
-            .as_ref()
-            .map(|t| t.get().slaves.clone())
-            .unwrap_or_default();
-        let c = PyController::new(
-            controller,
-            self.task.as_ref().map(|t| t.clone_ref(py)),
-            slaves,
-        )?;
-        match g.sim.set_controller(Box::new(c)) {
-            Ok(()) => {
-                g.python_controller = true;
-                Ok(())
-            }
+        let task = self.task.as_ref().map(|t| t.clone_ref(controller.py()));
+        let c = PyController::new(controller, task)?;
+        g.sim.set_controller(Box::new(c)).map_err(|e| {
             // It is installed but never started: nothing may step it.
-            Err(e) => {
-                g.python_controller = true;
-                g.stopped = Some(format!("the controller's init failed: {e}"));
-                let err = g
-                    .sim
-                    .controller_as::<PyController>()
-                    .and_then(PyController::take_error);
-                Err(err.unwrap_or_else(|| {
-                    SimulationError::new_err(format!("the controller cannot start: {e}"))
-                }))
-            }
-        }
+            g.stopped = Some(format!("the controller's init failed: {e}"));
+            g.python_error().unwrap_or_else(|| {
+                SimulationError::new_err(format!("the controller cannot start: {e}"))
+            })
+        })
     }
 
     /// Finishes the recording (it is renamed into place with the summary

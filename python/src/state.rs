@@ -8,6 +8,7 @@ use nalgebra::DMatrix;
 use numpy::ndarray::Array2;
 use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
 
 /// The task axes' names by row of the geometric Jacobian.
 const AXIS_NAMES: [&str; 6] = ["x", "y", "z", "rx", "ry", "rz"];
@@ -23,23 +24,18 @@ pub struct Matrix {
 impl Matrix {
     /// A copy of `m`, row-major.
     pub fn of(m: &DMatrix<f64>) -> Self {
-        let (rows, cols) = m.shape();
-        let mut values = Vec::with_capacity(rows * cols);
-        for i in 0..rows {
-            values.extend((0..cols).map(|j| m[(i, j)]));
-        }
-        Self { rows, cols, values }
+        Self::rows_of(m, 0..m.nrows())
     }
 
     /// Rows `rows` of `m` (a task Jacobian from the geometric one).
-    fn rows_of(m: &DMatrix<f64>, rows: &[usize]) -> Self {
-        let cols = m.ncols();
-        let mut values = Vec::with_capacity(rows.len() * cols);
-        for &i in rows {
+    fn rows_of(m: &DMatrix<f64>, rows: impl ExactSizeIterator<Item = usize>) -> Self {
+        let (n, cols) = (rows.len(), m.ncols());
+        let mut values = Vec::with_capacity(n * cols);
+        for i in rows {
             values.extend((0..cols).map(|j| m[(i, j)]));
         }
         Self {
-            rows: rows.len(),
+            rows: n,
             cols,
             values,
         }
@@ -151,8 +147,8 @@ impl StateData {
             mass: Matrix::of(&data.mass_matrix),
             coriolis: Matrix::of(&data.coriolis),
             gravity: data.gravity.iter().copied().collect(),
-            jacobian_task: Matrix::rows_of(&data.jacobian, rows),
-            jacobian_dot_task: Matrix::rows_of(&data.jacobian_dot, rows),
+            jacobian_task: Matrix::rows_of(&data.jacobian, rows.iter().copied()),
+            jacobian_dot_task: Matrix::rows_of(&data.jacobian_dot, rows.iter().copied()),
             jacobian_6d: Matrix::of(&data.jacobian),
             ee_pose: Matrix::of(&DMatrix::from_iterator(4, 4, pose.iter().copied())),
             task,
@@ -184,6 +180,19 @@ fn fresh_task(
 
 fn array<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyArray1<f64>> {
     PyArray1::from_slice(py, v)
+}
+
+/// A dict of `names[i]` -> a numpy copy of `values[i]`.
+pub fn arrays_by_name<'py>(
+    py: Python<'py>,
+    names: &[String],
+    values: &[Vec<f64>],
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    for (name, v) in names.iter().zip(values) {
+        d.set_item(name, array(py, v))?;
+    }
+    Ok(d)
 }
 
 /// A robot's state at one instant: the measured joint state, the task

@@ -8,6 +8,14 @@ use pyo3::exceptions::{PyIndexError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+/// X_S^d(t) and its rate of `task`, m and m/s.
+pub fn shape_target_at(task: &CooperativeTask, t: f64) -> (Vec<f64>, Vec<f64>) {
+    let k = task.shape_dim();
+    let (mut x, mut xd) = (vec![0.0; k], vec![0.0; k]);
+    task.shape_target.sample(t, &mut x, &mut xd);
+    (x, xd)
+}
+
 /// One master and two or more slaves on the same task axes.
 #[pyclass(frozen, module = "coteleop._coteleop", name = "Task")]
 pub struct PyTask {
@@ -87,9 +95,7 @@ impl PyTask {
         py: Python<'py>,
         t: f64,
     ) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
-        let k = self.task.shape_dim();
-        let (mut x, mut xd) = (vec![0.0; k], vec![0.0; k]);
-        self.task.shape_target.sample(t, &mut x, &mut xd);
+        let (x, xd) = shape_target_at(&self.task, t);
         (PyArray1::from_vec(py, x), PyArray1::from_vec(py, xd))
     }
     /// Slave `k`'s share of a shape vector (X_S or X_S^d), m per axis: the
