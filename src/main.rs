@@ -745,14 +745,10 @@ fn run_sweep(args: SweepArgs) -> std::result::Result<(), Failure> {
             let out = match out {
                 Some(o) => o,
                 None => {
-                    // Beside the folder, never inside the dataset.
                     let dir = dir.canonicalize().map_err(|e| {
                         anyhow::anyhow!("{}: {e}; give a study's --out folder", dir.display())
                     })?;
-                    let name = dir
-                        .file_name()
-                        .unwrap_or_else(|| std::ffi::OsStr::new("study"));
-                    dir.with_file_name(coteleop::files::name_with_suffix(name, ".parquet"))
+                    coteleop::app::study::merged_table_beside(&dir)
                 }
             };
             let report = coteleop::app::study::merge(&dir, &out, csv.as_deref()).map_err(fail)?;
@@ -810,13 +806,9 @@ fn run_sweep(args: SweepArgs) -> std::result::Result<(), Failure> {
         None => std::thread::available_parallelism().map_or(1, |n| n.get()),
     };
     let study = Study::load(&study_path)?;
-    let out = args.out.unwrap_or_else(|| {
-        PathBuf::from("out").join(
-            study_path
-                .file_stem()
-                .map_or("study".into(), |n| n.to_string_lossy().to_string()),
-        )
-    });
+    let out = args
+        .out
+        .unwrap_or_else(|| coteleop::app::study::default_out(&study_path));
     // A folder that exists already says how it is sharded.
     let existing = coteleop::app::study::folder_sharding(&out).map_err(fail)?;
     let (shard, slurm_array) = match args.shard.as_deref() {

@@ -9,7 +9,7 @@ use numpy::ndarray::Array2;
 use pyo3::exceptions::{PyKeyboardInterrupt, PyOSError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -18,14 +18,6 @@ fn study_err(e: StudyError) -> PyErr {
         StudyError::Io { .. } => PyOSError::new_err(e.to_string()),
         _ => PyStudyError::new_err(e.to_string()),
     }
-}
-
-/// The merged table beside the study folder `out`: `<out>.parquet`.
-fn table_beside(out: &Path) -> PathBuf {
-    let name = out
-        .file_name()
-        .unwrap_or_else(|| std::ffi::OsStr::new("study"));
-    out.with_file_name(coteleop::files::name_with_suffix(name, ".parquet"))
 }
 
 /// Runs every run of the study at `study_path` on `jobs` threads (default:
@@ -52,13 +44,7 @@ pub fn sweep(
         )));
     }
     let study = Study::load(&study_path).map_err(study_err)?;
-    let out = out.unwrap_or_else(|| {
-        PathBuf::from("out").join(
-            study_path
-                .file_stem()
-                .map_or("study".into(), |n| n.to_string_lossy().to_string()),
-        )
-    });
+    let out = out.unwrap_or_else(|| coteleop::app::study::default_out(&study_path));
     let interrupt = Arc::new(AtomicBool::new(false));
     let opts = SweepOptions {
         out: out.clone(),
@@ -101,7 +87,7 @@ pub fn sweep(
             "{left} runs were not executed; call sweep(..., resume=True) to finish them"
         )));
     }
-    let table = table_beside(&out);
+    let table = coteleop::app::study::merged_table_beside(&out);
     py.detach(|| coteleop::app::study::merge(&out, &table, None))
         .map_err(study_err)?;
     Ok(table)

@@ -26,6 +26,24 @@ pub use spec::Study;
 
 use std::path::{Path, PathBuf};
 
+/// The folder a study writes into when none is given: `out/<study name>`.
+pub fn default_out(study_path: &Path) -> PathBuf {
+    PathBuf::from("out").join(
+        study_path
+            .file_stem()
+            .map_or("study".into(), |n| n.to_string_lossy().to_string()),
+    )
+}
+
+/// Where `sweep merge` writes a study folder's table when not told:
+/// `<dir>.parquet`, beside the folder (never inside the dataset).
+pub fn merged_table_beside(dir: &Path) -> PathBuf {
+    let name = dir
+        .file_name()
+        .unwrap_or_else(|| std::ffi::OsStr::new("study"));
+    dir.with_file_name(crate::files::name_with_suffix(name, ".parquet"))
+}
+
 /// How the study folder `out` is sharded, if it exists: what its first
 /// shard recorded, else the count its shard folders carry.
 pub fn folder_sharding(out: &Path) -> Result<Option<Sharding>, StudyError> {
