@@ -33,52 +33,43 @@ impl std::fmt::Display for Interpenetration {
     }
 }
 
+/// What a robot's collider overlaps among the rigid bodies.
+#[derive(Clone, Copy)]
+enum RigidBody {
+    /// `objects[i]`.
+    Object(usize),
+    /// Collider `c` of `robots[r]`.
+    Link(usize, usize),
+}
+
+/// One of a robot's colliders overlapping a rigid body.
+struct RigidOverlap {
+    collider: usize,
+    other: RigidBody,
+    /// Positive inside; negative is the gap, m.
+    depth_m: f64,
+}
+
 impl Plant {
     /// The rigid objects and other robots' links that robot `id`'s links
     /// touch now (closer than `gap_m`, or inside), each once:
     /// `link 'pad' on object 'pedestal' (fixed)`.
     pub fn touching(&self, id: super::RobotId, gap_m: f64) -> Vec<String> {
-        let Some(robot) = self.robots.get(id.index()) else {
+        let ri = id.index();
+        if ri >= self.robots.len() {
             return Vec::new();
-        };
-        let link_name = |r: &super::robot::PlantRobot, ci: usize| {
-            r.link_names
-                .get(r.colliders[ci].link)
-                .map_or("?", String::as_str)
-                .to_string()
-        };
+        }
         let mut found: Vec<String> = Vec::new();
-        for (ci, c) in robot.colliders.iter().enumerate() {
-            let col = &self.world.colliders[c.handle];
-            let near = |handle: rapier3d_f64::prelude::ColliderHandle| {
-                let o = &self.world.colliders[handle];
-                matches!(
-                    query::contact(col.position(), col.shape(), o.position(), o.shape(), gap_m),
-                    Ok(Some(contact)) if contact.dist < gap_m
-                )
+        for o in self.rigid_overlaps(ri, |rj| rj != ri, -gap_m) {
+            let other = match o.other {
+                RigidBody::Object(i) if self.objects[i].fixed => {
+                    format!("{} (fixed)", self.body_name(o.other))
+                }
+                _ => self.body_name(o.other),
             };
-            let mut add = |what: String| {
-                let entry = format!("link '{}' on {what}", link_name(robot, ci));
-                if !found.contains(&entry) {
-                    found.push(entry);
-                }
-            };
-            for object in &self.objects {
-                if near(object.collider) {
-                    let fixed = if object.fixed { " (fixed)" } else { "" };
-                    add(format!("object '{}'{fixed}", object.name));
-                }
-            }
-            for other in self.robots.iter().filter(|o| o.name != robot.name) {
-                for (cj, oc) in other.colliders.iter().enumerate() {
-                    if near(oc.handle) {
-                        add(format!(
-                            "robot '{}' link '{}'",
-                            other.name,
-                            link_name(other, cj)
-                        ));
-                    }
-                }
+            let entry = format!("link '{}' on {other}", self.link_name(ri, o.collider));
+            if !found.contains(&entry) {
+                found.push(entry);
             }
         }
         found
@@ -90,28 +81,20 @@ impl Plant {
     /// links may touch at their joints), the deepest per pair of bodies.
     pub fn interpenetrations(&self, tolerance_m: f64) -> Vec<Interpenetration> {
         let mut found = Vec::new();
-        let body = |ri: usize, ci: usize| {
-            let r = &self.robots[ri];
-            let link = r.colliders[ci].link;
-            format!(
-                "robot '{}' link '{}'",
-                r.name,
-                r.link_names.get(link).map_or("?", String::as_str)
-            )
-        };
         for (ri, robot) in self.robots.iter().enumerate() {
+            // Each pair of robots once.
+            let rigid = self.rigid_overlaps(ri, |rj| rj > ri, tolerance_m);
             for (ci, c) in robot.colliders.iter().enumerate() {
-                let col = &self.world.colliders[c.handle];
-                let (shape, pose) = (col.shape(), col.position());
                 // The sponge: its deepest node inside the collider.
                 if let Some(sponge) = &self.sponge {
+                    let col = &self.world.colliders[c.handle];
                     let depth = sponge
                         .state
                         .pos
                         .iter()
                         .map(|x| {
                             let p = vec_to_glam(x);
-                            let proj = shape.project_point(pose, p, false);
+                            let proj = col.shape().project_point(col.position(), p, false);
                             if proj.is_inside {
                                 (proj.point - p).length()
                             } else {
@@ -121,33 +104,18 @@ impl Plant {
                         .fold(0.0, f64::max);
                     if depth > tolerance_m {
                         found.push(Interpenetration {
-                            robot_body: body(ri, ci),
+                            robot_body: self.body_name(RigidBody::Link(ri, ci)),
                             other: "the sponge".into(),
                             depth_m: depth,
                         });
                     }
                 }
-                let mut against = |other: String, handle: rapier3d_f64::prelude::ColliderHandle| {
-                    let o = &self.world.colliders[handle];
-                    if let Ok(Some(contact)) =
-                        query::contact(pose, shape, o.position(), o.shape(), 0.0)
-                        && -contact.dist > tolerance_m
-                    {
-                        found.push(Interpenetration {
-                            robot_body: body(ri, ci),
-                            other,
-                            depth_m: -contact.dist,
-                        });
-                    }
-                };
-                for object in &self.objects {
-                    against(format!("object '{}'", object.name), object.collider);
-                }
-                // Each pair of robots once.
-                for (rj, other) in self.robots.iter().enumerate().skip(ri + 1) {
-                    for (cj, oc) in other.colliders.iter().enumerate() {
-                        against(body(rj, cj), oc.handle);
-                    }
+                for o in rigid.iter().filter(|o| o.collider == ci) {
+                    found.push(Interpenetration {
+                        robot_body: self.body_name(RigidBody::Link(ri, ci)),
+                        other: self.body_name(o.other),
+                        depth_m: o.depth_m,
+                    });
                 }
             }
         }
@@ -163,5 +131,75 @@ impl Plant {
             }
         }
         deepest
+    }
+
+    /// The overlaps of robot `ri`'s colliders deeper than `depth_m`
+    /// (negative: closer than that gap) with the rigid objects and the
+    /// links of the robots `with_robot` accepts.
+    fn rigid_overlaps(
+        &self,
+        ri: usize,
+        with_robot: impl Fn(usize) -> bool,
+        depth_m: f64,
+    ) -> Vec<RigidOverlap> {
+        let prediction_m = (-depth_m).max(0.0);
+        let mut others: Vec<(RigidBody, rapier3d_f64::prelude::ColliderHandle)> =
+            (0..self.objects.len())
+                .map(|i| (RigidBody::Object(i), self.objects[i].collider))
+                .collect();
+        for (rj, other) in self
+            .robots
+            .iter()
+            .enumerate()
+            .filter(|(rj, _)| with_robot(*rj))
+        {
+            for (cj, oc) in other.colliders.iter().enumerate() {
+                others.push((RigidBody::Link(rj, cj), oc.handle));
+            }
+        }
+        let mut found = Vec::new();
+        for (ci, c) in self.robots[ri].colliders.iter().enumerate() {
+            let col = &self.world.colliders[c.handle];
+            for &(other, handle) in &others {
+                let o = &self.world.colliders[handle];
+                if let Ok(Some(contact)) = query::contact(
+                    col.position(),
+                    col.shape(),
+                    o.position(),
+                    o.shape(),
+                    prediction_m,
+                ) && -contact.dist > depth_m
+                {
+                    found.push(RigidOverlap {
+                        collider: ci,
+                        other,
+                        depth_m: -contact.dist,
+                    });
+                }
+            }
+        }
+        found
+    }
+
+    /// The link collider `ci` of robot `ri` belongs to.
+    fn link_name(&self, ri: usize, ci: usize) -> &str {
+        let r = &self.robots[ri];
+        r.link_names
+            .get(r.colliders[ci].link)
+            .map_or("?", String::as_str)
+    }
+
+    /// `object 'pedestal'`, `robot 'slave1' link 'pad'`.
+    fn body_name(&self, b: RigidBody) -> String {
+        match b {
+            RigidBody::Object(i) => format!("object '{}'", self.objects[i].name),
+            RigidBody::Link(r, c) => {
+                format!(
+                    "robot '{}' link '{}'",
+                    self.robots[r].name,
+                    self.link_name(r, c)
+                )
+            }
+        }
     }
 }
