@@ -1,9 +1,15 @@
 //! Model kernels (FK, Jacobian, CRBA, RNEA, Coriolis matrix, all at once,
-//! task space) on the shipped arms and the 6-DOF UR-like fixture.
-//! Each kernel runs its own forward kinematics, as a caller would.
+//! task space) on the shipped arms and the 6-DOF UR-like fixture; each
+//! kernel runs its own forward kinematics, as a caller would. And the
+//! sponge lattice's step (1 ms) at 4^3, 8^3 and 12^3 nodes, free and
+//! squeezed between two plates: its cost per node.
 
 use coteleop::model::{RobotModel, TaskAxes, TaskSpace, dynamics, kinematics};
+use coteleop::plant::contact::{Obstacle, ObstacleWrench, ShapeBounds};
+use coteleop::plant::sponge::{SpongeModel, SpongeParams};
 use criterion::{Criterion, criterion_group, criterion_main};
+use nalgebra::{Isometry3, Vector3};
+use parry3d_f64::shape::SharedShape;
 use std::hint::black_box;
 
 fn robots() -> Vec<(&'static str, RobotModel, &'static str)> {
@@ -60,9 +66,80 @@ fn kernels(c: &mut Criterion) {
     }
 }
 
+/// The paper scene's sponge (10 x 10 x 11 cm, 50 g, 200 N/m, 2 N s/m) at
+/// `n`^3 nodes, and two plates squeezing it 1 cm along z.
+fn sponge_and_plates(n: usize) -> (SpongeModel, Vec<Obstacle>) {
+    let model = SpongeModel::new(SpongeParams {
+        size_m: Vector3::new(0.1, 0.1, 0.11),
+        resolution: [n, n, n],
+        mass_kg: 0.05,
+        stiffness_n_per_m: 200.0,
+        damping_n_s_per_m: 2.0,
+        friction: 0.8,
+        grasp_axis: 2,
+        node_radius_m: None,
+        contact_stiffness_n_per_m: None,
+        world_from_sponge: Isometry3::translation(0.0, 0.0, 0.5),
+    })
+    .expect("sponge");
+    let plate = |z: f64| {
+        let shape = SharedShape::cuboid(0.08, 0.08, 0.005);
+        Obstacle {
+            bounds: ShapeBounds::of(&shape),
+            shape,
+            world_from_shape: Isometry3::translation(0.0, 0.0, z),
+            center_m: Vector3::new(0.0, 0.0, z),
+            linear_velocity: Vector3::zeros(),
+            angular_velocity: Vector3::zeros(),
+        }
+    };
+    let half = 0.055 - 0.005;
+    (
+        model,
+        vec![plate(0.5 - half - 0.005), plate(0.5 + half + 0.005)],
+    )
+}
+
+fn sponge(c: &mut Criterion) {
+    let mut g = c.benchmark_group("sponge");
+    let dt = 1e-3;
+    let gravity = Vector3::new(0.0, 0.0, -9.81);
+    for n in [4usize, 8, 12] {
+        let (model, plates) = sponge_and_plates(n);
+        let substeps = model.substeps_for(dt, 1);
+        let mut wrenches = vec![ObstacleWrench::default(); plates.len()];
+        let mut free = model.rest_state();
+        g.bench_function(format!("free_{n}^3_{substeps}sub"), |b| {
+            b.iter(|| {
+                free.step(&model, dt, substeps, &gravity, &[], None, &mut []);
+            })
+        });
+        // Squeezed: settle 0.2 s first so the plates' contacts are on.
+        let mut held = model.rest_state();
+        for _ in 0..200 {
+            held.step(&model, dt, substeps, &gravity, &plates, None, &mut wrenches);
+        }
+        g.bench_function(format!("squeezed_{n}^3_{substeps}sub"), |b| {
+            b.iter(|| {
+                wrenches.iter_mut().for_each(ObstacleWrench::clear);
+                held.step(
+                    &model,
+                    dt,
+                    substeps,
+                    &gravity,
+                    black_box(&plates),
+                    None,
+                    &mut wrenches,
+                );
+            })
+        });
+    }
+    g.finish();
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().warm_up_time(std::time::Duration::from_millis(300)).measurement_time(std::time::Duration::from_secs(1));
-    targets = kernels
+    targets = kernels, sponge
 }
 criterion_main!(benches);

@@ -273,3 +273,49 @@ impl ObstacleWrench {
         *self = Self::default();
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The accumulated impedance is L^T G L summed over contacts, L the
+    /// map from the obstacle's twist to the contact point's velocity.
+    #[test]
+    fn impedance_is_the_contacts_quadratic_form() {
+        let contacts = [
+            (
+                3.0,
+                1.5,
+                Vector3::new(0.0, 0.6, 0.8),
+                Vector3::new(0.02, -0.05, 0.03),
+            ),
+            (
+                2.0,
+                0.0,
+                Vector3::new(1.0, 0.0, 0.0),
+                Vector3::new(-0.04, 0.01, 0.0),
+            ),
+            (
+                0.5,
+                0.5,
+                Vector3::new(0.0, 0.0, -1.0),
+                Vector3::new(0.1, 0.2, -0.3),
+            ),
+        ];
+        let mut w = ObstacleWrench::default();
+        let mut want = Matrix6::zeros();
+        for (normal, tangent, n, rho) in contacts {
+            w.add_impedance(normal, tangent, &n, &rho);
+            let g = Matrix3::identity() * tangent + n * n.transpose() * (normal - tangent);
+            let mut l = nalgebra::Matrix3x6::zeros();
+            l.fixed_view_mut::<3, 3>(0, 0)
+                .copy_from(&Matrix3::identity());
+            l.fixed_view_mut::<3, 3>(0, 3)
+                .copy_from(&(-rho.cross_matrix()));
+            want += l.transpose() * g * l;
+        }
+        let err = (w.impedance - want).abs().max();
+        assert!(err < 1e-14, "{err}\n{}\n{want}", w.impedance);
+        assert!((w.impedance - w.impedance.transpose()).abs().max() < 1e-15);
+    }
+}
