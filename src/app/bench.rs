@@ -825,9 +825,10 @@ pub fn substeps_table(scenes_dir: &Path, base: &[String], repeats: usize) -> Res
 }
 
 /// A study's throughput at each of `jobs` (the whole study run into a
-/// temporary folder each time), and its per-run overhead: the median over
-/// `probes` runs of the setup (scene, compile, URDFs, plant) against the
-/// median run.
+/// temporary folder each time), beside the machine's ceiling for it (the
+/// study as that many shard processes at once), and its per-run overhead:
+/// the median over `probes` runs of the setup (scene, compile, URDFs,
+/// plant) against the median run.
 pub fn study_table(
     study: &Path,
     jobs: &[usize],
@@ -860,6 +861,7 @@ pub fn study_table(
         "jobs", "wall s", "runs/s", "speedup"
     );
     let mut base = None;
+    let mut rates = Vec::new();
     for &j in jobs {
         let out =
             std::env::temp_dir().join(format!("coteleop-bench-study-{}-{j}", std::process::id()));
@@ -882,8 +884,77 @@ pub fn study_table(
         let rate = runs as f64 / wall;
         let speedup = rate / *base.get_or_insert(rate);
         println!("{j:>5} {wall:>9.2} {rate:>8.2} {speedup:>7.2}x");
+        rates.push((j, rate));
+    }
+    // The machine's ceiling for the same work: the study as separate
+    // processes, one shard each, one run at a time, all at once.
+    let processes = jobs.iter().copied().max().unwrap_or(1);
+    if processes > 1 {
+        let wall = shards_as_processes(study, processes)?;
+        let rate = runs as f64 / wall;
+        let speedup = rate / base.unwrap_or(rate);
+        println!(
+            "{:>5} {wall:>9.2} {rate:>8.2} {speedup:>7.2}x  ({processes} processes, one shard each, --jobs 1)",
+            "-"
+        );
+        if let Some(&(_, threads)) = rates.iter().find(|(j, _)| *j == processes) {
+            println!(
+                "--jobs {processes} reaches {:.1} % of {processes} processes",
+                100.0 * threads / rate
+            );
+        }
     }
     Ok(())
+}
+
+/// Wall time of `study` run as `count` `coteleop sweep --shard k/count
+/// --jobs 1` processes started together (into a temporary folder), s.
+fn shards_as_processes(study: &Path, count: usize) -> Result<f64, crate::app::study::StudyError> {
+    use crate::app::study::StudyError;
+    let exe = std::env::current_exe().map_err(|e| StudyError::io(Path::new("coteleop"), e))?;
+    let out = std::env::temp_dir().join(format!(
+        "coteleop-bench-study-{}-processes",
+        std::process::id()
+    ));
+    let _ = std::fs::remove_dir_all(&out);
+    let t0 = std::time::Instant::now();
+    let children: Result<Vec<_>, _> = (0..count)
+        .map(|k| {
+            std::process::Command::new(&exe)
+                .arg("sweep")
+                .arg(study)
+                .args(["--jobs", "1", "--shard", &format!("{k}/{count}"), "--out"])
+                .arg(&out)
+                .stdout(std::process::Stdio::null())
+                .stderr(std::process::Stdio::null())
+                .spawn()
+        })
+        .collect();
+    let mut failed = None;
+    match children {
+        Ok(children) => {
+            for mut c in children {
+                match c.wait() {
+                    Ok(status) if status.success() => {}
+                    Ok(status) => failed = Some(format!("a shard process ended with {status}")),
+                    Err(e) => failed = Some(e.to_string()),
+                }
+            }
+        }
+        Err(e) => failed = Some(e.to_string()),
+    }
+    let wall = t0.elapsed().as_secs_f64();
+    let _ = std::fs::remove_dir_all(&out);
+    if stop_flag().is_some_and(|f| f.load(std::sync::atomic::Ordering::Relaxed)) {
+        return Err(StudyError::Interrupted);
+    }
+    match failed {
+        Some(why) => Err(StudyError::io(
+            study,
+            format!("the study's shards as processes ({}): {why}", exe.display()),
+        )),
+        None => Ok(wall),
+    }
 }
 
 /// The sensors profiles of the sensing comparison.

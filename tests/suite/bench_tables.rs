@@ -202,3 +202,70 @@ fn the_classics_comparison_covers_every_kind_channel_and_scene() {
         "{text}"
     );
 }
+
+#[test]
+fn the_study_table_sets_the_threads_beside_as_many_shard_processes() {
+    let dir = crate::common::temp_dir("bench-study");
+    let study = dir.join("s.toml");
+    std::fs::write(
+        &study,
+        format!(
+            "scene = \"{}\"\nseeds = 2\nmetrics = [\"locked_error_rms_m\"]\nset = [\"sim.duration_s=0.1\"]\n[[axis]]\nkey = \"uncertainty.fraction\"\nvalues = [0.0, 0.5]\n",
+            crate_path("scenes/paper_sim.toml").display()
+        ),
+    )
+    .unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_coteleop"))
+        .args(["bench", "--study"])
+        .arg(&study)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // Rows: jobs 1, jobs 2, then the two shard processes; each with a
+    // positive wall time and rate.
+    let rows: Vec<Vec<&str>> = text
+        .lines()
+        .map(|l| l.split_whitespace().collect::<Vec<_>>())
+        .filter(|w| w.len() >= 4 && matches!(w[0], "1" | "2" | "-"))
+        .collect();
+    assert_eq!(
+        rows.iter().map(|w| w[0]).collect::<Vec<_>>(),
+        ["1", "2", "-"],
+        "{text}"
+    );
+    for w in &rows {
+        let (wall, rate): (f64, f64) = (w[1].parse().unwrap(), w[2].parse().unwrap());
+        // 4 runs: the rate is the runs over the wall time (both printed to
+        // 0.005).
+        let rounding = 0.005 * (rate + wall) + 1e-4;
+        assert!(wall > 0.0 && (rate * wall - 4.0).abs() <= rounding, "{w:?}");
+    }
+    assert!(
+        text.contains("(2 processes, one shard each, --jobs 1)"),
+        "{text}"
+    );
+    let share: f64 = text
+        .lines()
+        .find_map(|l| l.strip_prefix("--jobs 2 reaches "))
+        .and_then(|r| r.split_whitespace().next())
+        .unwrap_or_else(|| panic!("no share line: {text}"))
+        .parse()
+        .unwrap();
+    assert!(share > 0.0, "{text}");
+    // The processes' temporary folder is gone.
+    let leftover = std::fs::read_dir(std::env::temp_dir())
+        .unwrap()
+        .filter_map(Result::ok)
+        .any(|e| {
+            e.file_name().to_string_lossy().ends_with("-processes")
+                && e.file_name()
+                    .to_string_lossy()
+                    .starts_with("coteleop-bench-study-")
+        });
+    assert!(!leftover, "a shard-process folder was left behind");
+}
