@@ -5,6 +5,7 @@ use clap::{Parser, Subcommand};
 use coteleop::app::inspect;
 use coteleop::metrics::Summary;
 use coteleop::model::RobotModel;
+use coteleop::record::rerun_api as rerun;
 use coteleop::session::{RunError, RunOptions};
 use coteleop::sim::Simulation;
 use std::io::IsTerminal;

@@ -7,9 +7,11 @@
 //! The same stream can go live to a running Rerun viewer over gRPC, alone
 //! or beside the file (one stream, two sinks).
 
+use rerun_api as rerun;
 pub mod layout;
 pub mod observer;
 pub mod recover;
+pub mod rerun_api;
 pub mod sink;
 pub(crate) mod world;
 

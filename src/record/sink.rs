@@ -8,6 +8,7 @@
 //! the data is written or failed, and the failure's cause (the operating
 //! system's "no space left on device") reaches the run.
 
+use super::rerun_api as rerun;
 use re_log_encoding::{CrateVersion, EncodeError, Encoder, EncodingOptions};
 use rerun::external::re_log_types::LogMsg;
 use rerun::sink::{LogSink, SinkFlushError};

@@ -1,6 +1,7 @@
 //! What the 3D view shows: robot geometry, link poses, the sponge, contact
 //! arrows, free objects, and the embedded blueprint.
 
+use super::rerun_api as rerun;
 use super::{RecordError, Recorder, layout};
 use crate::model::{RobotModel, ShapeKind};
 use nalgebra::{Isometry3, Vector3};

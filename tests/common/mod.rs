@@ -1,6 +1,8 @@
 //! Shared test helpers: random URDF chains, shipped robots, finite differences.
 #![allow(dead_code)]
 
+use coteleop::record::rerun_api as rerun;
+
 use coteleop::model::{RobotModel, dynamics};
 use nalgebra::{DMatrix, DVector};
 use proptest::prelude::*;

@@ -5,6 +5,7 @@
 //! and a crashed run's `.partial` recording still plots.
 
 use crate::common::{coteleop, crate_path, record, temp_dir};
+use coteleop::record::rerun_api as rerun;
 use std::path::Path;
 use std::process::Command;
 

@@ -4,6 +4,7 @@
 //! the messages when no viewer answers.
 
 use crate::common::{RrdChunk, coteleop, crate_path, read_rrd, rrd_chunk, temp_dir};
+use coteleop::record::rerun_api as rerun;
 use rerun::external::re_grpc_server::{self, ServerOptions, shutdown};
 use std::net::{SocketAddr, TcpListener, TcpStream};
 use std::time::{Duration, Instant};

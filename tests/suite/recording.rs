@@ -3,6 +3,7 @@
 //! normal run, a diverged run, Ctrl-C and a panic; bad input leaves no file.
 
 use crate::common::{RrdChunk, coteleop, crate_path, read_rrd, record, temp_dir};
+use coteleop::record::rerun_api as rerun;
 use std::process::Command;
 
 /// Rows of an entity on the timelines (static data and the blueprint left out).

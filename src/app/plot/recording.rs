@@ -3,6 +3,7 @@
 //! and the run's summary when the recording holds one.
 
 use super::PlotError;
+use crate::record::rerun_api as rerun;
 use std::collections::BTreeMap;
 use std::path::Path;
 
