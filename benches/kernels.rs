@@ -82,8 +82,9 @@ fn sponge_and_plates(n: usize) -> (SpongeModel, Vec<Obstacle>) {
         world_from_sponge: Isometry3::translation(0.0, 0.0, 0.5),
     })
     .expect("sponge");
+    let plate_half_m = 0.005;
     let plate = |z: f64| {
-        let shape = SharedShape::cuboid(0.08, 0.08, 0.005);
+        let shape = SharedShape::cuboid(0.08, 0.08, plate_half_m);
         Obstacle {
             bounds: ShapeBounds::of(&shape),
             shape,
@@ -93,11 +94,10 @@ fn sponge_and_plates(n: usize) -> (SpongeModel, Vec<Obstacle>) {
             angular_velocity: Vector3::zeros(),
         }
     };
-    let half = 0.055 - 0.005;
-    (
-        model,
-        vec![plate(0.5 - half - 0.005), plate(0.5 + half + 0.005)],
-    )
+    // Each face pushed 5 mm in from the sponge's 55 mm half height.
+    let face_m = 0.055 - 0.005;
+    let centre = |side: f64| 0.5 + side * (face_m + plate_half_m);
+    (model, vec![plate(centre(-1.0)), plate(centre(1.0))])
 }
 
 fn sponge(c: &mut Criterion) {

@@ -863,8 +863,7 @@ pub fn study_table(
     let mut base = None;
     let mut rates = Vec::new();
     for &j in jobs {
-        let out =
-            std::env::temp_dir().join(format!("coteleop-bench-study-{}-{j}", std::process::id()));
+        let out = study_scratch(&j.to_string());
         let _ = std::fs::remove_dir_all(&out);
         let t0 = std::time::Instant::now();
         let outcome = prepared.run_shard(&SweepOptions {
@@ -907,15 +906,20 @@ pub fn study_table(
     Ok(())
 }
 
+/// The temporary folder a timed study writes into, named by `label`.
+fn study_scratch(label: &str) -> PathBuf {
+    std::env::temp_dir().join(format!(
+        "coteleop-bench-study-{}-{label}",
+        std::process::id()
+    ))
+}
+
 /// Wall time of `study` run as `count` `coteleop sweep --shard k/count
 /// --jobs 1` processes started together (into a temporary folder), s.
 fn shards_as_processes(study: &Path, count: usize) -> Result<f64, crate::app::study::StudyError> {
     use crate::app::study::StudyError;
     let exe = std::env::current_exe().map_err(|e| StudyError::io(Path::new("coteleop"), e))?;
-    let out = std::env::temp_dir().join(format!(
-        "coteleop-bench-study-{}-processes",
-        std::process::id()
-    ));
+    let out = study_scratch("processes");
     let _ = std::fs::remove_dir_all(&out);
     let t0 = std::time::Instant::now();
     let children: Result<Vec<_>, _> = (0..count)

@@ -205,7 +205,10 @@ fn the_classics_comparison_covers_every_kind_channel_and_scene() {
 
 #[test]
 fn the_study_table_sets_the_threads_beside_as_many_shard_processes() {
-    let dir = crate::common::temp_dir("bench-study");
+    let dir = temp_dir("bench-study");
+    // The bench's temporary study folders go under its own folder here.
+    let scratch = dir.join("tmp");
+    std::fs::create_dir_all(&scratch).unwrap();
     let study = dir.join("s.toml");
     std::fs::write(
         &study,
@@ -218,6 +221,7 @@ fn the_study_table_sets_the_threads_beside_as_many_shard_processes() {
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_coteleop"))
         .args(["bench", "--study"])
         .arg(&study)
+        .env("TMPDIR", &scratch)
         .output()
         .unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
@@ -257,15 +261,21 @@ fn the_study_table_sets_the_threads_beside_as_many_shard_processes() {
         .parse()
         .unwrap();
     assert!(share > 0.0, "{text}");
-    // The processes' temporary folder is gone.
-    let leftover = std::fs::read_dir(std::env::temp_dir())
+    // Every timed study's folder, the processes' one too, is gone.
+    let leftover: Vec<_> = std::fs::read_dir(&scratch)
         .unwrap()
         .filter_map(Result::ok)
-        .any(|e| {
-            e.file_name().to_string_lossy().ends_with("-processes")
-                && e.file_name()
-                    .to_string_lossy()
-                    .starts_with("coteleop-bench-study-")
-        });
-    assert!(!leftover, "a shard-process folder was left behind");
+        .map(|e| e.file_name())
+        .collect();
+    assert!(leftover.is_empty(), "left behind: {leftover:?}");
+    // And the bench does write there: with TMPDIR a file, it cannot run.
+    let not_a_folder = dir.join("not-a-folder");
+    std::fs::write(&not_a_folder, "").unwrap();
+    let refused = std::process::Command::new(env!("CARGO_BIN_EXE_coteleop"))
+        .args(["bench", "--study"])
+        .arg(&study)
+        .env("TMPDIR", &not_a_folder)
+        .output()
+        .unwrap();
+    assert!(!refused.status.success(), "{refused:?}");
 }
