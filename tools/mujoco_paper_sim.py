@@ -19,8 +19,8 @@ coteleop's plant where the two can match:
   spanning size - 2 radius as in SpongeModel::new) joined by coteleop's 360
   springs (edges and face diagonals) as spatial tendons with coteleop's
   per-spring stiffness and damping (derived from the scene's 200 N/m and
-  2 N s/m by SpongeModel's static solve; `--check-constants` redoes that
-  solve in numpy);
+  2 N s/m as SpongeModel does, by the lattice's static solve, here in
+  numpy);
 - ground plane, friction 0.8, gravity -9.81 z, dt 1 ms.
 
 The grasp. The arms hold a squeezing posture with stiff joint position servos
@@ -103,12 +103,8 @@ import time
 import mujoco
 import numpy as np
 
-# SpongeModel::new for paper_sim's [sponge] (size 0.1 x 0.1 x 0.11 m, 4^3
-# nodes, 0.05 kg, stiffness 200 N/m, damping 2 N s/m): per-spring constants
-# and the default node radius (a quarter of the smallest spacing).
-SPRING_K = 16.372420768827684
-SPRING_C = 0.16372420768827686
-NODE_RADIUS = 0.008333333333333333
+# paper_sim's [sponge]; its per-spring constants and node radius are
+# derived below as SpongeModel::new derives them.
 SPONGE = dict(center=(0.0, 0.0, 0.757), size=(0.1, 0.1, 0.11), res=(4, 4, 4), mass=0.05,
               stiffness=200.0, damping=2.0)
 ARMS = [  # name, base xyz, base rpy, tray (size, xyz in the tip frame), touches the world
@@ -116,6 +112,8 @@ ARMS = [  # name, base xyz, base rpy, tray (size, xyz in the tip frame), touches
     ("slave1", (1.0218, 0.0, 1.629), (math.pi / 2, 0, math.pi), ((0.12, 0.08, 0.12), (0, -0.06, 0)), True),
     ("slave2", (-1.0218, 0.0, 1.299), (math.pi / 2, 0, 0), ((0.12, 0.08, 0.12), (0, 0.06, 0)), True),
 ]
+# SpongeModel's default node radius: a quarter of the smallest spacing.
+NODE_RADIUS = 0.25 * min(s / (m - 1) for s, m in zip(SPONGE["size"], SPONGE["res"]))
 Q0 = (-1.2, 1.2)
 SERVO_KP, SERVO_KV = 2e4, 200.0
 CONTACT_SOLREF = "0.01 1"
@@ -207,10 +205,10 @@ def grasp_faces():
     return list(range(nx * ny)), list(range(nx * ny * (nz - 1), nx * ny * nz))
 
 
-def check_constants():
-    """SpongeModel's constants again: the node radius, and the lattice's
-    stiffness between frictionless plates for k = 1 (static_stiffness, here
-    a direct solve), so k = stiffness / K1 and c = damping / K1."""
+def spring_constants():
+    """SpongeModel's per-spring stiffness and damping, N/m and N s/m: the
+    scene's values over K1, the lattice's stiffness between frictionless
+    plates for k = 1 (static_stiffness, here a direct solve)."""
     pts, springs = lattice()
     pts = np.array(pts)
     n = len(pts)
@@ -228,17 +226,12 @@ def check_constants():
     free = ~fixed
     u[free] = np.linalg.solve(K[np.ix_(free, free)] + 1e-9 * np.eye(free.sum()), -K[np.ix_(free, fixed)] @ u[fixed])
     k1 = abs((K @ u)[[3 * v + 2 for v in plus]].sum())
-    radius = 0.25 * min(s / (m - 1) for s, m in zip(SPONGE["size"], SPONGE["res"]))
-    print(f"K1 {k1:.12g}: spring k {SPONGE['stiffness'] / k1:.15g} (script {SPRING_K}), "
-          f"c {SPONGE['damping'] / k1:.15g} (script {SPRING_C}); node radius {radius:.15g} (script {NODE_RADIUS})")
-    ok = (math.isclose(SPONGE["stiffness"] / k1, SPRING_K, rel_tol=1e-9)
-          and math.isclose(SPONGE["damping"] / k1, SPRING_C, rel_tol=1e-9)
-          and math.isclose(radius, NODE_RADIUS, rel_tol=1e-12))
-    return ok
+    return SPONGE["stiffness"] / k1, SPONGE["damping"] / k1
 
 
 def model_xml(cone, solver, noslip, impratio):
     pts, springs = lattice()
+    spring_k, spring_c = spring_constants()
     m = SPONGE["mass"] / len(pts)
     nodes = "".join(f"""
   <body name="node{v}" pos="{p[0]:.12g} {p[1]:.12g} {p[2]:.12g}">
@@ -247,7 +240,7 @@ def model_xml(cone, solver, noslip, impratio):
     <site name="s{v}"/>
   </body>""" for v, p in enumerate(pts))
     tendons = "".join(
-        f'  <spatial stiffness="{SPRING_K}" damping="{SPRING_C}" springlength="{math.dist(pts[a], pts[b]):.12g}">'
+        f'  <spatial stiffness="{spring_k}" damping="{spring_c}" springlength="{math.dist(pts[a], pts[b]):.12g}">'
         f'<site site="s{a}"/><site site="s{b}"/></spatial>\n' for a, b in springs)
     servos = "".join(f'  <position joint="{a[0]}_j{j}" kp="{SERVO_KP}" kv="{SERVO_KV}"/>\n'
                      for a in ARMS for j in (1, 2))
@@ -449,11 +442,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--steps", type=int, default=20000, help="MuJoCo steps per repeat (20 s, the scene's duration)")
-    ap.add_argument("--check-constants", action="store_true",
-                    help="only recompute the sponge's spring constants and node radius and compare")
     args = ap.parse_args()
-    if args.check_constants:
-        sys.exit(0 if check_constants() else 1)
     print(f"MuJoCo {mujoco.__version__}, {args.steps} steps per repeat, median of {args.repeats}; "
           f"{os.cpu_count()} CPUs: timings on a shared machine are noisy")
     before, machine = time_coteleop(args.repeats)
