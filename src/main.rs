@@ -187,7 +187,8 @@ struct RunArgs {
     realtime: Option<f64>,
     /// Stream the recording live to a running Rerun viewer (default URL:
     /// the viewer's own, rerun+http://127.0.0.1:9876/proxy). Alone it
-    /// writes no file; with --rrd it writes the file too.
+    /// writes no file; with --rrd it writes the file too. Plain gRPC only
+    /// (rerun+http): for a remote viewer, tunnel its port.
     #[arg(long, value_name = "URL", num_args = 0..=1, default_missing_value = rerun::DEFAULT_CONNECT_URL)]
     connect: Option<String>,
     /// Fail (exit 1) when the run has any warning: a start inside

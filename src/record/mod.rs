@@ -647,12 +647,27 @@ impl Recorder {
 }
 
 /// A viewer's gRPC URL (`rerun+http://host:port/proxy`), checked.
+///
+/// Plain gRPC only: coteleop links the Rerun SDK without a TLS crypto
+/// provider (the data-platform client that brings one is left out of the
+/// build), so a `rerun+https://` or `rerun://` viewer is refused here
+/// rather than failing inside the SDK's connect thread.
 pub fn parse_viewer_url(url: &str) -> Result<rerun::external::re_uri::ProxyUri, RecordError> {
-    url.parse()
-        .map_err(|e: rerun::external::re_uri::Error| RecordError::ViewerUrl {
+    use rerun::external::re_uri::{Error, ProxyUri, Scheme};
+    let uri: ProxyUri = url.parse().map_err(|e: Error| RecordError::ViewerUrl {
+        url: url.to_string(),
+        message: e.to_string(),
+    })?;
+    if uri.origin.scheme == Scheme::RerunHttps {
+        return Err(RecordError::ViewerUrl {
             url: url.to_string(),
-            message: e.to_string(),
-        })
+            message: "this build streams over plain gRPC only, not TLS (rerun+https, rerun); \
+                      reach a remote viewer through a tunnel to its port \
+                      (ssh -L 9876:127.0.0.1:9876 HOST)"
+                .to_string(),
+        });
+    }
+    Ok(uri)
 }
 
 /// A gRPC sink to the viewer at `url` once it is connected, or None when

@@ -187,3 +187,28 @@ fn a_url_that_is_not_a_viewer_is_refused_before_the_run() {
         "{stderr}"
     );
 }
+
+#[test]
+fn a_tls_viewer_url_is_refused_before_the_run_with_the_way_around() {
+    // The build links no TLS provider: refused at once, not a connect
+    // thread failing later.
+    for url in [
+        "rerun+https://127.0.0.1:443/proxy",
+        "rerun://127.0.0.1:443/proxy",
+    ] {
+        let out = coteleop()
+            .arg("run")
+            .arg(crate_path("scenes/paper_sim.toml"))
+            .args(["--duration", "0.2", "--connect", url])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{stderr}");
+        assert!(
+            stderr.contains(&format!("--connect {url}"))
+                && stderr.contains("plain gRPC only")
+                && stderr.contains("ssh -L 9876"),
+            "{stderr}"
+        );
+    }
+}
