@@ -387,8 +387,14 @@ def time_mujoco(variant, steps, repeats):
     return row
 
 
-def time_coteleop(repeats):
-    out = subprocess.run(["./target/release/coteleop", "bench", "scenes/paper_sim.toml",
+def default_coteleop():
+    """The release binary of the cargo target folder in use."""
+    target = os.environ.get("CARGO_TARGET_DIR") or "target"
+    return os.path.join(target, "release", "coteleop")
+
+
+def time_coteleop(coteleop, repeats):
+    out = subprocess.run([coteleop, "bench", "scenes/paper_sim.toml",
                           "--repeats", str(repeats)], check=True, capture_output=True, text=True).stdout
     rows = {}
     # The closed-loop table only: it ends at the first blank line (the
@@ -409,13 +415,13 @@ def time_coteleop(repeats):
     return rows, out.splitlines()[0] if out.startswith("machine") else ""
 
 
-def coteleop_grasp():
+def coteleop_grasp(coteleop):
     """coteleop's own sponge state over the scene (one unrecorded run)."""
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, "summary.json")
         got = {}
         for duration in (2.0, None):
-            cmd = ["./target/release/coteleop", "run", "scenes/paper_sim.toml", "--no-record", "--summary", path]
+            cmd = [coteleop, "run", "scenes/paper_sim.toml", "--no-record", "--summary", path]
             if duration:
                 cmd += ["--duration", str(duration)]
             subprocess.run(cmd, check=True, capture_output=True, text=True)
@@ -442,13 +448,18 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--steps", type=int, default=20000, help="MuJoCo steps per repeat (20 s, the scene's duration)")
+    ap.add_argument("--coteleop", default=default_coteleop(),
+                    help="the coteleop binary (default: $CARGO_TARGET_DIR or ./target, then release/coteleop)")
     args = ap.parse_args()
+    if not os.path.isfile(args.coteleop):
+        ap.error(f"--coteleop {args.coteleop}: no such binary; build it with cargo build --release, "
+                 "or give its path")
     print(f"MuJoCo {mujoco.__version__}, {args.steps} steps per repeat, median of {args.repeats}; "
           f"{os.cpu_count()} CPUs: timings on a shared machine are noisy")
-    before, machine = time_coteleop(args.repeats)
+    before, machine = time_coteleop(args.coteleop, args.repeats)
     print_coteleop(f"coteleop bench scenes/paper_sim.toml --repeats {args.repeats}, before MuJoCo ({machine}):", before)
     try:
-        print("    " + coteleop_grasp())
+        print("    " + coteleop_grasp(args.coteleop))
     except (subprocess.CalledProcessError, KeyError, TypeError, ValueError) as e:
         print(f"    coteleop run: its sponge state is unavailable ({e!r})")
     rows, refused = [], []
@@ -472,7 +483,7 @@ def main():
         rows.append(r)
     # coteleop again, so that its numbers bracket MuJoCo's: the ratios use
     # the mean of the two runs.
-    after, _ = time_coteleop(args.repeats)
+    after, _ = time_coteleop(args.coteleop, args.repeats)
     print_coteleop(f"coteleop bench scenes/paper_sim.toml --repeats {args.repeats}, after MuJoCo:", after)
     ours = {label: {k: (v + after[label][k]) / 2 for k, v in r.items() if k in after.get(label, {})}
             for label, r in before.items()}
