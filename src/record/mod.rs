@@ -650,8 +650,8 @@ impl Recorder {
 ///
 /// Plain gRPC only: coteleop links the Rerun SDK without a TLS crypto
 /// provider (the data-platform client that brings one is left out of the
-/// build), so a `rerun+https://` or `rerun://` viewer is refused here
-/// rather than failing inside the SDK's connect thread.
+/// build), so a `rerun+https://` or `rerun://` viewer is refused here:
+/// the SDK's connect would otherwise fail as if no viewer listened.
 pub fn parse_viewer_url(url: &str) -> Result<rerun::external::re_uri::ProxyUri, RecordError> {
     use rerun::external::re_uri::{Error, ProxyUri, Scheme};
     let uri: ProxyUri = url.parse().map_err(|e: Error| RecordError::ViewerUrl {

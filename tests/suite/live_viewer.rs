@@ -190,8 +190,8 @@ fn a_url_that_is_not_a_viewer_is_refused_before_the_run() {
 
 #[test]
 fn a_tls_viewer_url_is_refused_before_the_run_with_the_way_around() {
-    // The build links no TLS provider: refused at once, not a connect
-    // thread failing later.
+    // The build links no TLS provider: refused at once, not reported
+    // after 3 s as a viewer that did not answer.
     for url in [
         "rerun+https://127.0.0.1:443/proxy",
         "rerun://127.0.0.1:443/proxy",
