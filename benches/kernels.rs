@@ -6,7 +6,7 @@
 
 use coteleop::model::{RobotModel, TaskAxes, TaskSpace, dynamics, kinematics};
 use coteleop::plant::contact::{Obstacle, ObstacleWrench, ShapeBounds};
-use coteleop::plant::sponge::{SpongeModel, SpongeParams};
+use coteleop::plant::sponge::SpongeModel;
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Isometry3, Vector3};
 use parry3d_f64::shape::SharedShape;
@@ -66,38 +66,40 @@ fn kernels(c: &mut Criterion) {
     }
 }
 
-/// The paper scene's sponge (10 x 10 x 11 cm, 50 g, 200 N/m, 2 N s/m) at
-/// `n`^3 nodes, and two plates squeezing it 1 cm along z.
+/// paper_sim's sponge (its scene, the resolution set to `n`^3 nodes) at
+/// its scene pose, and two plates squeezing it 5 mm on each grasp face.
 fn sponge_and_plates(n: usize) -> (SpongeModel, Vec<Obstacle>) {
-    let model = SpongeModel::new(SpongeParams {
-        size_m: Vector3::new(0.1, 0.1, 0.11),
-        resolution: [n, n, n],
-        mass_kg: 0.05,
-        stiffness_n_per_m: 200.0,
-        damping_n_s_per_m: 2.0,
-        friction: 0.8,
-        grasp_axis: 2,
-        node_radius_m: None,
-        contact_stiffness_n_per_m: None,
-        world_from_sponge: Isometry3::translation(0.0, 0.0, 0.5),
-    })
-    .expect("sponge");
+    let scene = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/paper_sim.toml");
+    let loaded = coteleop::scene::load(&scene, &[format!("sponge.resolution=[{n},{n},{n}]")])
+        .expect("paper_sim loads");
+    let model = coteleop::scene::compile(&loaded)
+        .expect("paper_sim compiles")
+        .sponge
+        .expect("paper_sim has a sponge");
+    let p = &model.params;
+    let axis = p.grasp_axis;
+    let squeeze_m = 0.005;
     let plate_half_m = 0.005;
-    let plate = |z: f64| {
-        let shape = SharedShape::cuboid(0.08, 0.08, plate_half_m);
+    // Plates overhanging the sponge by half its size on every side.
+    let mut plate_half = p.size_m;
+    plate_half[axis] = plate_half_m;
+    let plate = |side: f64| {
+        let mut offset = Vector3::zeros();
+        offset[axis] = side * (0.5 * p.size_m[axis] - squeeze_m + plate_half_m);
+        let world_from_shape =
+            p.world_from_sponge * Isometry3::translation(offset.x, offset.y, offset.z);
+        let shape = SharedShape::cuboid(plate_half.x, plate_half.y, plate_half.z);
         Obstacle {
             bounds: ShapeBounds::of(&shape),
             shape,
-            world_from_shape: Isometry3::translation(0.0, 0.0, z),
-            center_m: Vector3::new(0.0, 0.0, z),
+            center_m: world_from_shape.translation.vector,
+            world_from_shape,
             linear_velocity: Vector3::zeros(),
             angular_velocity: Vector3::zeros(),
         }
     };
-    // Each face pushed 5 mm in from the sponge's 55 mm half height.
-    let face_m = 0.055 - 0.005;
-    let centre = |side: f64| 0.5 + side * (face_m + plate_half_m);
-    (model, vec![plate(centre(-1.0)), plate(centre(1.0))])
+    let plates = vec![plate(-1.0), plate(1.0)];
+    (model, plates)
 }
 
 fn sponge(c: &mut Criterion) {
@@ -117,8 +119,13 @@ fn sponge(c: &mut Criterion) {
         // Squeezed: settle 0.2 s first so the plates' contacts are on.
         let mut held = model.rest_state();
         for _ in 0..200 {
+            wrenches.iter_mut().for_each(ObstacleWrench::clear);
             held.step(&model, dt, substeps, &gravity, &plates, None, &mut wrenches);
         }
+        assert!(
+            wrenches.iter().all(|w| w.contacts > 0),
+            "the plates do not touch the {n}^3 sponge"
+        );
         g.bench_function(format!("squeezed_{n}^3_{substeps}sub"), |b| {
             b.iter(|| {
                 wrenches.iter_mut().for_each(ObstacleWrench::clear);
