@@ -113,7 +113,7 @@ fn process_cpu_clock_advances_with_work_and_counts_the_run() {
     // wall time on every CPU the process may use. In a process of its own:
     // this test binary runs other tests on other threads, whose CPU time the
     // process clock would count.
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_coteleop"))
+    let out = crate::common::coteleop()
         .args(["bench", "--duration", "0.3", "--repeats", "1"])
         .arg(crate_path("scenes/paper_sim.toml"))
         .output()
@@ -218,7 +218,7 @@ fn the_study_table_sets_the_threads_beside_as_many_shard_processes() {
         ),
     )
     .unwrap();
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_coteleop"))
+    let out = crate::common::coteleop()
         .args(["bench", "--study"])
         .arg(&study)
         .env("TMPDIR", &scratch)
@@ -271,7 +271,7 @@ fn the_study_table_sets_the_threads_beside_as_many_shard_processes() {
     // And the bench does write there: with TMPDIR a file, it cannot run.
     let not_a_folder = dir.join("not-a-folder");
     std::fs::write(&not_a_folder, "").unwrap();
-    let refused = std::process::Command::new(env!("CARGO_BIN_EXE_coteleop"))
+    let refused = crate::common::coteleop()
         .args(["bench", "--study"])
         .arg(&study)
         .env("TMPDIR", &not_a_folder)
