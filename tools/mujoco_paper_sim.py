@@ -8,7 +8,9 @@ build --release`). Run from the repository root:
     python3 tools/mujoco_paper_sim.py [--repeats 3] [--steps 20000]
 
 The MuJoCo model is the physics of scenes/paper_sim.toml only, built to match
-coteleop's plant where the two can match:
+coteleop's plant where the two can match. The sponge, the arms' base poses,
+q0 and trays, and X_S^d are read from the scene file; the links are
+two_link.urdf's (LINK_LENGTH below):
 - three two-link arms of robots/two_link.urdf (0.5 kg, 0.75 m links, the
   URDF inertias, cylinder links, the tip box and the scene's 12 x 8 x 12 cm
   trays) at the scene's base poses and q0, joint limits +-3.14159 rad;
@@ -99,22 +101,40 @@ import subprocess
 import sys
 import tempfile
 import time
+import tomllib
 
 import mujoco
 import numpy as np
 
-# paper_sim's [sponge]; its per-spring constants and node radius are
-# derived below as SpongeModel::new derives them.
-SPONGE = dict(center=(0.0, 0.0, 0.757), size=(0.1, 0.1, 0.11), res=(4, 4, 4), mass=0.05,
-              stiffness=200.0, damping=2.0)
-ARMS = [  # name, base xyz, base rpy, tray (size, xyz in the tip frame), touches the world
-    ("master", (-1.0218, 0.6, 1.464), (math.pi / 2, 0, 0), None, False),
-    ("slave1", (1.0218, 0.0, 1.629), (math.pi / 2, 0, math.pi), ((0.12, 0.08, 0.12), (0, -0.06, 0)), True),
-    ("slave2", (-1.0218, 0.0, 1.299), (math.pi / 2, 0, 0), ((0.12, 0.08, 0.12), (0, 0.06, 0)), True),
-]
+SCENE = "scenes/paper_sim.toml"
+# robots/two_link.urdf's links (each 0.5 kg, 0.75 m, inertia about its
+# centre 1e-4 and m l^2 / 12).
+LINK_LENGTH = 0.75
+
+
+def load_scene(path=SCENE):
+    """The sponge and the arms of the scene, as the MuJoCo model needs them."""
+    with open(path, "rb") as f:
+        scene = tomllib.load(f)
+    sp = scene["sponge"]
+    if sp.get("grasp_axis", "z") != "z" or "node_radius_m" in sp or "contact_stiffness_n_per_m" in sp:
+        sys.exit(f"{path}: [sponge]: this model is written for grasp_axis = \"z\" and the default "
+                 "node radius and contact stiffness")
+    sponge = dict(center=tuple(sp.get("xyz", (0.0, 0.0, 0.0))), size=tuple(sp["size_m"]),
+                  res=tuple(sp["resolution"]), mass=sp["mass_kg"], stiffness=sp["stiffness_n_per_m"],
+                  damping=sp["damping_n_s_per_m"])
+    # name, base xyz, base rpy, q0, tray (size, xyz in the tip frame), touches the world
+    arms = [(name, tuple(r["base_xyz"]), tuple(r["base_rpy"]), tuple(r["q0"]),
+             (tuple(r["pad"]["size_m"]), tuple(r["pad"]["xyz"])) if "pad" in r else None,
+             r["role"] == "slave")
+            for name, r in scene["robots"].items()]
+    # X_S^d = [x, z] of slave1's tip over slave2's (task axes xz).
+    return sponge, arms, scene["control"]["cooperative"]["x_s_desired"][1]
+
+
+SPONGE, ARMS, X_S_DESIRED_Z = load_scene()
 # SpongeModel's default node radius: a quarter of the smallest spacing.
 NODE_RADIUS = 0.25 * min(s / (m - 1) for s, m in zip(SPONGE["size"], SPONGE["res"]))
-Q0 = (-1.2, 1.2)
 SERVO_KP, SERVO_KV = 2e4, 200.0
 CONTACT_SOLREF = "0.01 1"
 SETTLE_STEPS = 2000
@@ -143,7 +163,7 @@ def rpy_quat(r, p, y):
             cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
 
 
-def arm_xml(name, xyz, rpy, tray, touches):
+def arm_xml(name, xyz, rpy, q0, tray, touches):
     # Collision bits: arm 1, ground 2, sponge node 4 (see the ground and nodes).
     geom = f'contype="{1 if touches else 0}" conaffinity="0" friction="0.8" mass="0"'
     tray_xml = ""
@@ -151,18 +171,19 @@ def arm_xml(name, xyz, rpy, tray, touches):
         (sx, sy, sz), (px, py, pz) = tray
         tray_xml = (f'<geom name="{name}_tray" type="box" size="{sx / 2} {sy / 2} {sz / 2}" '
                     f'pos="{px} {py} {pz}" {geom}/>')
-    link = ('<inertial pos="0.375 0 0" mass="0.5" diaginertia="1e-4 0.0234375 0.0234375"/>'
-            f'<geom type="cylinder" fromto="0 0 0 0.75 0 0" size="0.02" {geom}/>')
+    l = LINK_LENGTH
+    link = (f'<inertial pos="{l / 2} 0 0" mass="0.5" diaginertia="1e-4 {0.5 * l * l / 12} {0.5 * l * l / 12}"/>'
+            f'<geom type="cylinder" fromto="0 0 0 {l} 0 0" size="0.02" {geom}/>')
     quat = " ".join(f"{v:.15g}" for v in rpy_quat(*rpy))
     return f"""
   <body name="{name}_base" pos="{xyz[0]} {xyz[1]} {xyz[2]}" quat="{quat}">
     <body name="{name}_link1" gravcomp="1">
       <joint name="{name}_j1" type="hinge" axis="0 0 1" range="-3.14159 3.14159" limited="true"/>
       {link}
-      <body name="{name}_link2" pos="0.75 0 0" gravcomp="1">
+      <body name="{name}_link2" pos="{l} 0 0" gravcomp="1">
         <joint name="{name}_j2" type="hinge" axis="0 0 1" range="-3.14159 3.14159" limited="true"/>
         {link}
-        <body name="{name}_tip" pos="0.75 0 0">
+        <body name="{name}_tip" pos="{l} 0 0">
           <geom type="box" size="0.02 0.025 0.04" {geom}/>
           {tray_xml}
         </body>
@@ -172,8 +193,7 @@ def arm_xml(name, xyz, rpy, tray, touches):
 
 
 def lattice():
-    """Node positions and springs (SpongeModel::new's lattice and spring set;
-    coteleop reorders the springs for speed, which changes no physics)."""
+    """Node positions and springs in coteleop's order (SpongeModel::new)."""
     n, size, c, r = SPONGE["res"], SPONGE["size"], SPONGE["center"], NODE_RADIUS
     span = [size[a] - 2 * r for a in range(3)]
     idx = lambda i, j, k: i + n[0] * (j + n[1] * k)
@@ -262,16 +282,31 @@ def model_xml(cone, solver, noslip, impratio):
 </mujoco>""", len(springs)
 
 
+def tip_in_base(q):
+    """The two-link arm's tip in its base frame (its plane is the base's x-y)."""
+    l, (q1, q2) = LINK_LENGTH, q
+    return np.array([l * (math.cos(q1) + math.cos(q1 + q2)), l * (math.sin(q1) + math.sin(q1 + q2)), 0.0])
+
+
+def base_rotation(rpy):
+    w, x, y, z = rpy_quat(*rpy)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
 def squeeze_posture():
-    """Joint targets: every arm at q0, slave1's tip 3 cm lower (X_S 0.33 ->
-    0.30 m as the scene's shape controller does), by two-link IK."""
-    q = [list(Q0) for _ in ARMS]
-    x, y = 1.0218, -0.699 - 0.03  # slave1's tip in its base frame
-    l = 0.75
+    """Joint targets: every arm at q0, slave1's tip lowered from X_S(0) to
+    X_S^d (as the scene's shape controller does), by two-link IK."""
+    slaves = [a for a in ARMS if a[5]]
+    (_, xyz1, rpy1, q01, _, _), (_, xyz2, rpy2, q02, _, _) = slaves
+    tip = lambda xyz, rpy, q: np.array(xyz) + base_rotation(rpy) @ tip_in_base(q)
+    lower = (tip(xyz1, rpy1, q01) - tip(xyz2, rpy2, q02))[2] - X_S_DESIRED_Z
+    x, y, _ = tip_in_base(q01) - base_rotation(rpy1).T @ np.array([0.0, 0.0, lower])
+    l = LINK_LENGTH
     q2 = math.acos((x * x + y * y - 2 * l * l) / (2 * l * l))
     q1 = math.atan2(y, x) - math.atan2(l * math.sin(q2), l + l * math.cos(q2))
-    q[1] = [q1, q2]
-    return [v for arm in q for v in arm]
+    return [v for a in ARMS for v in ((q1, q2) if a is slaves[0] else a[3])]
 
 
 class Grasp:
@@ -283,8 +318,8 @@ class Grasp:
         minus, plus = grasp_faces()
         self.minus, self.plus = self.nodes[minus], self.nodes[plus]
         self.node_geoms = {model.body_geomadr[b] for b in self.nodes}
-        self.trays = [model.geom(f"{a[0]}_tray").id for a in ARMS if a[3]]  # upper (slave1), lower
-        self.tray_half = [a[3][0][1] / 2 for a in ARMS if a[3]]  # half thickness along the tip's y
+        self.trays = [model.geom(f"{a[0]}_tray").id for a in ARMS if a[4]]  # upper (slave1), lower
+        self.tray_half = [a[4][0][1] / 2 for a in ARMS if a[4]]  # half thickness along the tip's y
         self.rest_thickness = SPONGE["size"][2] - 2 * NODE_RADIUS
         self.force = np.zeros(6)
 
@@ -362,7 +397,8 @@ def time_mujoco(variant, steps, repeats):
     xml, nsprings = model_xml(cone, solver, noslip, impratio)
     model = mujoco.MjModel.from_xml_string(xml)
     data = mujoco.MjData(model)
-    for a, (q1, q2) in zip(ARMS, [Q0] * len(ARMS)):
+    for a in ARMS:
+        q1, q2 = a[3]
         data.qpos[model.joint(f"{a[0]}_j1").qposadr[0]] = q1
         data.qpos[model.joint(f"{a[0]}_j2").qposadr[0]] = q2
     data.ctrl[:] = squeeze_posture()
