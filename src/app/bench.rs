@@ -922,30 +922,33 @@ fn shards_as_processes(study: &Path, count: usize) -> Result<f64, crate::app::st
     let out = study_scratch("processes");
     let _ = std::fs::remove_dir_all(&out);
     let t0 = std::time::Instant::now();
-    let children: Result<Vec<_>, _> = (0..count)
-        .map(|k| {
-            std::process::Command::new(&exe)
-                .arg("sweep")
-                .arg(study)
-                .args(["--jobs", "1", "--shard", &format!("{k}/{count}"), "--out"])
-                .arg(&out)
-                .stdout(std::process::Stdio::null())
-                .stderr(std::process::Stdio::null())
-                .spawn()
-        })
-        .collect();
+    let mut children = Vec::with_capacity(count);
     let mut failed = None;
-    match children {
-        Ok(children) => {
-            for mut c in children {
-                match c.wait() {
-                    Ok(status) if status.success() => {}
-                    Ok(status) => failed = Some(format!("a shard process ended with {status}")),
-                    Err(e) => failed = Some(e.to_string()),
-                }
+    for k in 0..count {
+        let spawned = std::process::Command::new(&exe)
+            .arg("sweep")
+            .arg(study)
+            .args(["--jobs", "1", "--shard", &format!("{k}/{count}"), "--out"])
+            .arg(&out)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn();
+        match spawned {
+            Ok(c) => children.push(c),
+            Err(e) => {
+                failed = Some(e.to_string());
+                break;
             }
         }
-        Err(e) => failed = Some(e.to_string()),
+    }
+    // Every started shard is waited for, also after a failed start, so
+    // that none still writes into the folder removed below.
+    for mut c in children {
+        match c.wait() {
+            Ok(status) if status.success() => {}
+            Ok(status) => failed = Some(format!("a shard process ended with {status}")),
+            Err(e) => failed = Some(e.to_string()),
+        }
     }
     let wall = t0.elapsed().as_secs_f64();
     let _ = std::fs::remove_dir_all(&out);
