@@ -104,6 +104,8 @@ pub struct SpongeModel {
     pub rest_thickness_m: f64,
     /// Largest stable substep of the explicit integration, s.
     pub max_stable_dt_s: f64,
+    /// `springs` in the order the step sweeps them (see [`sweep_order`]).
+    springs_in_sweep_order: Vec<Spring>,
 }
 
 /// Up to this many simultaneous contacts per node keep a friction anchor.
@@ -122,6 +124,7 @@ struct Anchor {
     obstacle: Touched,
     /// Anchor point in the obstacle's frame (or the world for the ground).
     local: Vector3<f64>,
+    /// Touched in the current substep (false between substeps).
     seen: bool,
 }
 
@@ -143,6 +146,8 @@ pub struct SpongeState {
     pub elastic_energy_j: f64,
     /// Scratch: per obstacle, its grown swept AABB if it can reach the sponge.
     near: Vec<Option<(Vector3<f64>, Vector3<f64>)>>,
+    /// Scratch: the springs' directions and lengths in the current substep.
+    spring_geometry: SpringGeometry,
 }
 
 impl SpongeModel {
@@ -328,6 +333,10 @@ impl SpongeModel {
             }
         }
         let rest_thickness_m = span[axis];
+        let springs_in_sweep_order = sweep_order(&springs, rest_local.len())
+            .into_iter()
+            .map(|i| springs[i])
+            .collect();
         Ok(Self {
             params,
             rest_local,
@@ -342,6 +351,7 @@ impl SpongeModel {
             face_plus,
             rest_thickness_m,
             max_stable_dt_s: max_dt,
+            springs_in_sweep_order,
         })
     }
 
@@ -424,6 +434,7 @@ impl SpongeModel {
             ground_force_n: Vector3::zeros(),
             elastic_energy_j: 0.0,
             near: Vec::new(),
+            spring_geometry: SpringGeometry::with_springs(self.springs.len()),
         }
     }
 
@@ -715,7 +726,8 @@ impl SpongeState {
             // exp(-c (1/ma + 1/mb) h); momentum is kept and no substep is too
             // long for it), applied to the velocities before the kick.
             let elastic = spring_pass(
-                &model.springs,
+                &model.springs_in_sweep_order,
+                &mut self.spring_geometry,
                 &self.pos,
                 &mut self.vel,
                 &mut self.force,
@@ -724,11 +736,6 @@ impl SpongeState {
             );
             if sub + 1 == substeps {
                 self.elastic_energy_j = elastic;
-            }
-            for anchors in self.anchors.iter_mut() {
-                for a in anchors.iter_mut().flatten() {
-                    a.seen = false;
-                }
             }
             for (oi, o) in obstacles.iter().enumerate() {
                 let Some((box_lo, box_hi)) = near[oi] else {
@@ -792,11 +799,14 @@ impl SpongeState {
                     self.max_penetration_m = self.max_penetration_m.max(depth);
                 }
             }
-            // Contacts not touched this substep release their anchors.
+            // Contacts not touched this substep release their anchors; the
+            // others are marked unseen for the next one.
             for anchors in self.anchors.iter_mut() {
                 for slot in anchors.iter_mut() {
-                    if slot.is_some_and(|a| !a.seen) {
-                        *slot = None;
+                    match slot {
+                        Some(a) if a.seen => a.seen = false,
+                        Some(_) => *slot = None,
+                        None => {}
                     }
                 }
             }
@@ -823,26 +833,177 @@ impl SpongeState {
     }
 }
 
+/// How many springs back the sweep looks for a shared node (see
+/// [`sweep_order`]).
+const SWEEP_WINDOW: usize = 4;
+
+/// An order of `springs` for the substep's sweep that gives the same numbers,
+/// bit for bit, as sweeping them in their own order, and that the processor
+/// runs faster.
+///
+/// The dashpot impulses are applied spring after spring (a Gauss-Seidel
+/// sweep) and the forces are summed node by node, so two springs that share
+/// a node must keep their relative order; two that share none touch
+/// disjoint numbers and commute exactly. In the lattice's own order,
+/// neighbouring springs share a node, and each one waits for the velocity
+/// the one before it wrote. This order keeps every
+/// sharing pair's order and, among the springs free to go next, takes the
+/// first that shares no node with the last [`SWEEP_WINDOW`] taken (else the
+/// one whose last shared node lies furthest back), so the processor overlaps
+/// their chains.
+fn sweep_order(springs: &[Spring], num_nodes: usize) -> Vec<usize> {
+    use std::collections::{BTreeSet, VecDeque};
+    // Per node, the springs touching it, in order; a spring may go when it
+    // heads both of its nodes' queues.
+    let mut queue: Vec<VecDeque<usize>> = vec![VecDeque::new(); num_nodes];
+    for (i, s) in springs.iter().enumerate() {
+        queue[s.a].push_back(i);
+        queue[s.b].push_back(i);
+    }
+    let heads = |queue: &[VecDeque<usize>], i: usize| {
+        let s = springs[i];
+        queue[s.a].front() == Some(&i) && queue[s.b].front() == Some(&i)
+    };
+    let mut ready: BTreeSet<usize> = (0..springs.len()).filter(|&i| heads(&queue, i)).collect();
+    let mut order = Vec::with_capacity(springs.len());
+    while !ready.is_empty() {
+        // How many springs back the last one sharing a node with spring i
+        // is (SWEEP_WINDOW + 1 if none in the window): the larger, the
+        // longer the processor has to finish that one first.
+        let distance = |i: usize| {
+            let s = springs[i];
+            order
+                .iter()
+                .rev()
+                .take(SWEEP_WINDOW)
+                .position(|&j: &usize| {
+                    let t = springs[j];
+                    s.a == t.a || s.a == t.b || s.b == t.a || s.b == t.b
+                })
+                .map_or(SWEEP_WINDOW + 1, |back| back + 1)
+        };
+        let mut pick = *ready.first().expect("ready is not empty");
+        let mut best = 0;
+        for &i in &ready {
+            let d = distance(i);
+            if d > best {
+                (pick, best) = (i, d);
+                if d > SWEEP_WINDOW {
+                    break;
+                }
+            }
+        }
+        ready.remove(&pick);
+        order.push(pick);
+        let s = springs[pick];
+        for node in [s.a, s.b] {
+            queue[node].pop_front();
+            if let Some(&next) = queue[node].front()
+                && heads(&queue, next)
+            {
+                ready.insert(next);
+            }
+        }
+    }
+    order
+}
+
+/// Per spring (in sweep order), its direction and length at the start of a
+/// substep: structure of arrays, so that the square roots and divisions run
+/// as packed vector instructions, apart from the sweep that needs them.
+#[derive(Debug, Clone, Default)]
+struct SpringGeometry {
+    /// Unit direction from node a to node b, world.
+    ux: Vec<f64>,
+    uy: Vec<f64>,
+    uz: Vec<f64>,
+    /// Length, m.
+    len_m: Vec<f64>,
+}
+
+impl SpringGeometry {
+    fn with_springs(n: usize) -> Self {
+        Self {
+            ux: vec![0.0; n],
+            uy: vec![0.0; n],
+            uz: vec![0.0; n],
+            len_m: vec![0.0; n],
+        }
+    }
+
+    /// Fills in every spring's direction and length from `pos`, with the
+    /// same operations as `Vector3::norm` and `d * (1 / l)` (the sweep then
+    /// gives the numbers of a spring-by-spring computation, bit for bit).
+    fn update(&mut self, springs: &[Spring], pos: &[Vector3<f64>]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: this processor has AVX2 (checked just above).
+            return unsafe { self.update_avx2(springs, pos) };
+        }
+        self.update_any_cpu(springs, pos);
+    }
+
+    /// [`Self::update`] with 4-wide square roots and divisions. The numbers
+    /// are the same: both are correctly rounded IEEE operations, and Rust
+    /// never fuses a multiply and an add on its own.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn update_avx2(&mut self, springs: &[Spring], pos: &[Vector3<f64>]) {
+        self.update_any_cpu(springs, pos);
+    }
+
+    #[inline(always)]
+    fn update_any_cpu(&mut self, springs: &[Spring], pos: &[Vector3<f64>]) {
+        let n = springs.len();
+        if self.len_m.len() != n {
+            *self = Self::with_springs(n);
+        }
+        let (ux, uy, uz, len) = (
+            &mut self.ux[..n],
+            &mut self.uy[..n],
+            &mut self.uz[..n],
+            &mut self.len_m[..n],
+        );
+        for (i, s) in springs.iter().enumerate() {
+            let d = pos[s.b] - pos[s.a];
+            ux[i] = d.x;
+            uy[i] = d.y;
+            uz[i] = d.z;
+        }
+        for i in 0..n {
+            let (x, y, z) = (ux[i], uy[i], uz[i]);
+            let l = (x * x + y * y + z * z).sqrt();
+            let inv = 1.0 / l;
+            len[i] = l;
+            ux[i] = x * inv;
+            uy[i] = y * inv;
+            uz[i] = z * inv;
+        }
+    }
+}
+
 /// One substep of the springs: adds their elastic forces to `force`, applies
 /// their dashpot impulses to `vel` spring after spring (both ends move
 /// towards each other by `damp_gain` times their relative speed along the
 /// spring, so it falls by twice that), returns the elastic energy.
 fn spring_pass(
     springs: &[Spring],
+    geometry: &mut SpringGeometry,
     pos: &[Vector3<f64>],
     vel: &mut [Vector3<f64>],
     force: &mut [Vector3<f64>],
     k: f64,
     damp_gain: f64,
 ) -> f64 {
+    geometry.update(springs, pos);
+    let g = &*geometry;
     let mut elastic = 0.0;
-    for s in springs {
-        let d = pos[s.b] - pos[s.a];
-        let l = d.norm();
+    for (i, s) in springs.iter().enumerate() {
+        let l = g.len_m[i];
         if l <= 1e-12 {
             continue;
         }
-        let u = d * (1.0 / l);
+        let u = Vector3::new(g.ux[i], g.uy[i], g.uz[i]);
         let stretch = l - s.rest_m;
         let f = u * (k * stretch);
         force[s.a] += f;
@@ -986,4 +1147,132 @@ fn friction(
         a.local = local_of(&new_anchor);
     }
     (ft, grip)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lattice(resolution: [usize; 3]) -> SpongeModel {
+        SpongeModel::new(SpongeParams {
+            size_m: Vector3::new(0.1, 0.12, 0.11),
+            resolution,
+            mass_kg: 0.05,
+            stiffness_n_per_m: 200.0,
+            damping_n_s_per_m: 2.0,
+            friction: 0.8,
+            grasp_axis: 2,
+            node_radius_m: None,
+            contact_stiffness_n_per_m: None,
+            world_from_sponge: Isometry3::translation(0.0, 0.0, 0.5),
+        })
+        .expect("a valid sponge")
+    }
+
+    fn shares_a_node(s: &Spring, t: &Spring) -> bool {
+        s.a == t.a || s.a == t.b || s.b == t.a || s.b == t.b
+    }
+
+    #[test]
+    fn the_sweep_order_keeps_the_order_of_every_pair_that_shares_a_node() {
+        for resolution in [
+            [2, 2, 2],
+            [4, 4, 4],
+            [3, 5, 2],
+            [6, 2, 4],
+            [8, 8, 8],
+            [12, 12, 12],
+        ] {
+            let model = lattice(resolution);
+            let order = sweep_order(&model.springs, model.num_nodes());
+            let mut seen = vec![false; model.springs.len()];
+            for &i in &order {
+                assert!(!seen[i], "{resolution:?}: spring {i} twice");
+                seen[i] = true;
+            }
+            assert!(
+                seen.iter().all(|&s| s),
+                "{resolution:?}: a spring is missing"
+            );
+            let mut position = vec![0; order.len()];
+            for (p, &i) in order.iter().enumerate() {
+                position[i] = p;
+            }
+            for i in 0..model.springs.len() {
+                for j in i + 1..model.springs.len() {
+                    if shares_a_node(&model.springs[i], &model.springs[j]) {
+                        assert!(
+                            position[i] < position[j],
+                            "{resolution:?}: springs {i} and {j} share a node and swapped"
+                        );
+                    }
+                }
+            }
+            // What the order is for: neighbours in it rarely share a node
+            // (a 2 x 2 x 2 lattice is too small to leave a choice).
+            if model.num_nodes() < 27 {
+                continue;
+            }
+            let adjacent_sharing = |springs: &[Spring]| {
+                springs
+                    .windows(2)
+                    .filter(|w| shares_a_node(&w[0], &w[1]))
+                    .count()
+            };
+            let before = adjacent_sharing(&model.springs);
+            let after = adjacent_sharing(&model.springs_in_sweep_order);
+            assert!(
+                after * 8 < before,
+                "{resolution:?}: {after} neighbours share a node in the sweep, {before} in the lattice's order"
+            );
+        }
+    }
+
+    #[test]
+    fn a_substep_in_the_sweep_order_gives_the_bits_of_the_lattice_order() {
+        let model = lattice([5, 4, 3]);
+        let mut state = model.rest_state();
+        // A deterministic jumble of positions and velocities.
+        let mut x = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for (p, v) in state.pos.iter_mut().zip(state.vel.iter_mut()) {
+            *p += Vector3::new(next(), next(), next()) * 0.01;
+            *v = Vector3::new(next(), next(), next());
+        }
+        let run = |springs: &[Spring]| {
+            let mut vel = state.vel.clone();
+            let mut force = vec![Vector3::repeat(0.25); state.pos.len()];
+            let mut geometry = SpringGeometry::default();
+            let energy = spring_pass(
+                springs,
+                &mut geometry,
+                &state.pos,
+                &mut vel,
+                &mut force,
+                model.spring_k_n_per_m,
+                0.3,
+            );
+            (vel, force, energy)
+        };
+        let (vel_a, force_a, energy_a) = run(&model.springs);
+        let (vel_b, force_b, energy_b) = run(&model.springs_in_sweep_order);
+        let bits = |v: &[Vector3<f64>]| {
+            v.iter()
+                .flat_map(|x| x.iter().map(|c| c.to_bits()))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(bits(&vel_a), bits(&vel_b));
+        assert_eq!(bits(&force_a), bits(&force_b));
+        // The energy is summed in another order: equal to rounding.
+        assert!(
+            (energy_a - energy_b).abs() <= 1e-12 * energy_a,
+            "{energy_a} {energy_b}"
+        );
+        assert!(energy_a > 0.0);
+    }
 }
