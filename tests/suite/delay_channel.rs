@@ -237,7 +237,7 @@ fn a_trace_set_on_the_command_line_is_relative_to_the_working_directory() {
     .unwrap();
     let scene = crate::common::crate_path("scenes/paper_sim.toml");
     let set = "channel.forward={ model = \"trace\", file = \"my_trace.csv\" }";
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_coteleop"))
+    let out = crate::common::coteleop()
         .current_dir(&dir)
         .arg("run")
         .arg(&scene)

@@ -3,12 +3,12 @@
 //! an unknown key or a malformed file is bad input (exit 2); `--update`
 //! rewrites the expected values and keeps the tolerances.
 
-use crate::common::{crate_path, temp_dir};
+use crate::common::{coteleop, crate_path, temp_dir};
 use serde_json::Value;
-use std::process::{Command, Output};
+use std::process::Output;
 
 fn check(scene: &str, golden: &std::path::Path, extra: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_coteleop"))
+    coteleop()
         .arg("check")
         .arg(crate_path(scene))
         .arg("--expect")

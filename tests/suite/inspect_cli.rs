@@ -2,13 +2,8 @@
 //! problem on stderr, nothing on stdout and exit status 2; good input gives
 //! the table or exactly the documented JSON fields.
 
-use crate::common::crate_path;
+use crate::common::{coteleop, crate_path};
 use std::path::PathBuf;
-use std::process::Command;
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_coteleop"))
-}
 
 /// Writes `text` to a fresh file in a per-test temp folder.
 fn write_urdf(name: &str, text: &str) -> PathBuf {
@@ -21,7 +16,12 @@ fn write_urdf(name: &str, text: &str) -> PathBuf {
 
 /// Runs inspect and checks the bad-input contract; returns stderr.
 fn expect_bad(path: &PathBuf, extra: &[&str], needle: &str) -> String {
-    let out = bin().arg("inspect").arg(path).args(extra).output().unwrap();
+    let out = coteleop()
+        .arg("inspect")
+        .arg(path)
+        .args(extra)
+        .output()
+        .unwrap();
     let stderr = String::from_utf8(out.stderr).unwrap();
     assert_eq!(
         out.status.code(),
@@ -57,7 +57,12 @@ fn two_link_joint(axis: &str, mass: &str, ixx: &str, ixy: &str) -> String {
 
 /// Runs inspect, expects success; returns stdout and stderr.
 fn expect_ok(path: &PathBuf, extra: &[&str]) -> (String, String) {
-    let out = bin().arg("inspect").arg(path).args(extra).output().unwrap();
+    let out = coteleop()
+        .arg("inspect")
+        .arg(path)
+        .args(extra)
+        .output()
+        .unwrap();
     let stderr = String::from_utf8(out.stderr).unwrap();
     assert!(out.status.success(), "{path:?}: {stderr}");
     (String::from_utf8(out.stdout).unwrap(), stderr)
@@ -286,7 +291,7 @@ fn floating_and_planar_joints_are_refused_by_name() {
 
 #[test]
 fn json_has_exactly_the_documented_fields() {
-    let out = bin()
+    let out = coteleop()
         .args([
             "inspect",
             "--json",
@@ -334,7 +339,7 @@ fn json_has_exactly_the_documented_fields() {
 
 #[test]
 fn table_names_the_picked_end_effector() {
-    let out = bin()
+    let out = coteleop()
         .arg("inspect")
         .arg(crate_path("robots/ur_like.urdf"))
         .output()

@@ -2,11 +2,10 @@
 //! line, column and field; `--set` overrides any value (and swaps URDFs);
 //! a missing or malformed URDF names the robot and the file.
 
-use crate::common::{crate_path, temp_dir};
-use std::process::Command;
+use crate::common::{coteleop, crate_path, temp_dir};
 
 fn run(scene: &std::path::Path, extra: &[&str]) -> (Option<i32>, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_coteleop"))
+    let out = coteleop()
         .arg("run")
         .arg(scene)
         .arg("--no-record")
@@ -154,7 +153,7 @@ fn set_overrides_values_and_swaps_urdfs() {
     );
     assert_eq!(code, Some(0), "{err}");
     // Paths set on the command line are relative to the working directory.
-    let out = Command::new(env!("CARGO_BIN_EXE_coteleop"))
+    let out = coteleop()
         .current_dir(crate_path(""))
         .args([
             "run",

@@ -3,13 +3,12 @@
 //! axes, a wrong number of masters) are refused before the run with exit
 //! code 2, naming the scene file and the field, and leave no recording.
 
-use crate::common::{crate_path, temp_dir};
-use std::process::Command;
+use crate::common::{coteleop, crate_path, temp_dir};
 
 fn refused(set: &str, field: &str, hint: &str) {
     let dir = temp_dir(&format!("teleop-err-{}", field.replace('.', "_")));
     let rrd = dir.join("out.rrd");
-    let out = Command::new(env!("CARGO_BIN_EXE_coteleop"))
+    let out = coteleop()
         .arg("run")
         .arg(crate_path("scenes/paper_sim.toml"))
         .args(["--duration", "0.1", "--rrd"])
