@@ -108,6 +108,23 @@ pub struct SpongeModel {
     springs_in_sweep_order: Vec<Spring>,
 }
 
+/// An upper bound of the largest eigenvalue of the lattice's graph
+/// Laplacian (each spring an edge of weight 1), whatever its resolution.
+///
+/// Every spring's stiffness matrix, k (u u^T + (1 - rest / length)
+/// (I - u u^T)), is at most k I in any shape (stretched, its transverse
+/// part is below k; compressed, it is negative), so the lattice's stiffness
+/// matrix is at most k L (x) I, and its largest eigenvalue at most k times
+/// L's. The lattice is a box of the infinite lattice whose nodes each have
+/// 18 neighbours (6 along the edges, 12 along the face diagonals), and a
+/// box's Laplacian is at most the infinite one's (a vector extended by
+/// zeros keeps its norm and loses no edge term). The infinite one's
+/// eigenvalues are its symbol, 18 - 2 (cx + cy + cz) - 4 (cx cy + cx cz +
+/// cy cz) with c = cos(theta) per axis; it is affine in each c, so its
+/// largest value is at a corner of [-1, 1]^3: 24, at (-1, -1, 1). The
+/// bound Gershgorin's theorem gives, twice the 18 neighbours, is 36.
+pub const LATTICE_LAPLACIAN_BOUND: f64 = 24.0;
+
 /// Up to this many simultaneous contacts per node keep a friction anchor.
 const MAX_CONTACTS_PER_NODE: usize = 4;
 
@@ -312,25 +329,16 @@ impl SpongeModel {
         // Critical damping ratio 0.5 for a node on a contact.
         let contact_c = 2.0 * 0.5 * (contact_k * m_min).sqrt();
         // Stability of symplectic Euler needs omega dt < 2 and (c/m) dt < 2.
-        // Gershgorin bounds omega^2 by 2 k_tot / m, k_tot a node's summed
-        // spring stiffness plus its contact stiffness (normal and tangential
-        // contact springs act along orthogonal directions, so one k_c), so
-        // dt = 0.9 sqrt(m / k_tot) keeps omega dt <= 1.27 (and the energy
-        // error of the explicit scheme, of order (omega dt)^2, small). The contact dashpot
-        // (to a rigid surface, c/m per node) is bounded the same way; spring
-        // dashpots are integrated exactly (see `step`) and set no limit.
-        let mut k_node = vec![0.0; rest_local.len()];
-        for s in &springs {
-            k_node[s.a] += spring_k;
-            k_node[s.b] += spring_k;
-        }
-        let mut max_dt = f64::INFINITY;
-        for (v, &m) in node_mass_kg.iter().enumerate() {
-            let k_tot = k_node[v] + contact_k;
-            max_dt = max_dt.min(0.9 * (m / k_tot).sqrt());
-            if contact_c > 0.0 {
-                max_dt = max_dt.min(m / contact_c);
-            }
+        // omega^2 <= (LATTICE_LAPLACIAN_BOUND k + k_c) / m in any shape (see
+        // there; normal and tangential contact springs act along orthogonal
+        // directions, so one k_c), so dt = 0.9 sqrt(2 m / (24 k + k_c)) keeps
+        // omega dt <= 1.27. The contact dashpot (to a rigid surface, c/m per
+        // node) is bounded the same way; spring dashpots are integrated
+        // exactly (see `step`) and set no limit.
+        let mut max_dt =
+            0.9 * (2.0 * m_min / (LATTICE_LAPLACIAN_BOUND * spring_k + contact_k)).sqrt();
+        if contact_c > 0.0 {
+            max_dt = max_dt.min(m_min / contact_c);
         }
         let rest_thickness_m = span[axis];
         let springs_in_sweep_order = sweep_order(&springs, rest_local.len())
@@ -1152,6 +1160,7 @@ fn friction(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::SeedableRng;
 
     fn lattice(resolution: [usize; 3]) -> SpongeModel {
         SpongeModel::new(SpongeParams {
@@ -1233,13 +1242,8 @@ mod tests {
         let model = lattice([5, 4, 3]);
         let mut state = model.rest_state();
         // A deterministic jumble of positions and velocities.
-        let mut x = 0x9e37_79b9_7f4a_7c15_u64;
-        let mut next = || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut next = || rand::Rng::random::<f64>(&mut rng) - 0.5;
         for (p, v) in state.pos.iter_mut().zip(state.vel.iter_mut()) {
             *p += Vector3::new(next(), next(), next()) * 0.01;
             *v = Vector3::new(next(), next(), next());

@@ -1,13 +1,18 @@
 //! The sponge lattice: its static stiffness against a closed form, a
 //! quasi-static squeeze between plates matching the stiffness the
-//! parameters set (10 %), return to the rest shape, settling on the ground,
-//! no energy growth over 60 s at dt = 1 ms, and the recording's spring
-//! polylines drawing every spring exactly once.
+//! parameters set (10 %) at 4^3 and 12^3 nodes, return to the rest shape,
+//! settling on the ground, no energy growth over 60 s at dt = 1 ms nor at
+//! the largest substep the model allows, that substep against the fastest
+//! mode of the stiffness matrix in several shapes (dense eigenvalues), and
+//! the recording's spring polylines drawing every spring exactly once.
 
 use coteleop::plant::contact::{Obstacle, ObstacleWrench, ShapeBounds};
-use coteleop::plant::sponge::{SpongeModel, SpongeParams, Spring, static_stiffness};
-use nalgebra::{Isometry3, Vector3};
+use coteleop::plant::sponge::{
+    LATTICE_LAPLACIAN_BOUND, SpongeModel, SpongeParams, Spring, static_stiffness,
+};
+use nalgebra::{DMatrix, Isometry3, Matrix3, Vector3};
 use parry3d_f64::shape::SharedShape;
+use rand::SeedableRng;
 
 fn params(stiffness: f64, damping: f64, friction: f64) -> SpongeParams {
     SpongeParams {
@@ -79,7 +84,20 @@ fn plate() -> SharedShape {
 
 #[test]
 fn quasi_static_squeeze_matches_the_stiffness() {
-    let model = SpongeModel::new(params(200.0, 1.0, 0.0)).unwrap();
+    squeeze_matches_the_stiffness([4, 4, 4]);
+}
+
+/// A finer lattice takes more substeps (two at 12^3) and must keep the
+/// stiffness the parameters set.
+#[test]
+fn quasi_static_squeeze_of_a_fine_lattice_matches_the_stiffness() {
+    squeeze_matches_the_stiffness([12, 12, 12]);
+}
+
+fn squeeze_matches_the_stiffness(resolution: [usize; 3]) {
+    let mut p = params(200.0, 1.0, 0.0);
+    p.resolution = resolution;
+    let model = SpongeModel::new(p).unwrap();
     let mut state = model.rest_state();
     let dt = 1e-3;
     let sub = model.substeps_for(dt, 1);
@@ -136,7 +154,7 @@ fn quasi_static_squeeze_matches_the_stiffness() {
         / pts.iter().map(|p| (p.0 - mx).powi(2)).sum::<f64>();
     let rel = (slope - 200.0).abs() / 200.0;
     eprintln!(
-        "squeeze: measured stiffness {slope:.1} N/m for 200 N/m set ({:+.1} %)",
+        "squeeze of {resolution:?} in {sub} substep(s): measured stiffness {slope:.1} N/m for 200 N/m set ({:+.1} %)",
         (slope - 200.0) / 2.0
     );
     assert!(
@@ -147,6 +165,129 @@ fn quasi_static_squeeze_matches_the_stiffness() {
     // The two plates feel equal and opposite pushes.
     let last = samples.last().unwrap();
     assert!((last.1 - last.2).abs() < 0.05 * last.1.abs(), "{last:?}");
+}
+
+/// The lattice's stiffness matrix (3 N x 3 N) with the nodes at `pos`:
+/// per spring k (u u^T + (1 - rest / length) (I - u u^T)), the Hessian of
+/// its energy.
+fn stiffness_matrix(model: &SpongeModel, pos: &[Vector3<f64>]) -> DMatrix<f64> {
+    let n = pos.len();
+    let mut k = DMatrix::zeros(3 * n, 3 * n);
+    for s in &model.springs {
+        let d = pos[s.b] - pos[s.a];
+        let l = d.norm();
+        let uu = (d / l) * (d / l).transpose();
+        let h = (uu + (Matrix3::identity() - uu) * (1.0 - s.rest_m / l)) * model.spring_k_n_per_m;
+        for (r, c, sign) in [
+            (s.a, s.a, 1.0),
+            (s.b, s.b, 1.0),
+            (s.a, s.b, -1.0),
+            (s.b, s.a, -1.0),
+        ] {
+            let mut block = k.fixed_view_mut::<3, 3>(3 * r, 3 * c);
+            block += h * sign;
+        }
+    }
+    k
+}
+
+/// The largest eigenvalue of a symmetric matrix.
+fn largest_eigenvalue(m: DMatrix<f64>) -> f64 {
+    m.symmetric_eigen().eigenvalues.max()
+}
+
+#[test]
+fn the_stable_substep_bounds_the_fastest_mode_in_any_shape() {
+    for resolution in [[2, 2, 2], [4, 4, 4], [3, 6, 5], [6, 6, 6], [8, 3, 2]] {
+        let mut p = params(200.0, 2.0, 0.8);
+        p.resolution = resolution;
+        let model = SpongeModel::new(p).unwrap();
+        let n = model.num_nodes();
+        // The spring graph's Laplacian is within the bound for any box.
+        let mut laplacian = DMatrix::<f64>::zeros(n, n);
+        for s in &model.springs {
+            laplacian[(s.a, s.a)] += 1.0;
+            laplacian[(s.b, s.b)] += 1.0;
+            laplacian[(s.a, s.b)] -= 1.0;
+            laplacian[(s.b, s.a)] -= 1.0;
+        }
+        let lambda_graph = largest_eigenvalue(laplacian);
+        assert!(
+            lambda_graph <= LATTICE_LAPLACIAN_BOUND + 1e-9,
+            "{resolution:?}: Laplacian's largest eigenvalue {lambda_graph} above the bound"
+        );
+        // The fastest mode in shapes at rest, stretched and sheared, squashed
+        // and twisted, with a contact on every node, never gets past omega
+        // dt = 0.9 sqrt(2) at the model's largest substep.
+        let c = model.params.world_from_sponge.translation.vector;
+        let rest = model.rest_state().pos;
+        let shaped = |f: &dyn Fn(Vector3<f64>) -> Vector3<f64>| -> Vec<Vector3<f64>> {
+            rest.iter().map(|p| c + f(p - c)).collect()
+        };
+        let shapes = [
+            ("rest", rest.clone()),
+            (
+                "stretched",
+                shaped(&|r| Vector3::new(1.4 * r.x + 0.3 * r.z, 1.2 * r.y, r.z)),
+            ),
+            (
+                "squashed",
+                shaped(&|r| Vector3::new(0.7 * r.x, r.y - 0.4 * r.x, 0.8 * r.z + 0.2 * r.y)),
+            ),
+        ];
+        let m = model.node_mass_kg[0];
+        for (label, pos) in shapes {
+            let lambda = largest_eigenvalue(stiffness_matrix(&model, &pos));
+            let omega_dt = ((lambda + model.contact_k_n_per_m) / m).sqrt() * model.max_stable_dt_s;
+            eprintln!(
+                "{resolution:?} {label}: Laplacian {lambda_graph:.2}, omega dt {omega_dt:.3} at the largest substep {:.3} ms",
+                model.max_stable_dt_s * 1e3
+            );
+            assert!(
+                omega_dt <= 0.9 * 2f64.sqrt() + 1e-9,
+                "{resolution:?} {label}: omega dt {omega_dt} at the largest substep"
+            );
+        }
+    }
+}
+
+#[test]
+fn at_the_largest_substep_a_fine_lattice_does_not_gain_energy() {
+    // Undamped, every mode excited, each step the largest substep the
+    // model allows: symplectic Euler's energy swings but does not grow.
+    let mut p = params(200.0, 0.0, 0.0);
+    p.resolution = [8, 8, 8];
+    let model = SpongeModel::new(p).unwrap();
+    let mut state = model.rest_state();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+    let mut next = || rand::Rng::random::<f64>(&mut rng) - 0.5;
+    for p in state.pos.iter_mut() {
+        *p += Vector3::new(next(), next(), next()) * 2e-3;
+    }
+    let energy = |s: &coteleop::plant::sponge::SpongeState| {
+        let o = s.observe(&model);
+        o.elastic_energy_j + o.kinetic_energy_j
+    };
+    let e0 = energy(&state);
+    let h = model.max_stable_dt_s;
+    let mut window_max = [0.0f64; 5];
+    for step in 0..20_000 {
+        state.step(&model, h, 1, &Vector3::zeros(), &[], None, &mut []);
+        window_max[step / 4_000] = window_max[step / 4_000].max(energy(&state));
+    }
+    eprintln!("8^3 undamped at {h:e} s: E0 = {e0:e} J, max per window {window_max:?}");
+    assert!(e0 > 1e-6, "the test must store energy: {e0}");
+    assert!(!state.has_non_finite());
+    assert!(
+        window_max[4] <= 1.01 * window_max[0],
+        "energy envelope grew: {window_max:?}"
+    );
+    // Symplectic Euler's energy of a mode swings by at most
+    // (1 + w h / 2) / (1 - w h / 2), 4.5 at w h = 1.27.
+    assert!(
+        window_max.iter().all(|e| *e < 4.5 * e0),
+        "energy not bounded near E0 = {e0}: {window_max:?}"
+    );
 }
 
 #[test]
