@@ -104,26 +104,10 @@ pub struct SpongeModel {
     pub rest_thickness_m: f64,
     /// Largest stable substep of the explicit integration, s.
     pub max_stable_dt_s: f64,
-    /// `springs` in the order the step sweeps them (see [`sweep_order`]).
+    /// `springs` in the order the step sweeps them (see [`sweep_order`]),
+    /// built by [`Self::new`]: a model with other springs is built anew.
     springs_in_sweep_order: Vec<Spring>,
 }
-
-/// An upper bound of the largest eigenvalue of the lattice's graph
-/// Laplacian (each spring an edge of weight 1), whatever its resolution.
-///
-/// Every spring's stiffness matrix, k (u u^T + (1 - rest / length)
-/// (I - u u^T)), is at most k I in any shape (stretched, its transverse
-/// part is below k; compressed, it is negative), so the lattice's stiffness
-/// matrix is at most k L (x) I, and its largest eigenvalue at most k times
-/// L's. The lattice is a box of the infinite lattice whose nodes each have
-/// 18 neighbours (6 along the edges, 12 along the face diagonals), and a
-/// box's Laplacian is at most the infinite one's (a vector extended by
-/// zeros keeps its norm and loses no edge term). The infinite one's
-/// eigenvalues are its symbol, 18 - 2 (cx + cy + cz) - 4 (cx cy + cx cz +
-/// cy cz) with c = cos(theta) per axis; it is affine in each c, so its
-/// largest value is at a corner of [-1, 1]^3: 24, at (-1, -1, 1). The
-/// bound Gershgorin's theorem gives, twice the 18 neighbours, is 36.
-pub const LATTICE_LAPLACIAN_BOUND: f64 = 24.0;
 
 /// Up to this many simultaneous contacts per node keep a friction anchor.
 const MAX_CONTACTS_PER_NODE: usize = 4;
@@ -329,16 +313,31 @@ impl SpongeModel {
         // Critical damping ratio 0.5 for a node on a contact.
         let contact_c = 2.0 * 0.5 * (contact_k * m_min).sqrt();
         // Stability of symplectic Euler needs omega dt < 2 and (c/m) dt < 2.
-        // omega^2 <= (LATTICE_LAPLACIAN_BOUND k + k_c) / m in any shape (see
-        // there; normal and tangential contact springs act along orthogonal
-        // directions, so one k_c), so dt = 0.9 sqrt(2 m / (24 k + k_c)) keeps
-        // omega dt <= 1.27. The contact dashpot (to a rigid surface, c/m per
-        // node) is bounded the same way; spring dashpots are integrated
-        // exactly (see `step`) and set no limit.
-        let mut max_dt =
-            0.9 * (2.0 * m_min / (LATTICE_LAPLACIAN_BOUND * spring_k + contact_k)).sqrt();
-        if contact_c > 0.0 {
-            max_dt = max_dt.min(m_min / contact_c);
+        // Gershgorin bounds omega^2 by 2 k_tot / m, k_tot a node's summed
+        // spring stiffness plus its contact stiffness (normal and tangential
+        // contact springs act along orthogonal directions, so one k_c), so
+        // dt = 0.9 sqrt(m / k_tot) keeps omega dt <= 1.27 (and the energy
+        // error of the explicit scheme, of order (omega dt)^2, small). The contact dashpot
+        // (to a rigid surface, c/m per node) is bounded the same way; spring
+        // dashpots are integrated exactly (see `step`) and set no limit.
+        // The bound's slack matters: the lattice's own largest eigenvalue is
+        // about 2/3 of Gershgorin's, but a node held by two contacts adds
+        // their explicit dashpots, and a damped step needs
+        // (omega dt)^2 + 2 (c/m) dt < 4; a substep sized on the tight
+        // eigenvalue alone breaks that (three contacts on a node are not
+        // covered either way: see docs/performance.md).
+        let mut k_node = vec![0.0; rest_local.len()];
+        for s in &springs {
+            k_node[s.a] += spring_k;
+            k_node[s.b] += spring_k;
+        }
+        let mut max_dt = f64::INFINITY;
+        for (v, &m) in node_mass_kg.iter().enumerate() {
+            let k_tot = k_node[v] + contact_k;
+            max_dt = max_dt.min(0.9 * (m / k_tot).sqrt());
+            if contact_c > 0.0 {
+                max_dt = max_dt.min(m / contact_c);
+            }
         }
         let rest_thickness_m = span[axis];
         let springs_in_sweep_order = sweep_order(&springs, rest_local.len())
@@ -1263,6 +1262,19 @@ mod tests {
             );
             (vel, force, energy)
         };
+        // The arrays hold what the spring-by-spring formulas give.
+        let mut geometry = SpringGeometry::default();
+        geometry.update(&model.springs_in_sweep_order, &state.pos);
+        for (i, s) in model.springs_in_sweep_order.iter().enumerate() {
+            let d = state.pos[s.b] - state.pos[s.a];
+            let l = d.norm();
+            let u = d * (1.0 / l);
+            assert_eq!(geometry.len_m[i].to_bits(), l.to_bits(), "spring {i}");
+            let arrays = [geometry.ux[i], geometry.uy[i], geometry.uz[i]];
+            for (a, b) in arrays.iter().zip(u.iter()) {
+                assert_eq!(a.to_bits(), b.to_bits(), "spring {i}");
+            }
+        }
         let (vel_a, force_a, energy_a) = run(&model.springs);
         let (vel_b, force_b, energy_b) = run(&model.springs_in_sweep_order);
         let bits = |v: &[Vector3<f64>]| {

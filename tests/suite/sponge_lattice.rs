@@ -3,13 +3,13 @@
 //! parameters set (10 %) at 4^3 and 12^3 nodes, return to the rest shape,
 //! settling on the ground, no energy growth over 60 s at dt = 1 ms nor at
 //! the largest substep the model allows, that substep against the fastest
-//! mode of the stiffness matrix in several shapes (dense eigenvalues), and
-//! the recording's spring polylines drawing every spring exactly once.
+//! mode of the stiffness matrix in several shapes (dense eigenvalues) and
+//! against the damped step's spectral radius with nodes held by two
+//! contacts, and the recording's spring polylines drawing every spring
+//! exactly once.
 
 use coteleop::plant::contact::{Obstacle, ObstacleWrench, ShapeBounds};
-use coteleop::plant::sponge::{
-    LATTICE_LAPLACIAN_BOUND, SpongeModel, SpongeParams, Spring, static_stiffness,
-};
+use coteleop::plant::sponge::{SpongeModel, SpongeParams, Spring, static_stiffness};
 use nalgebra::{DMatrix, Isometry3, Matrix3, Vector3};
 use parry3d_f64::shape::SharedShape;
 use rand::SeedableRng;
@@ -87,7 +87,7 @@ fn quasi_static_squeeze_matches_the_stiffness() {
     squeeze_matches_the_stiffness([4, 4, 4]);
 }
 
-/// A finer lattice takes more substeps (two at 12^3) and must keep the
+/// A finer lattice takes more substeps (three at 12^3) and must keep the
 /// stiffness the parameters set.
 #[test]
 fn quasi_static_squeeze_of_a_fine_lattice_matches_the_stiffness() {
@@ -202,20 +202,6 @@ fn the_stable_substep_bounds_the_fastest_mode_in_any_shape() {
         let mut p = params(200.0, 2.0, 0.8);
         p.resolution = resolution;
         let model = SpongeModel::new(p).unwrap();
-        let n = model.num_nodes();
-        // The spring graph's Laplacian is within the bound for any box.
-        let mut laplacian = DMatrix::<f64>::zeros(n, n);
-        for s in &model.springs {
-            laplacian[(s.a, s.a)] += 1.0;
-            laplacian[(s.b, s.b)] += 1.0;
-            laplacian[(s.a, s.b)] -= 1.0;
-            laplacian[(s.b, s.a)] -= 1.0;
-        }
-        let lambda_graph = largest_eigenvalue(laplacian);
-        assert!(
-            lambda_graph <= LATTICE_LAPLACIAN_BOUND + 1e-9,
-            "{resolution:?}: Laplacian's largest eigenvalue {lambda_graph} above the bound"
-        );
         // The fastest mode in shapes at rest, stretched and sheared, squashed
         // and twisted, with a contact on every node, never gets past omega
         // dt = 0.9 sqrt(2) at the model's largest substep.
@@ -240,7 +226,7 @@ fn the_stable_substep_bounds_the_fastest_mode_in_any_shape() {
             let lambda = largest_eigenvalue(stiffness_matrix(&model, &pos));
             let omega_dt = ((lambda + model.contact_k_n_per_m) / m).sqrt() * model.max_stable_dt_s;
             eprintln!(
-                "{resolution:?} {label}: Laplacian {lambda_graph:.2}, omega dt {omega_dt:.3} at the largest substep {:.3} ms",
+                "{resolution:?} {label}: omega dt {omega_dt:.3} at the largest substep {:.3} ms",
                 model.max_stable_dt_s * 1e3
             );
             assert!(
@@ -251,6 +237,66 @@ fn the_stable_substep_bounds_the_fastest_mode_in_any_shape() {
     }
 }
 
+/// The linearized step (symplectic Euler, contact springs and dashpots
+/// explicit, the spring dashpots left out: they are integrated exactly and
+/// only damp) as a map of (velocities, positions); its spectral radius.
+fn step_spectral_radius(model: &SpongeModel, h: f64, contacts_per_node: &[(usize, f64)]) -> f64 {
+    let k = stiffness_matrix(model, &model.rest_state().pos);
+    let n3 = k.nrows();
+    let m = model.node_mass_kg[0];
+    let mut k_tot = k.clone();
+    let mut damping = DMatrix::<f64>::zeros(n3, n3);
+    for &(node, contacts) in contacts_per_node {
+        for r in 3 * node..3 * node + 3 {
+            k_tot[(r, r)] += contacts * model.contact_k_n_per_m;
+            damping[(r, r)] += contacts * model.contact_c_n_s_per_m;
+        }
+    }
+    let eye = DMatrix::<f64>::identity(n3, n3);
+    let a = &eye - &damping * (h / m);
+    let mut step = DMatrix::<f64>::zeros(2 * n3, 2 * n3);
+    step.view_mut((0, 0), (n3, n3)).copy_from(&a);
+    step.view_mut((0, n3), (n3, n3))
+        .copy_from(&(&k_tot * (-h / m)));
+    step.view_mut((n3, 0), (n3, n3)).copy_from(&(&a * h));
+    step.view_mut((n3, n3), (n3, n3))
+        .copy_from(&(&eye - &k_tot * (h * h / m)));
+    step.complex_eigenvalues()
+        .iter()
+        .map(|z| z.norm())
+        .fold(0.0, f64::max)
+}
+
+/// A node pinched between two surfaces (a pad and the ground) carries two
+/// contacts' springs and explicit dashpots: the largest substep must stay
+/// stable for them, not only for the lattice's own fastest mode (a substep
+/// sized on that alone is not: see docs/performance.md).
+#[test]
+fn the_largest_substep_is_stable_with_nodes_held_by_two_contacts() {
+    let mut p = params(200.0, 2.0, 0.8);
+    p.size_m = Vector3::new(0.1, 0.1, 0.11);
+    let model = SpongeModel::new(p).unwrap();
+    let h = model.max_stable_dt_s;
+    let corner_and_edges = [(0, 2.0), (1, 2.0), (4, 2.0)];
+    for (label, contacts) in [
+        ("no contact", &[][..]),
+        ("two contacts", &corner_and_edges[..]),
+    ] {
+        let rho = step_spectral_radius(&model, h, contacts);
+        eprintln!(
+            "4^3 at {:.3} ms, {label}: spectral radius {rho:.6}",
+            h * 1e3
+        );
+        assert!(
+            rho <= 1.0 + 1e-6,
+            "{label}: the step's spectral radius is {rho}"
+        );
+    }
+    // And the check can fail: at 1.3 times the substep it is unstable.
+    let rho = step_spectral_radius(&model, 1.3 * h, &corner_and_edges);
+    assert!(rho > 1.01, "1.3 x the substep still stable: {rho}");
+}
+
 #[test]
 fn at_the_largest_substep_a_fine_lattice_does_not_gain_energy() {
     // Undamped, every mode excited, each step the largest substep the
@@ -258,35 +304,51 @@ fn at_the_largest_substep_a_fine_lattice_does_not_gain_energy() {
     let mut p = params(200.0, 0.0, 0.0);
     p.resolution = [8, 8, 8];
     let model = SpongeModel::new(p).unwrap();
-    let mut state = model.rest_state();
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
-    let mut next = || rand::Rng::random::<f64>(&mut rng) - 0.5;
-    for p in state.pos.iter_mut() {
-        *p += Vector3::new(next(), next(), next()) * 2e-3;
-    }
-    let energy = |s: &coteleop::plant::sponge::SpongeState| {
-        let o = s.observe(&model);
-        o.elastic_energy_j + o.kinetic_energy_j
+    let run = |h: f64| {
+        let mut state = model.rest_state();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+        let mut next = || rand::Rng::random::<f64>(&mut rng) - 0.5;
+        for p in state.pos.iter_mut() {
+            *p += Vector3::new(next(), next(), next()) * 2e-3;
+        }
+        let energy = |s: &coteleop::plant::sponge::SpongeState| {
+            let o = s.observe(&model);
+            o.elastic_energy_j + o.kinetic_energy_j
+        };
+        let e0 = energy(&state);
+        let mut window_max = [0.0f64; 5];
+        for step in 0..20_000 {
+            state.step(&model, h, 1, &Vector3::zeros(), &[], None, &mut []);
+            let e = energy(&state);
+            if !e.is_finite() {
+                window_max[step / 4_000] = f64::INFINITY;
+                break;
+            }
+            window_max[step / 4_000] = window_max[step / 4_000].max(e);
+        }
+        (e0, window_max)
     };
-    let e0 = energy(&state);
     let h = model.max_stable_dt_s;
-    let mut window_max = [0.0f64; 5];
-    for step in 0..20_000 {
-        state.step(&model, h, 1, &Vector3::zeros(), &[], None, &mut []);
-        window_max[step / 4_000] = window_max[step / 4_000].max(energy(&state));
-    }
+    let (e0, window_max) = run(h);
     eprintln!("8^3 undamped at {h:e} s: E0 = {e0:e} J, max per window {window_max:?}");
     assert!(e0 > 1e-6, "the test must store energy: {e0}");
-    assert!(!state.has_non_finite());
+    // The first window holds the start's transient: compare the last with
+    // the second.
     assert!(
-        window_max[4] <= 1.01 * window_max[0],
+        window_max[4] <= 1.01 * window_max[1],
         "energy envelope grew: {window_max:?}"
     );
-    // Symplectic Euler's energy of a mode swings by at most
-    // (1 + w h / 2) / (1 - w h / 2), 4.5 at w h = 1.27.
+    // From rest, a mode's energy swings up to 1 / (1 - w h / 2) of its
+    // start, 2.75 at w h = 1.27.
     assert!(
-        window_max.iter().all(|e| *e < 4.5 * e0),
+        window_max.iter().all(|e| *e < 2.75 * e0),
         "energy not bounded near E0 = {e0}: {window_max:?}"
+    );
+    // And the check can fail: at 4 times the substep the energy runs away.
+    let (e0, window_max) = run(4.0 * h);
+    assert!(
+        window_max.iter().any(|e| *e > 2.75 * e0),
+        "4 x the substep did not blow up: {window_max:?}"
     );
 }
 
