@@ -74,6 +74,13 @@ pub struct Spring {
     pub rest_m: f64,
 }
 
+impl Spring {
+    /// True if the two springs have a node in common.
+    pub fn shares_a_node(&self, other: &Spring) -> bool {
+        self.a == other.a || self.a == other.b || self.b == other.a || self.b == other.b
+    }
+}
+
 /// The constant part of a sponge: lattice, masses, spring constants, contact
 /// parameters.
 #[derive(Debug, Clone)]
@@ -878,15 +885,11 @@ fn sweep_order(springs: &[Spring], num_nodes: usize) -> Vec<usize> {
         // is (SWEEP_WINDOW + 1 if none in the window): the larger, the
         // longer the processor has to finish that one first.
         let distance = |i: usize| {
-            let s = springs[i];
             order
                 .iter()
                 .rev()
                 .take(SWEEP_WINDOW)
-                .position(|&j: &usize| {
-                    let t = springs[j];
-                    s.a == t.a || s.a == t.b || s.b == t.a || s.b == t.b
-                })
+                .position(|&j: &usize| springs[i].shares_a_node(&springs[j]))
                 .map_or(SWEEP_WINDOW + 1, |back| back + 1)
         };
         let mut pick = *ready.first().expect("ready is not empty");
@@ -1177,10 +1180,6 @@ mod tests {
         .expect("a valid sponge")
     }
 
-    fn shares_a_node(s: &Spring, t: &Spring) -> bool {
-        s.a == t.a || s.a == t.b || s.b == t.a || s.b == t.b
-    }
-
     #[test]
     fn the_sweep_order_keeps_the_order_of_every_pair_that_shares_a_node() {
         for resolution in [
@@ -1208,7 +1207,7 @@ mod tests {
             }
             for i in 0..model.springs.len() {
                 for j in i + 1..model.springs.len() {
-                    if shares_a_node(&model.springs[i], &model.springs[j]) {
+                    if model.springs[i].shares_a_node(&model.springs[j]) {
                         assert!(
                             position[i] < position[j],
                             "{resolution:?}: springs {i} and {j} share a node and swapped"
@@ -1224,7 +1223,7 @@ mod tests {
             let adjacent_sharing = |springs: &[Spring]| {
                 springs
                     .windows(2)
-                    .filter(|w| shares_a_node(&w[0], &w[1]))
+                    .filter(|w| w[0].shares_a_node(&w[1]))
                     .count()
             };
             let before = adjacent_sharing(&model.springs);
