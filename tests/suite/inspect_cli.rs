@@ -14,14 +14,19 @@ fn write_urdf(name: &str, text: &str) -> PathBuf {
     path
 }
 
-/// Runs inspect and checks the bad-input contract; returns stderr.
-fn expect_bad(path: &PathBuf, extra: &[&str], needle: &str) -> String {
-    let out = coteleop()
+/// `coteleop inspect PATH EXTRA...`.
+fn inspect(path: &PathBuf, extra: &[&str]) -> std::process::Output {
+    coteleop()
         .arg("inspect")
         .arg(path)
         .args(extra)
         .output()
-        .unwrap();
+        .unwrap()
+}
+
+/// Runs inspect and checks the bad-input contract; returns stderr.
+fn expect_bad(path: &PathBuf, extra: &[&str], needle: &str) -> String {
+    let out = inspect(path, extra);
     let stderr = String::from_utf8(out.stderr).unwrap();
     assert_eq!(
         out.status.code(),
@@ -57,12 +62,7 @@ fn two_link_joint(axis: &str, mass: &str, ixx: &str, ixy: &str) -> String {
 
 /// Runs inspect, expects success; returns stdout and stderr.
 fn expect_ok(path: &PathBuf, extra: &[&str]) -> (String, String) {
-    let out = coteleop()
-        .arg("inspect")
-        .arg(path)
-        .args(extra)
-        .output()
-        .unwrap();
+    let out = inspect(path, extra);
     let stderr = String::from_utf8(out.stderr).unwrap();
     assert!(out.status.success(), "{path:?}: {stderr}");
     (String::from_utf8(out.stdout).unwrap(), stderr)

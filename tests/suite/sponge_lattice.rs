@@ -9,7 +9,7 @@
 //! exactly once.
 
 use coteleop::plant::contact::{Obstacle, ObstacleWrench, ShapeBounds};
-use coteleop::plant::sponge::{SpongeModel, SpongeParams, Spring, static_stiffness};
+use coteleop::plant::sponge::{SpongeModel, SpongeParams, SpongeState, Spring, static_stiffness};
 use nalgebra::{DMatrix, Isometry3, Matrix3, Vector3};
 use parry3d_f64::shape::SharedShape;
 use rand::SeedableRng;
@@ -191,6 +191,12 @@ fn stiffness_matrix(model: &SpongeModel, pos: &[Vector3<f64>]) -> DMatrix<f64> {
     k
 }
 
+/// The sponge's spring energy plus its kinetic energy, J.
+fn elastic_and_kinetic_energy_j(model: &SpongeModel, state: &SpongeState) -> f64 {
+    let o = state.observe(model);
+    o.elastic_energy_j + o.kinetic_energy_j
+}
+
 /// The largest eigenvalue of a symmetric matrix.
 fn largest_eigenvalue(m: DMatrix<f64>) -> f64 {
     m.symmetric_eigen().eigenvalues.max()
@@ -241,10 +247,9 @@ fn the_stable_substep_bounds_the_fastest_mode_in_any_shape() {
 /// explicit, the spring dashpots left out: they are integrated exactly and
 /// only damp) as a map of (velocities, positions); its spectral radius.
 fn step_spectral_radius(model: &SpongeModel, h: f64, contacts_per_node: &[(usize, f64)]) -> f64 {
-    let k = stiffness_matrix(model, &model.rest_state().pos);
-    let n3 = k.nrows();
+    let mut k_tot = stiffness_matrix(model, &model.rest_state().pos);
+    let n3 = k_tot.nrows();
     let m = model.node_mass_kg[0];
-    let mut k_tot = k.clone();
     let mut damping = DMatrix::<f64>::zeros(n3, n3);
     for &(node, contacts) in contacts_per_node {
         for r in 3 * node..3 * node + 3 {
@@ -311,10 +316,7 @@ fn at_the_largest_substep_a_fine_lattice_does_not_gain_energy() {
         for p in state.pos.iter_mut() {
             *p += Vector3::new(next(), next(), next()) * 2e-3;
         }
-        let energy = |s: &coteleop::plant::sponge::SpongeState| {
-            let o = s.observe(&model);
-            o.elastic_energy_j + o.kinetic_energy_j
-        };
+        let energy = |s: &SpongeState| elastic_and_kinetic_energy_j(&model, s);
         let e0 = energy(&state);
         let mut window_max = [0.0f64; 5];
         for step in 0..20_000 {
@@ -432,10 +434,7 @@ fn no_energy_growth_over_60_s() {
     }
     let dt = 1e-3;
     let sub = model.substeps_for(dt, 1);
-    let energy = |s: &coteleop::plant::sponge::SpongeState| {
-        let o = s.observe(&model);
-        o.elastic_energy_j + o.kinetic_energy_j
-    };
+    let energy = |s: &SpongeState| elastic_and_kinetic_energy_j(&model, s);
     let e0 = energy(&state);
     // Symplectic Euler conserves a nearby ("shadow") energy exactly; the true
     // energy oscillates around it by O(omega h). No growth means the
@@ -468,7 +467,7 @@ fn no_energy_growth_over_60_s() {
     let model = SpongeModel::new(p).unwrap();
     let mut state = model.rest_state();
     let g = Vector3::new(0.0, 0.0, -9.81);
-    let total = |s: &coteleop::plant::sponge::SpongeState| {
+    let total = |s: &SpongeState| {
         let o = s.observe(&model);
         o.elastic_energy_j + o.kinetic_energy_j + 0.05 * 9.81 * o.centroid_m.z
     };
