@@ -289,10 +289,9 @@ def tip_in_base(q):
 
 
 def base_rotation(rpy):
-    w, x, y, z = rpy_quat(*rpy)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    mat = np.zeros(9)
+    mujoco.mju_quat2Mat(mat, np.array(rpy_quat(*rpy)))
+    return mat.reshape(3, 3)
 
 
 def squeeze_posture():
